@@ -1,0 +1,39 @@
+"""filtered-ik: singularity-robust kinematic control with the filtered inverse (MED 2013)."""
+
+from .bundled import BUNDLED_ARMS, load_robot
+from .controllers import (
+    CONTROLLERS,
+    Controller,
+    DLSController,
+    FilteredInverseController,
+    PseudoInverseController,
+)
+from .errors import FilteredIKError
+from .estimator import FilteredInverse
+from .robot import Robot
+from .simulation import SimulationLog, Summary, simulate
+from .trajectories import Harmonic, Line, Trajectory, circle, paper_trajectory
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BUNDLED_ARMS",
+    "CONTROLLERS",
+    "Controller",
+    "DLSController",
+    "FilteredIKError",
+    "FilteredInverse",
+    "FilteredInverseController",
+    "Harmonic",
+    "Line",
+    "PseudoInverseController",
+    "Robot",
+    "SimulationLog",
+    "Summary",
+    "Trajectory",
+    "__version__",
+    "circle",
+    "load_robot",
+    "paper_trajectory",
+    "simulate",
+]

@@ -1,0 +1,122 @@
+"""The arms that :func:`filtered_ik.load_robot` knows by name.
+
+``zebra_zero`` ships with this package; the others are the URDFs of ``example-robot-data``,
+found through its installed package metadata (its 6.x wheel has no Python loader).
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+from .errors import RobotModelError, UnknownRobotError
+from .robot import Robot, build_robot
+
+_PI = math.pi
+
+
+@dataclass(frozen=True)
+class BundledArm:
+    """A named arm: where its URDF is, its tip, its default start pose and a description.
+
+    Attributes:
+        name: Name accepted by :func:`load_robot`.
+        urdf: URDF path relative to the package's ``robots/`` folder (``zebra_zero``) or to
+            ``example-robot-data``'s ``robots/`` folder.
+        tip: Default controlled frame.
+        q0: Default configuration [rad], inside the limits and away from singularities.
+        source: ``"filtered-ik"`` or ``"example-robot-data"``.
+        description: One line for ``filtered-ik robots``.
+    """
+
+    name: str
+    urdf: str
+    tip: str
+    q0: tuple[float, ...]
+    source: str
+    description: str
+
+
+BUNDLED_ARMS: dict[str, BundledArm] = {
+    arm.name: arm
+    for arm in (
+        BundledArm("zebra_zero", "zebra_zero.urdf", "tool", (0.0, _PI / 2, -_PI),
+                   "filtered-ik", "Zebra-ZERO, the paper's 3-DoF arm (Eq. 49)"),
+        BundledArm("panda", "panda_description/urdf/panda.urdf", "panda_hand_tcp",
+                   (0.0, -_PI / 4, 0.0, -3 * _PI / 4, 0.0, _PI / 2, _PI / 4),
+                   "example-robot-data", "Franka Emika Panda, 7-DoF (fingers locked)"),
+        BundledArm("ur5", "ur_description/urdf/ur5_robot.urdf", "tool0",
+                   (0.0, -_PI / 2, _PI / 2, -_PI / 2, -_PI / 2, 0.0),
+                   "example-robot-data", "Universal Robots UR5, 6-DoF"),
+        BundledArm("ur10", "ur_description/urdf/ur10_robot.urdf", "tool0",
+                   (0.0, -_PI / 2, _PI / 2, -_PI / 2, -_PI / 2, 0.0),
+                   "example-robot-data", "Universal Robots UR10, 6-DoF"),
+        BundledArm("kinova", "kinova_description/robots/kinova.urdf",
+                   "j2s6s200_end_effector",
+                   (0.0, 2.9, 1.3, -2.07, 1.4, 0.0),
+                   "example-robot-data", "Kinova Jaco2 j2s6s200, 6-DoF (3 continuous joints)"),
+    )
+}
+
+
+@lru_cache(maxsize=1)
+def example_robot_data_share() -> Path:
+    """The ``share`` folder of the installed ``example-robot-data`` (holds ``example-robot-data/``)."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as exc:
+        raise RobotModelError(
+            "example-robot-data is not installed: `pip install example-robot-data`"
+        ) from exc
+    for f in dist.files or ():
+        parts = Path(str(f)).parts
+        if "example-robot-data" in parts and parts[-1] == "package.xml":
+            pkg = Path(str(dist.locate_file(f))).parent
+            return pkg.parent
+    raise RobotModelError("example-robot-data is installed but its robots folder was not found")
+
+
+def bundled_urdf_path(arm: BundledArm) -> Path:
+    """Absolute path of a bundled arm's URDF."""
+    if arm.source == "filtered-ik":
+        return Path(str(resources.files("filtered_ik") / "robots" / arm.urdf))
+    return example_robot_data_share() / "example-robot-data" / "robots" / arm.urdf
+
+
+def load_robot(name_or_path: str | Path, tip: str | None = None) -> Robot:
+    """Load a bundled arm by name or any fixed-base serial arm from a URDF path.
+
+    Args:
+        name_or_path: A name from :data:`BUNDLED_ARMS` (``zebra_zero``, ``panda``, ``ur5``,
+            ``ur10``, ``kinova``) or the path of a ``.urdf`` file.
+        tip: Controlled frame; default the arm's usual tool frame (bundled) or the single
+            leaf link of the URDF.
+    """
+    key = str(name_or_path)
+    if key in BUNDLED_ARMS:
+        arm = BUNDLED_ARMS[key]
+        path = bundled_urdf_path(arm)
+        dirs = (str(example_robot_data_share()),) if arm.source == "example-robot-data" else ()
+        robot = build_robot(path, tip=tip or arm.tip, name=arm.name, package_dirs=dirs,
+                            default_q0=arm.q0)
+        return robot
+    path = Path(key).expanduser()
+    if path.suffix.lower() == ".urdf" or path.exists() or "/" in key:
+        return build_robot(path, tip=tip, package_dirs=_guess_package_dirs(path))
+    raise UnknownRobotError(
+        f"unknown robot '{key}'. Available: {', '.join(BUNDLED_ARMS)}; or give a .urdf path"
+    )
+
+
+def _guess_package_dirs(path: Path) -> tuple[str, ...]:
+    """Folders where ``package://NAME/...`` of a URDF probably resolve: a few parents up."""
+    dirs = []
+    p = path.resolve().parent
+    for _ in range(4):
+        dirs.append(str(p))
+        p = p.parent
+    return tuple(dirs)

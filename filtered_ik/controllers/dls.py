@@ -1,0 +1,52 @@
+"""Damped least squares with manipulability-based damping, the paper's baseline (10)–(11)."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..robot import Robot
+from ..validation import positive
+from .base import Controller
+
+
+def damping(w: float, alpha0: float, w0: float) -> float:
+    """α of Eq. (11): 0 for w ≥ w₀, α₀ (1 − w/w₀)² inside the singular neighbourhood."""
+    if w >= w0:
+        return 0.0
+    r = 1.0 - w / w0
+    return alpha0 * r * r
+
+
+class DLSController(Controller):
+    """u = J* v with J* = Jᵀ (J Jᵀ + α I)⁻¹ (10) and α from the manipulability w (11).
+
+    Args:
+        robot: The arm.
+        dt: Control period [s].
+        alpha0: Damping scale α₀ [m²] (paper: 300 cm² = 0.03 m²).
+        w0: Singular-neighbourhood bound w₀ on w = sqrt(det(J Jᵀ)) [m³ for position tasks]
+            (paper: 10³ cm³ = 1e-3 m³). For pose tasks w mixes units; pick w₀ for your arm.
+        **kwargs: Task, λ, posture and limit options of :class:`Controller`.
+    """
+
+    name: ClassVar[str] = "dls"
+
+    def __init__(self, robot: Robot, dt: float = 1e-3, *, alpha0: float = 0.03,
+                 w0: float = 1e-3, **kwargs: Any) -> None:
+        super().__init__(robot, dt, **kwargs)
+        self.alpha0 = positive(alpha0, "alpha0 (α₀)", "m²")
+        self.w0 = positive(w0, "w0 (w₀)", "m³")
+        self.damping = 0.0
+        self._eye = np.eye(self.m)
+
+    def _command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        A = K @ K.T
+        w = float(np.sqrt(max(np.linalg.det(A), 0.0))) if self.m <= self.n else 0.0
+        self.manipulability = w
+        self.damping = damping(w, self.alpha0, self.w0)
+        if self.damping > 0.0:
+            A += self.damping * self._eye
+        inverse = np.linalg.solve(A, K).T  # J* = Jᵀ (J Jᵀ + αI)⁻¹ (A is symmetric)
+        return inverse @ v, inverse

@@ -1,0 +1,69 @@
+"""The filtered-inverse controller of Vargas, Leite & Costa (MED 2013)."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..estimator import FilteredInverse
+from ..robot import Robot
+from .base import Controller
+
+
+class FilteredInverseController(Controller):
+    """u = Θ_M v with Θ_M = Θ Θᵀ Kᵀ (47), Θ the filtered inverse of K = J(q) (34).
+
+    Each tick first advances Θ over ``dt`` with K = J(q) frozen (exact zero-order hold by
+    default, see :class:`~filtered_ik.estimator.FilteredInverse`), then commands with the
+    updated Θ.
+
+    Args:
+        robot: The arm.
+        dt: Control period [s].
+        gamma: Filter gain Γ (scalar, or SPD n×n) [1/(m²·s) for position tasks]; the paper's
+            15 cm⁻²s⁻¹ is 1.5e5 in SI.
+        modified: Use the modified law (47) u = Θ Θᵀ Kᵀ v (default, the paper's proposal);
+            ``False`` commands u = Θ v.
+        law: Update law, ``"composite"`` (34), ``"right"`` (29) or ``"left"`` (32).
+        integrator: ``"exact"`` or ``"euler"`` (refuses unstable steps).
+        theta0: Initial Θ (n×m), default zeros.
+        **kwargs: Task, λ, posture and limit options of :class:`Controller`.
+    """
+
+    name: ClassVar[str] = "filtered"
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float = 1e-3,
+        *,
+        gamma: float | np.ndarray = 1.5e5,
+        modified: bool = True,
+        law: str = "composite",
+        integrator: str = "exact",
+        theta0: np.ndarray | None = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(robot, dt, **kwargs)
+        self.modified = bool(modified)
+        self.estimator = FilteredInverse(self.m, self.n, gamma, law=law, integrator=integrator,
+                                         theta0=theta0)
+
+    @property
+    def theta(self) -> np.ndarray:
+        """Current estimate Θ of K⁺ (n×m), read-only."""
+        return self.estimator.theta
+
+    def _reset_state(self) -> None:
+        self.estimator.reset()
+
+    def _command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        theta = self.estimator.update(K, self.dt)
+        s = self.estimator.singular_values
+        self.manipulability = float(np.prod(s)) if self.m <= self.n else 0.0
+        if self.modified:
+            u = theta @ (theta.T @ (K.T @ v))  # Eq. (47): Θ_M v = Θ Θᵀ Kᵀ v
+        else:
+            u = theta @ v
+        return u, theta

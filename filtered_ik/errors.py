@@ -1,0 +1,61 @@
+"""Exceptions raised by filtered-ik.
+
+Every error the package raises on bad input derives from :class:`FilteredIKError`, so a caller
+can catch one type. Each message says what was wrong and what would be right.
+"""
+
+from __future__ import annotations
+
+
+class FilteredIKError(Exception):
+    """Base class of every error raised by filtered-ik."""
+
+
+class InvalidParameterError(FilteredIKError, ValueError):
+    """A gain, period, duration or option is out of its valid range or of the wrong kind."""
+
+
+class ShapeError(FilteredIKError, ValueError):
+    """An array has the wrong shape for what it is used with."""
+
+
+class NonFiniteError(FilteredIKError, ValueError):
+    """An input or an intermediate value contains NaN or infinity."""
+
+
+class UnstableStepError(FilteredIKError):
+    """An explicit integrator was asked for a step it cannot take stably."""
+
+
+class RobotModelError(FilteredIKError):
+    """A robot description cannot be loaded or used (missing/malformed URDF, no serial chain)."""
+
+
+class UnknownRobotError(RobotModelError, KeyError):
+    """A robot name is neither bundled nor a path to a URDF file."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class UnknownFrameError(RobotModelError, KeyError):
+    """A frame (tip) name does not exist in the model."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+class JointLimitError(FilteredIKError, ValueError):
+    """A joint configuration lies outside the joint limits."""
+
+
+class TrajectoryError(FilteredIKError, ValueError):
+    """A trajectory is ill-defined (bad waypoint file, non-monotonic times, non-finite values)."""
+
+
+class SingularJacobianError(FilteredIKError):
+    """An undamped inverse was asked of an (exactly) singular Jacobian."""
+
+
+class OutputError(FilteredIKError, OSError):
+    """An output file cannot be written."""

@@ -1,0 +1,232 @@
+"""The filtered inverse: a gradient-flow estimate Θ of the (pseudo)inverse of a matrix signal K(t).
+
+For K ∈ R^{m×n} the estimate Θ ∈ R^{n×m} follows one of the paper's laws, with
+S_r = KΘ − I_m (26) and S_ℓ = ΘK − I_n (27):
+
+* ``right``     Θ̇ = −Γ Kᵀ S_r                (29)
+* ``left``      Θ̇ = −Γ S_ℓ Kᵀ                (32)
+* ``composite`` Θ̇ = −Γ (S_ℓ Kᵀ + Kᵀ S_r)     (34), the paper's proposal (default)
+
+:meth:`FilteredInverse.update` advances Θ over one step of length dt with K held constant.
+
+**Exact integrator** (default). For frozen K and scalar Γ the law is linear in Θ and decouples
+in the SVD basis K = U Σ Vᵀ: with Ψ = Vᵀ Θ U (36) each entry obeys
+ψ̇_ij = −a_ij ψ_ij + b_ij with a_ij = Γ(σ_i*² + σ_j*²) for the composite law (Eqs. 43, 45),
+Γσ_i*² for the right law and Γσ_j*² for the left law, and b_ii = cΓσ_i (c = 2 composite, else 1).
+The zero-order-hold solution is written as an increment
+
+    Δψ_ij = expm1(−a_ij dt) ψ_ij + b_ij dt φ₁(−a_ij dt),   φ₁(x) = (eˣ − 1)/x,
+
+so that no 1/σ appears (each mode stays well conditioned as σ → 0), modes with σ = 0 get an
+increment of exactly zero (property P1), and the step is stable for any dt (|e^{−a dt}| ≤ 1).
+An SPD matrix Γ (n×n) is handled exactly too, through the symmetric form of the vectorised
+law (see :func:`_matrix_gain_operator`).
+
+**Forward Euler** (``integrator="euler"``) takes Θ += dt Θ̇ and refuses a step with
+dt·λ_max ≥ 2 (λ_max the fastest rate of the law at this K), which would diverge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InvalidParameterError, NonFiniteError, ShapeError, UnstableStepError
+from .validation import as_finite_matrix, choice, positive
+
+LAWS: tuple[str, ...] = ("composite", "right", "left")
+INTEGRATORS: tuple[str, ...] = ("exact", "euler")
+
+
+def phi1(x: np.ndarray) -> np.ndarray:
+    """φ₁(x) = (eˣ − 1)/x elementwise, with φ₁(0) = 1; accurate for |x| ≪ 1."""
+    out = np.ones_like(x)
+    nz = x != 0.0
+    out[nz] = np.expm1(x[nz]) / x[nz]
+    return out
+
+
+class FilteredInverse:
+    """Estimator Θ ≈ K⁺ of a matrix signal K(t) ∈ R^{m×n} (Eqs. 26–34).
+
+    Args:
+        m: Rows of K.
+        n: Columns of K.
+        gamma: Adaptation gain Γ: a positive scalar, or an SPD n×n matrix [1/(units of K)²·s].
+            The paper's 15 cm⁻² s⁻¹ is 1.5e5 in SI for a position Jacobian in metres.
+        law: ``"composite"`` (34, default), ``"right"`` (29) or ``"left"`` (32).
+        integrator: ``"exact"`` (zero-order hold, default) or ``"euler"``.
+        theta0: Initial estimate Θ(0) (n×m); default zeros.
+    """
+
+    def __init__(
+        self,
+        m: int,
+        n: int,
+        gamma: float | np.ndarray = 1.5e5,
+        *,
+        law: str = "composite",
+        integrator: str = "exact",
+        theta0: np.ndarray | None = None,
+    ) -> None:
+        if not (isinstance(m, (int, np.integer)) and isinstance(n, (int, np.integer))
+                and m >= 1 and n >= 1):
+            raise ShapeError(f"K must be at least 1×1, got m={m!r}, n={n!r}")
+        self.m, self.n = int(m), int(n)
+        self.law = choice(law, LAWS, "law")
+        self.integrator = choice(integrator, INTEGRATORS, "integrator")
+        self._coupling = 2.0 if self.law == "composite" else 1.0
+        self._set_gain(gamma)
+        self._theta0 = (np.zeros((self.n, self.m)) if theta0 is None
+                        else as_finite_matrix(theta0, (self.n, self.m), "theta0").copy())
+        self._theta = self._theta0.copy()
+        self._sn = np.zeros(self.n)
+        self._sm = np.zeros(self.m)
+        self._r = min(self.m, self.n)
+        self._diag = np.arange(self._r)
+        self.singular_values = np.zeros(self._r)
+        """Singular values of the last K given to :meth:`update` (descending) [units of K]."""
+
+    # -- gain --------------------------------------------------------------------------------
+    def _set_gain(self, gamma: float | np.ndarray) -> None:
+        g = np.asarray(gamma, dtype=float)
+        if g.ndim == 0:
+            self.gamma_scalar: float | None = positive(float(g), "gamma (Γ)")
+            self.gamma = self.gamma_scalar
+            self._gsqrt = None
+            return
+        if g.shape != (self.n, self.n):
+            raise ShapeError(
+                f"matrix gamma (Γ) must be {self.n}×{self.n} (it multiplies Θ̇ ∈ R^{self.n}×"
+                f"{self.m} from the left), got shape {g.shape}"
+            )
+        if not np.all(np.isfinite(g)) or not np.allclose(g, g.T, rtol=1e-12, atol=0.0):
+            raise InvalidParameterError("matrix gamma (Γ) must be finite and symmetric")
+        w, Q = np.linalg.eigh(g)
+        if w.min() <= 0.0:
+            raise InvalidParameterError(
+                f"matrix gamma (Γ) must be positive definite; its smallest eigenvalue is {w.min():.3g}"
+            )
+        self.gamma_scalar = None
+        self.gamma = g.copy()
+        self._gsqrt = (Q * np.sqrt(w)) @ Q.T
+
+    # -- state -------------------------------------------------------------------------------
+    @property
+    def theta(self) -> np.ndarray:
+        """Current estimate Θ (n×m), read-only view."""
+        v = self._theta.view()
+        v.flags.writeable = False
+        return v
+
+    def reset(self, theta0: np.ndarray | None = None) -> None:
+        """Set Θ back to its initial value (or to ``theta0``, n×m)."""
+        if theta0 is not None:
+            self._theta0 = as_finite_matrix(theta0, (self.n, self.m), "theta0").copy()
+        self._theta[...] = self._theta0
+
+    def derivative(self, K: np.ndarray) -> np.ndarray:
+        """Θ̇ of the chosen law at the current Θ and this K (Eqs. 29, 32, 34)."""
+        theta = self._theta
+        out = np.zeros_like(theta)
+        if self.law in ("composite", "right"):
+            out += K.T @ (K @ theta - np.eye(self.m))
+        if self.law in ("composite", "left"):
+            out += (theta @ K - np.eye(self.n)) @ K.T
+        if self.gamma_scalar is not None:
+            return -self.gamma_scalar * out
+        return -(self.gamma @ out)
+
+    # -- update ------------------------------------------------------------------------------
+    def update(self, K: np.ndarray, dt: float) -> np.ndarray:
+        """Advance Θ over one step of length ``dt`` [s] with ``K`` (m×n) held constant.
+
+        Returns the updated Θ (the estimator's own buffer, read-only view).
+        """
+        if K.shape != (self.m, self.n):
+            raise ShapeError(f"K must have shape ({self.m}, {self.n}), got {K.shape}")
+        if not np.isfinite(K).all():
+            raise NonFiniteError("K must be finite (no NaN or inf)")
+        if not (dt > 0.0 and np.isfinite(dt)):
+            raise InvalidParameterError(f"dt must be finite and > 0 [s], got {dt!r}")
+        if self.integrator == "euler":
+            self._euler(K, dt)
+        elif self.gamma_scalar is not None:
+            self._exact_scalar(K, dt)
+        else:
+            self._exact_matrix(K, dt)
+        return self.theta
+
+    def _exact_scalar(self, K: np.ndarray, dt: float) -> None:
+        U, s, Vt = np.linalg.svd(K)
+        self.singular_values = s
+        r = self._r
+        sn, sm = self._sn, self._sm
+        sn[:r] = s
+        sm[:r] = s
+        h = self.gamma_scalar * dt  # type: ignore[operator]
+        sn2 = sn * sn
+        sm2 = sm * sm
+        if self.law == "composite":
+            x = np.add.outer(sn2, sm2)
+        elif self.law == "right":
+            x = np.repeat(sn2[:, None], self.m, axis=1)
+        else:
+            x = np.repeat(sm2[None, :], self.n, axis=0)
+        x *= -h
+        E = np.expm1(x, out=x)  # e^{-a dt} - 1, in place
+        dpsi = Vt @ self._theta @ U
+        dpsi *= E
+        # Forcing of the diagonal modes: b dt φ₁(−a dt) = −expm1(−a dt)/σ, because a = cΓσ² and
+        # b = cΓσ for every law. Exactly 0 for σ = 0 (P1); no cancellation for small σ.
+        d = self._diag
+        dpsi[d, d] -= E[d, d] / np.where(s > 0.0, s, 1.0)
+        self._theta += Vt.T @ dpsi @ U.T
+
+    def _exact_matrix(self, K: np.ndarray, dt: float) -> None:
+        self.singular_values = np.linalg.svd(K, compute_uv=False)
+        H, f = _matrix_gain_operator(K, self._gsqrt, self.law)  # type: ignore[arg-type]
+        d, Q = np.linalg.eigh(H)
+        d = np.maximum(d, 0.0)  # H is PSD; clip roundoff
+        x = -dt * d
+        G = self._gsqrt
+        phi = np.linalg.solve(G, self._theta).reshape(-1, order="F")  # type: ignore[arg-type]
+        dvec = Q @ (np.expm1(x) * (Q.T @ phi) + dt * phi1(x) * (Q.T @ f))
+        self._theta += G @ dvec.reshape(self.n, self.m, order="F")  # type: ignore[operator]
+
+    def stability_rate(self, K: np.ndarray) -> float:
+        """λ_max: the fastest decay rate [1/s] of the law at this K (Euler needs dt·λ_max < 2)."""
+        if self.gamma_scalar is not None:
+            smax = float(np.linalg.norm(K, 2)) if K.size else 0.0
+            return self._coupling * self.gamma_scalar * smax**2
+        H, _ = _matrix_gain_operator(K, self._gsqrt, self.law)  # type: ignore[arg-type]
+        return float(np.linalg.eigvalsh(H)[-1])
+
+    def _euler(self, K: np.ndarray, dt: float) -> None:
+        rate = self.stability_rate(K)
+        if dt * rate >= 2.0:
+            raise UnstableStepError(
+                f"forward Euler is unstable for this step: dt·λ_max = {dt * rate:.3g} ≥ 2 "
+                f"(dt = {dt:.3g} s, λ_max = {rate:.3g} 1/s, the fastest mode of the {self.law} "
+                f"law at this K). Use dt < {2.0 / rate:.3g} s, sub-steps, or integrator='exact'."
+            )
+        self.singular_values = np.linalg.svd(K, compute_uv=False)
+        self._theta += dt * self.derivative(K)
+
+
+def _matrix_gain_operator(K: np.ndarray, gsqrt: np.ndarray, law: str
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """Symmetric form of the law for an SPD gain Γ = G² (G = Γ^{1/2}).
+
+    With Θ = G Φ the law becomes vec(Φ̇) = −H vec(Φ) + f with (column-major vec)
+    H = KKᵀ ⊗ Γ (left part) + I_m ⊗ G KᵀK G (right part), f = c vec(G Kᵀ) — H is symmetric
+    positive semi-definite, so eigh gives its exact exponential.
+    """
+    m, n = K.shape
+    GK = gsqrt @ K.T  # n×m
+    H = np.zeros((n * m, n * m))
+    if law in ("composite", "left"):
+        H += np.kron(K @ K.T, gsqrt @ gsqrt)
+    if law in ("composite", "right"):
+        H += np.kron(np.eye(m), GK @ GK.T)
+    c = 2.0 if law == "composite" else 1.0
+    return H, c * GK.reshape(-1, order="F")

@@ -1,0 +1,335 @@
+"""A fixed-base serial arm on Pinocchio: the controlled chain from the root to a tip frame.
+
+Only the joints on the chain from the root to the tip are controlled; every other joint
+(gripper fingers, a second branch) is locked at its neutral value in a reduced Pinocchio model.
+Configurations ``q`` are joint coordinates, one per controlled joint [rad or m]; continuous
+joints are represented by their angle [rad] (Pinocchio's internal cos/sin pair is hidden).
+
+The robot holds no control state: its only mutable member is a Pinocchio ``Data`` scratch
+workspace used by the convenience methods :meth:`Robot.fk`, :meth:`Robot.jacobian` and
+:meth:`Robot.manipulability`. Controllers create their own ``Data`` with
+:meth:`Robot.create_data`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import JointLimitError, RobotModelError, ShapeError, UnknownFrameError
+from .validation import as_finite_vector
+
+_CONTINUOUS_SHORTNAMES = ("JointModelRUBX", "JointModelRUBY", "JointModelRUBZ",
+                          "JointModelRevoluteUnboundedUnaligned")
+
+
+def _load_urdf_model(path: Path, package_dirs: Sequence[str]) -> pin.Model:
+    if not path.is_file():
+        raise RobotModelError(
+            f"URDF file not found: '{path}'. Give the path of an existing .urdf file or a "
+            "bundled robot name (see `filtered-ik robots`)."
+        )
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RobotModelError(f"cannot read URDF '{path}': {exc}") from exc
+    if "<robot" not in text:
+        raise RobotModelError(
+            f"'{path}' is not a URDF: it has no <robot> element. Give a URDF (XML) file."
+        )
+    try:
+        # Checked for well-formed XML first: Pinocchio's parser error messages are terse.
+        import xml.etree.ElementTree as ET
+
+        ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise RobotModelError(f"malformed URDF '{path}': {exc}. Fix the XML.") from exc
+    try:
+        return pin.buildModelFromUrdf(str(path))
+    except (ValueError, RuntimeError) as exc:
+        first_line = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RobotModelError(f"Pinocchio cannot build a model from '{path}': {first_line}") from exc
+
+
+def _leaf_links(model: pin.Model) -> list[str]:
+    """Names of the links (BODY frames) that no other frame hangs from."""
+    parents = {f.parentFrame for i, f in enumerate(model.frames) if i > 0}
+    return [
+        f.name
+        for i, f in enumerate(model.frames)
+        if f.type == pin.FrameType.BODY and i not in parents
+    ]
+
+
+def _body_frames(model: pin.Model) -> list[str]:
+    return [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+
+
+def _frame_id(model: pin.Model, name: str) -> int:
+    if not model.existFrame(name):
+        raise UnknownFrameError(
+            f"unknown tip frame '{name}'. Valid frames: {', '.join(_body_frames(model))}"
+        )
+    return int(model.getFrameId(name))
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    """One controlled joint.
+
+    Attributes:
+        name: Joint name in the URDF.
+        kind: ``"revolute"``, ``"continuous"`` or ``"prismatic"``.
+        lower: Lower position limit [rad or m] (``-inf`` for continuous joints).
+        upper: Upper position limit [rad or m] (``+inf`` for continuous joints).
+        velocity: Velocity limit [rad/s or m/s] (``inf`` when the URDF gives none).
+    """
+
+    name: str
+    kind: str
+    lower: float
+    upper: float
+    velocity: float
+
+
+@dataclass
+class Robot:
+    """A serial chain from the model root to ``tip``, on a reduced Pinocchio model.
+
+    Build it with :func:`filtered_ik.load_robot` rather than directly.
+
+    Attributes:
+        name: Bundled name or URDF file stem.
+        urdf_path: The URDF the model came from.
+        package_dirs: Folders that ``package://`` URIs resolve against.
+        model: Reduced Pinocchio model (controlled joints only).
+        tip: Name of the controlled frame.
+        joints: The controlled joints, root to tip.
+        locked_joints: Joints of the URDF that are held fixed (not on the chain).
+        default_q0: A configuration inside the limits, away from singularities [rad or m].
+    """
+
+    name: str
+    urdf_path: Path
+    package_dirs: tuple[str, ...]
+    model: pin.Model
+    tip: str
+    joints: tuple[JointInfo, ...]
+    locked_joints: tuple[str, ...]
+    default_q0: np.ndarray
+    full_model_lock_ids: tuple[int, ...] = ()
+    full_model_reference: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self) -> None:
+        self.tip_frame_id = _frame_id(self.model, self.tip)
+        self.lower = np.array([j.lower for j in self.joints])
+        self.upper = np.array([j.upper for j in self.joints])
+        self.velocity_limit = np.array([j.velocity for j in self.joints])
+        self.continuous = np.array([j.kind == "continuous" for j in self.joints])
+        self._idx_q = np.array([self.model.joints[i].idx_q for i in range(1, self.model.njoints)])
+        self._identity_q = self.model.nq == self.model.nv
+        self._qpin = pin.neutral(self.model)
+        self._data = self.model.createData()
+
+    # -- structure ---------------------------------------------------------------------------
+    @property
+    def dof(self) -> int:
+        """Number of controlled joints n."""
+        return len(self.joints)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints)
+
+    def create_data(self) -> pin.Data:
+        """A fresh Pinocchio workspace for this model (one per controller)."""
+        return self.model.createData()
+
+    # -- configurations ----------------------------------------------------------------------
+    def check_configuration(self, q: object, *, what: str = "q", check_limits: bool = True
+                            ) -> np.ndarray:
+        """Validate ``q`` [rad or m]: length n, finite and (optionally) inside the limits."""
+        qa = as_finite_vector(q, self.dof, what)
+        if check_limits:
+            tol = 1e-9
+            bad = np.flatnonzero((qa < self.lower - tol) | (qa > self.upper + tol))
+            if bad.size:
+                parts = [
+                    f"{self.joints[i].name} = {qa[i]:.6g} not in "
+                    f"[{self.lower[i]:.6g}, {self.upper[i]:.6g}]"
+                    for i in bad
+                ]
+                raise JointLimitError(
+                    f"{what} is outside the joint limits: {'; '.join(parts)}. "
+                    f"Pick values inside the limits (e.g. the default q0 "
+                    f"{np.array2string(self.default_q0, precision=3, separator=',')})."
+                )
+        return qa
+
+    def to_pinocchio(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Pinocchio configuration vector for joint coordinates ``q`` (cos/sin for continuous)."""
+        if self._identity_q:
+            return q
+        qp = self._qpin if out is None else out
+        for k, iq in enumerate(self._idx_q):
+            if self.continuous[k]:
+                qp[iq] = np.cos(q[k])
+                qp[iq + 1] = np.sin(q[k])
+            else:
+                qp[iq] = q[k]
+        return qp
+
+    # -- kinematics (Pinocchio) ----------------------------------------------------------------
+    def frame_jacobian(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
+        """Tip Jacobian (6×n, LOCAL_WORLD_ALIGNED: [linear; angular] in world axes) at ``q``.
+
+        Also updates ``data.oMf[tip_frame_id]`` (the tip pose) in the same forward pass.
+        """
+        return pin.computeFrameJacobian(
+            self.model, data, self.to_pinocchio(q), self.tip_frame_id,
+            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
+        )
+
+    def fk(self, q: object) -> np.ndarray:
+        """Tip position p = h(q) in the world frame [m] (Eq. 1)."""
+        qa = self.check_configuration(q, check_limits=False)
+        pin.framesForwardKinematics(self.model, self._data, self.to_pinocchio(qa))
+        return self._data.oMf[self.tip_frame_id].translation.copy()
+
+    def pose(self, q: object) -> pin.SE3:
+        """Tip pose in the world frame (position [m], rotation)."""
+        qa = self.check_configuration(q, check_limits=False)
+        pin.framesForwardKinematics(self.model, self._data, self.to_pinocchio(qa))
+        return pin.SE3(self._data.oMf[self.tip_frame_id])
+
+    def jacobian(self, q: object, task: str = "position") -> np.ndarray:
+        """Tip Jacobian at ``q``: 3×n position rows (Eq. 2) or 6×n for ``task="pose"``.
+
+        World-aligned: linear rows give ṗ [m/s], angular rows ω [rad/s], both in world axes.
+        """
+        from .tasks import task_dimension
+
+        m = task_dimension(task)
+        qa = self.check_configuration(q, check_limits=False)
+        return self.frame_jacobian(self._data, qa)[:m].copy()
+
+    def manipulability(self, q: object, task: str = "position") -> float:
+        """w = sqrt(det(J Jᵀ)) of the task Jacobian (Eq. 11) [m³ for the position task]."""
+        return manipulability_of(self.jacobian(q, task))
+
+    def describe(self) -> str:
+        kinds = {j.kind for j in self.joints}
+        return f"{self.name}: {self.dof} DoF ({', '.join(sorted(kinds))}), tip '{self.tip}'"
+
+
+def manipulability_of(J: np.ndarray) -> float:
+    """w = sqrt(det(J Jᵀ)) [SI], 0 when J has more rows than columns."""
+    m, n = J.shape
+    if m > n:
+        return 0.0
+    return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+
+
+def _joint_kind(joint: pin.JointModel) -> str:
+    short = joint.shortname()
+    if short in _CONTINUOUS_SHORTNAMES:
+        return "continuous"
+    if "Prismatic" in short or short.startswith("JointModelP"):
+        return "prismatic"
+    return "revolute"
+
+
+def build_robot(
+    urdf_path: str | Path,
+    *,
+    tip: str | None = None,
+    name: str | None = None,
+    package_dirs: Sequence[str] = (),
+    default_q0: Sequence[float] | None = None,
+) -> Robot:
+    """Load a fixed-base serial arm from a URDF file and reduce it to the root→tip chain.
+
+    Args:
+        urdf_path: Path of the URDF file.
+        tip: Controlled frame; default the single leaf link of the URDF.
+        name: Display name; default the file stem.
+        package_dirs: Folders for ``package://`` URIs (used when drawing meshes).
+        default_q0: Default start configuration [rad or m]; default mid-range of the limits.
+    """
+    path = Path(urdf_path).expanduser()
+    full = _load_urdf_model(path, package_dirs)
+    if tip is None:
+        leaves = _leaf_links(full)
+        if len(leaves) != 1:
+            raise UnknownFrameError(
+                f"'{path.name}' has {len(leaves)} leaf links ({', '.join(leaves) or 'none'}); "
+                "choose the tip with tip=... (CLI: --tip). Candidate frames: "
+                f"{', '.join(_body_frames(full))}"
+            )
+        tip = leaves[0]
+    tip_id = _frame_id(full, tip)
+
+    chain: list[int] = []
+    j = full.frames[tip_id].parentJoint
+    while j > 0:
+        chain.append(j)
+        j = full.parents[j]
+    chain.reverse()
+    if not chain:
+        raise RobotModelError(
+            f"no moving joint between the root of '{path.name}' and tip '{tip}': nothing to "
+            "control. Choose a tip further down the chain: "
+            f"{', '.join(_body_frames(full))}"
+        )
+    for jid in chain:
+        jm = full.joints[jid]
+        if jm.nv != 1:
+            raise RobotModelError(
+                f"joint '{full.names[jid]}' ({jm.shortname()}) has {jm.nv} DoF: only fixed-base "
+                "serial arms with 1-DoF joints (revolute, continuous, prismatic) are supported; "
+                "a floating base or spherical/planar joint is not."
+            )
+    locked = [jid for jid in range(1, full.njoints) if jid not in chain]
+    reference = pin.neutral(full)
+    model = pin.buildReducedModel(full, locked, reference) if locked else full
+
+    infos = []
+    for jid in range(1, model.njoints):
+        jm = model.joints[jid]
+        kind = _joint_kind(jm)
+        if kind == "continuous":
+            lo, hi = -np.inf, np.inf
+        else:
+            lo = float(model.lowerPositionLimit[jm.idx_q])
+            hi = float(model.upperPositionLimit[jm.idx_q])
+            if not lo < hi:  # URDF without usable limits
+                lo, hi = -np.inf, np.inf
+        vel = float(model.velocityLimit[jm.idx_v])
+        infos.append(JointInfo(model.names[jid], kind, lo, hi, vel if vel > 0 else np.inf))
+
+    lower = np.array([i.lower for i in infos])
+    upper = np.array([i.upper for i in infos])
+    if default_q0 is None:
+        # Zero where it is inside the limits, else mid-range.
+        zero_ok = (lower <= 0.0) & (upper >= 0.0)
+        q0 = np.where(zero_ok, 0.0, 0.5 * (lower + upper))
+    else:
+        q0 = np.asarray(default_q0, dtype=float)
+        if q0.shape != (len(infos),):
+            raise ShapeError(f"default_q0 has {q0.size} values, the chain has {len(infos)} joints")
+    return Robot(
+        name=name or path.stem,
+        urdf_path=path.resolve(),
+        package_dirs=tuple(str(p) for p in package_dirs),
+        model=model,
+        tip=tip,
+        joints=tuple(infos),
+        locked_joints=tuple(full.names[j] for j in locked),
+        default_q0=q0,
+        full_model_lock_ids=tuple(locked),
+        full_model_reference=reference,
+    )
