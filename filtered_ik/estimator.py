@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InvalidParameterError, NonFiniteError, ShapeError, UnstableStepError
+from .linalg import singular_values, svd_full
 from .validation import as_finite_matrix, choice, positive
 
 LAWS: tuple[str, ...] = ("composite", "right", "left")
@@ -82,7 +83,7 @@ class FilteredInverse:
         self._sn = np.zeros(self.n)
         self._sm = np.zeros(self.m)
         self._r = min(self.m, self.n)
-        self._diag = np.arange(self._r)
+        self._x = np.zeros((self.n, self.m))
         self.singular_values = np.zeros(self._r)
         """Singular values of the last K given to :meth:`update` (descending) [units of K]."""
 
@@ -157,33 +158,35 @@ class FilteredInverse:
         return self.theta
 
     def _exact_scalar(self, K: np.ndarray, dt: float) -> None:
-        U, s, Vt = np.linalg.svd(K)
+        U, s, V = svd_full(K)
         self.singular_values = s
         r = self._r
         sn, sm = self._sn, self._sm
         sn[:r] = s
         sm[:r] = s
         h = self.gamma_scalar * dt  # type: ignore[operator]
-        sn2 = sn * sn
-        sm2 = sm * sm
+        sn *= sn
+        sm *= sm
+        x = self._x
         if self.law == "composite":
-            x = np.add.outer(sn2, sm2)
+            np.add(sn[:, None], sm[None, :], out=x)
         elif self.law == "right":
-            x = np.repeat(sn2[:, None], self.m, axis=1)
+            x[...] = sn[:, None]
         else:
-            x = np.repeat(sm2[None, :], self.n, axis=0)
+            x[...] = sm[None, :]
         x *= -h
-        E = np.expm1(x, out=x)  # e^{-a dt} - 1, in place
-        dpsi = Vt @ self._theta @ U
+        E = np.expm1(x, out=x)  # e^{-a dt} − 1 per mode of Ψ = Vᵀ Θ U (36)
+        dpsi = V.T @ self._theta @ U
         dpsi *= E
-        # Forcing of the diagonal modes: b dt φ₁(−a dt) = −expm1(−a dt)/σ, because a = cΓσ² and
-        # b = cΓσ for every law. Exactly 0 for σ = 0 (P1); no cancellation for small σ.
-        d = self._diag
-        dpsi[d, d] -= E[d, d] / np.where(s > 0.0, s, 1.0)
-        self._theta += Vt.T @ dpsi @ U.T
+        # Forcing of the diagonal modes: b dt φ₁(−a dt) = −expm1(−a dt)/σ, since a = cΓσ² and
+        # b = cΓσ for every law (43). Exactly 0 for σ = 0 (P1: E = 0 there, and the max()
+        # only avoids 0/0); no 1/σ cancellation for small σ.
+        stride = self.m + 1
+        dpsi.reshape(-1)[::stride][:r] -= E.reshape(-1)[::stride][:r] / np.maximum(s, 1e-300)
+        self._theta += V @ dpsi @ U.T
 
     def _exact_matrix(self, K: np.ndarray, dt: float) -> None:
-        self.singular_values = np.linalg.svd(K, compute_uv=False)
+        self.singular_values = singular_values(K)
         H, f = _matrix_gain_operator(K, self._gsqrt, self.law)  # type: ignore[arg-type]
         d, Q = np.linalg.eigh(H)
         d = np.maximum(d, 0.0)  # H is PSD; clip roundoff
@@ -209,7 +212,7 @@ class FilteredInverse:
                 f"(dt = {dt:.3g} s, λ_max = {rate:.3g} 1/s, the fastest mode of the {self.law} "
                 f"law at this K). Use dt < {2.0 / rate:.3g} s, sub-steps, or integrator='exact'."
             )
-        self.singular_values = np.linalg.svd(K, compute_uv=False)
+        self.singular_values = singular_values(K)
         self._theta += dt * self.derivative(K)
 
 

@@ -12,6 +12,7 @@ For pose tasks, trajectories without their own orientation hold the tip's orient
 
 from __future__ import annotations
 
+import itertools
 import math
 from argparse import Namespace
 from dataclasses import dataclass
@@ -84,7 +85,7 @@ def _stretch(robot: Robot, q0: np.ndarray) -> SingularScenario:
     tip = data.oMf[robot.tip_frame_id].translation.copy()
     shoulder = origins[1] if len(origins) > 1 else origins[0]
     chain = [*origins[1:], tip]
-    reach = sum(float(np.linalg.norm(b - a)) for a, b in zip(chain[:-1], chain[1:], strict=True))
+    reach = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(chain))
     d = tip - shoulder
     d[2] = 0.0
     d = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-6 else np.array([1.0, 0.0, 0.0])

@@ -207,7 +207,7 @@ def simulate(
         duration = trajectory.duration
     duration = positive(duration, "duration", "s")
     dt = controller.dt
-    steps = int(round(duration / dt)) + 1
+    steps = round(duration / dt) + 1
     if steps > 50_000_000:
         raise InvalidParameterError(
             f"duration/dt = {steps} steps is too many to log; use a larger dt or shorter run"
@@ -240,7 +240,7 @@ def simulate(
         p_des=P, error=np.empty(steps), rot_error=np.zeros(steps),
         manipulability=np.empty(steps), position_limited=np.zeros(steps, dtype=bool),
         velocity_limited=np.zeros(steps, dtype=bool),
-        meta={"robot": robot.name, "tip": robot.tip, "controller": controller.name,
+        meta={"robot": robot.name, "tip": robot.tip, "urdf": str(robot.urdf_path), "controller": controller.name,
               "task": controller.task, "trajectory": getattr(trajectory, "label",
                                                              type(trajectory).__name__),
               "dt": dt, "duration": duration, "joint_names": list(robot.joint_names),

@@ -144,7 +144,7 @@ class Controller(ABC):
                 z[self.robot.continuous] = _wrap(z[self.robot.continuous])
             z *= self.posture_gain
             u += z - inverse @ (K @ z)  # Eq. (9): (I − X K) q̇₀
-        if not np.isfinite(u).all():
+        if not math.isfinite(float(u @ u)):  # NaN/inf anywhere (or |u| > 1e154)
             raise NonFiniteError(
                 f"{self.name} produced a non-finite command at q = {q.tolist()}"
             )

@@ -6,6 +6,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..linalg import svd_thin
 from ..robot import Robot
 from ..validation import positive
 from .base import Controller
@@ -39,14 +40,12 @@ class DLSController(Controller):
         self.alpha0 = positive(alpha0, "alpha0 (α₀)", "m²")
         self.w0 = positive(w0, "w0 (w₀)", "m³")
         self.damping = 0.0
-        self._eye = np.eye(self.m)
 
     def _command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        A = K @ K.T
-        w = float(np.sqrt(max(np.linalg.det(A), 0.0))) if self.m <= self.n else 0.0
+        U, s, V = svd_thin(K)
+        w = float(np.prod(s)) if self.m <= self.n else 0.0  # sqrt(det(J Jᵀ)) = Π σ_i
         self.manipulability = w
-        self.damping = damping(w, self.alpha0, self.w0)
-        if self.damping > 0.0:
-            A += self.damping * self._eye
-        inverse = np.linalg.solve(A, K).T  # J* = Jᵀ (J Jᵀ + αI)⁻¹ (A is symmetric)
+        self.damping = alpha = damping(w, self.alpha0, self.w0)
+        # J* = Jᵀ (J Jᵀ + αI)⁻¹ = V diag(σ/(σ² + α)) Uᵀ (10); α > 0 whenever some σ = 0
+        inverse = (V * (s / (s * s + alpha))) @ U.T
         return inverse @ v, inverse

@@ -6,6 +6,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..linalg import svd_thin
 from ..robot import Robot
 from ..validation import positive
 from .base import Controller
@@ -34,11 +35,11 @@ class PseudoInverseController(Controller):
         self.rcond = positive(rcond, "rcond")
 
     def _command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        U, s, Vt = np.linalg.svd(K, full_matrices=False)
+        U, s, V = svd_thin(K)
         self.manipulability = float(np.prod(s)) if self.m <= self.n else 0.0
         cutoff = self.rcond * (s[0] if s.size else 0.0)
         inv_s = np.zeros_like(s)
         keep = s > cutoff
         inv_s[keep] = 1.0 / s[keep]
-        inverse = (Vt.T * inv_s) @ U.T
+        inverse = (V * inv_s) @ U.T
         return inverse @ v, inverse

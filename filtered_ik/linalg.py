@@ -1,0 +1,30 @@
+"""Small dense decompositions through eigenpy (Eigen, which Pinocchio is built on).
+
+numpy's ``linalg`` wrappers cost ~10 µs per call on 3×3 to 7×7 matrices, mostly overhead;
+Eigen's BDCSVD through eigenpy costs ~3 µs. Results are the same to rounding.
+"""
+
+from __future__ import annotations
+
+import eigenpy
+import numpy as np
+
+_FULL_UV = 0x04 | 0x10  # Eigen::ComputeFullU | Eigen::ComputeFullV
+_THIN_UV = 0x08 | 0x20  # Eigen::ComputeThinU | Eigen::ComputeThinV
+
+
+def svd_full(K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K = U diag(s) Vᵀ with full U (m×m), s (min(m, n),) descending, full V (n×n)."""
+    d = eigenpy.BDCSVD(K, _FULL_UV)
+    return d.matrixU(), d.singularValues(), d.matrixV()
+
+
+def svd_thin(K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K = U diag(s) Vᵀ with thin U (m×r), s (r,), thin V (n×r), r = min(m, n)."""
+    d = eigenpy.BDCSVD(K, _THIN_UV)
+    return d.matrixU(), d.singularValues(), d.matrixV()
+
+
+def singular_values(K: np.ndarray) -> np.ndarray:
+    """Singular values of K, descending."""
+    return eigenpy.BDCSVD(K, 0).singularValues()
