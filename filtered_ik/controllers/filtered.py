@@ -62,8 +62,6 @@ class FilteredInverseController(Controller):
         theta = self.estimator.update(K, self.dt)
         s = self.estimator.singular_values
         self.manipulability = float(np.prod(s)) if self.m <= self.n else 0.0
-        if self.modified:
-            u = theta @ (theta.T @ (K.T @ v))  # Eq. (47): Θ_M v = Θ Θᵀ Kᵀ v
-        else:
-            u = theta @ v
+        # Eq. (47): Θ_M v = Θ Θᵀ Kᵀ v (modified law), else u = Θ v
+        u = theta @ (theta.T @ (K.T @ v)) if self.modified else theta @ v
         return u, theta
