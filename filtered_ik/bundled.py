@@ -113,10 +113,12 @@ def load_robot(name_or_path: str | Path, tip: str | None = None) -> Robot:
 
 
 def _guess_package_dirs(path: Path) -> tuple[str, ...]:
-    """Folders where ``package://NAME/...`` of a URDF probably resolve: a few parents up."""
+    """Folders where ``package://NAME/...`` of a URDF probably resolve: its parents (a ROS
+    package's ``NAME/urdf/x.urdf`` resolves from two levels up; example-robot-data's from
+    five)."""
     dirs = []
     p = path.resolve().parent
-    for _ in range(4):
+    for _ in range(6):
         dirs.append(str(p))
         p = p.parent
     return tuple(dirs)
