@@ -69,3 +69,59 @@ def test_paper_command_writes_everything(tmp_path):
                 f"trajectory_{k}_dls.csv"} <= names
     table = (out / "summary.md").read_text()
     assert table.count("| filtered inverse |") == 3 and table.count("| DLS |") == 3
+
+
+def test_run_panda_pose_circle_columns(tmp_path):
+    out = tmp_path / "p.csv"
+    r = run_cli("run", "--robot", "panda", "--task", "pose", "--trajectory", "circle",
+                "--radius", "0.1", "--duration", "3", "--controller", "dls", "--csv", str(out))
+    assert r.returncode == 0, r.stderr
+    with open(out) as fh:
+        header = next(csv.reader(fh))
+    for col in ("t", "q7", "dq7", "error", "manipulability", "p_x", "p_y", "p_z", "pd_x",
+                "pd_y", "pd_z", "rot_error", "position_limited", "velocity_limited"):
+        assert col in header
+    assert "final rot. error" in r.stdout
+
+
+def test_run_urdf_with_tip_q0_and_limits(tmp_path):
+    from filtered_ik.bundled import BUNDLED_ARMS, bundled_urdf_path
+
+    urdf = bundled_urdf_path(BUNDLED_ARMS["panda"])
+    r = run_cli("run", "--urdf", str(urdf), "--tip", "panda_link8", "--trajectory", "line",
+                "--duration", "1", "--q0", "0,-0.785,0,-2.356,0,1.571,0.785", "--limits", "on")
+    assert r.returncode == 0, r.stderr
+    assert "panda / filtered / line" in r.stdout
+
+
+def test_out_of_workspace_run_reports_where_tracking_was_lost():
+    r = run_cli("run", "--trajectory", "paper-3", "--duration", "20")
+    assert r.returncode == 0, r.stderr
+    assert "tracking lost" in r.stdout and "6.08" in r.stdout
+
+
+def test_robots_lists_bundled_arms():
+    r = run_cli("robots")
+    assert r.returncode == 0
+    for name, dof in (("zebra_zero", 3), ("panda", 7), ("ur5", 6), ("kinova", 6)):
+        line = next(ln for ln in r.stdout.splitlines() if ln.startswith(name))
+        assert f" {dof} " in line
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--robot", "panda", "--tip", "nope"], "Valid frames:"),
+    (["--robot", "panda", "--q0", "0.1,0.2"], "shape (7,)"),
+    (["--robot", "panda", "--q0", "0,0,0,0,0,0,0"], "panda_joint4 = 0 not in"),
+    (["--q0", "0,nan,0"], "finite"),
+    (["--q0", "a,b,c"], "comma-separated numbers"),
+    (["--task", "wrench"], "Valid: position, pose"),
+    (["--limits", "maybe"], "on or off"),
+    (["--trajectory", "missing.csv"], "not found"),
+    (["--radius", "-1", "--trajectory", "circle"], "radius"),
+    (["--csv", "/nonexistent/dir/x.csv"], "does not exist"),
+])
+def test_any_arm_bad_input(args, needle):
+    r = run_cli("run", "--duration", "0.01", *args)
+    assert r.returncode != 0
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], r.stderr
