@@ -131,7 +131,7 @@ def _two_leaf_urdf(tmp_path):
 
 def test_ambiguous_or_unknown_tip_lists_candidates(tmp_path):
     path = _two_leaf_urdf(tmp_path)
-    with pytest.raises(UnknownFrameError, match="2 leaf links.*Candidate frames: base, a, b"):
+    with pytest.raises(UnknownFrameError, match=r"2 leaf links.*Candidate frames: base, a, b"):
         fi.load_robot(str(path))
     r = fi.load_robot(str(path), tip="b")
     assert r.joint_names == ("jb",) and r.locked_joints == ("ja",)
