@@ -1,9 +1,9 @@
 """Browser viewer (meshcat, through ``pinocchio.visualize.MeshcatVisualizer``).
 
-Draws each run's robot from its URDF visuals in its own colour, the desired path (white
+Draws each run's robot from its URDF visuals in its own colour, the desired path (black
 polyline), each run's tip trace (appearing as the run goes), a marker at the current target
 and, for pose tasks, a frame triad at the target. Several runs of the same robot share one
-scene, overlaid, semi-transparent. Playback is a meshcat animation sub-sampled to ``fps``.
+scene, side by side along world y (left to right in the default view). Playback is a meshcat animation sub-sampled to ``fps``.
 
 * :func:`export_html` writes a self-contained HTML file (no server, no network needed).
 * :func:`play_live` serves the scene on ``host`` (loopback unless asked otherwise).
@@ -31,9 +31,9 @@ from .simulation import SimulationLog
 from .validation import positive
 
 #: RGBA colour per controller (blue, red, green: countable against meshcat's background).
-RUN_COLOURS = {"filtered": (0.15, 0.35, 1.0, 0.75), "dls": (1.0, 0.15, 0.1, 0.75),
-               "pinv": (0.1, 0.85, 0.2, 0.75)}
-_FALLBACK = [(0.9, 0.6, 0.1, 0.75), (0.7, 0.2, 0.9, 0.75), (0.1, 0.8, 0.8, 0.75)]
+RUN_COLOURS = {"filtered": (0.15, 0.35, 1.0, 1.0), "dls": (1.0, 0.15, 0.1, 1.0),
+               "pinv": (0.1, 0.85, 0.2, 1.0)}
+_FALLBACK = [(0.9, 0.6, 0.1, 1.0), (0.7, 0.2, 0.9, 1.0), (0.1, 0.8, 0.8, 1.0)]
 LABELS = {"filtered": "filtered inverse", "dls": "DLS", "pinv": "pseudoinverse"}
 
 
@@ -146,9 +146,32 @@ def _robot_for(log: SimulationLog) -> Any:
     return load_robot(str(urdf), tip=tip)
 
 
-def _visual_model(robot: Any) -> tuple[Any, Any]:
+GEOMETRIES = ("auto", "visual", "collision")
+_VISUAL_MESH_BUDGET = 2_000_000  # bytes of mesh files per robot before "auto" draws collisions
+
+
+def _mesh_bytes(geom_model: Any) -> int:
+    total = 0
+    for g in geom_model.geometryObjects:
+        path = getattr(g, "meshPath", "")
+        if path and os.path.isfile(path):
+            total += os.path.getsize(path)
+    return total
+
+
+def _visual_model(robot: Any, geometry: str = "auto") -> tuple[Any, Any]:
+    """The reduced model and the geometry model to draw.
+
+    ``geometry``: ``"visual"`` (URDF visuals), ``"collision"`` (URDF collision shapes), or
+    ``"auto"``: the visuals unless their mesh files exceed 2 MB (the Panda's are 11 MB of
+    COLLADA, which would make every HTML replay that size per robot and draws without the
+    run's colour), then the collision shapes.
+    """
     import pinocchio as pin
 
+    from .validation import choice
+
+    choice(geometry, GEOMETRIES, "geometry")
     full, collision, visual = pin.buildModelsFromUrdf(str(robot.urdf_path),
                                                       list(robot.package_dirs))
     if robot.full_model_lock_ids:
@@ -157,7 +180,10 @@ def _visual_model(robot: Any) -> tuple[Any, Any]:
             robot.full_model_reference)
     else:
         model = full
-    return model, (collision, visual)
+    if geometry == "collision" or (geometry == "auto" and collision.ngeoms > 0
+                                   and _mesh_bytes(visual) > _VISUAL_MESH_BUDGET):
+        return model, collision
+    return model, visual
 
 
 def frame_indices(log: SimulationLog, fps: float, speed: float) -> np.ndarray:
@@ -168,9 +194,31 @@ def frame_indices(log: SimulationLog, fps: float, speed: float) -> np.ndarray:
     return np.clip(idx, 0, len(log) - 1)
 
 
+def run_offsets(logs: Sequence[SimulationLog], spacing: float | None = None) -> np.ndarray:
+    """World offsets [m] of the runs: side by side along world y, centred on the origin.
+
+    ``spacing`` default: 1.6 × the largest tip distance from the base seen in the logs.
+    """
+    reach = float(np.max(np.linalg.norm(np.vstack([lg.p for lg in logs]), axis=1)))
+    step = 1.6 * max(reach, 0.2) if spacing is None else spacing
+    ys = (np.arange(len(logs)) - 0.5 * (len(logs) - 1)) * step
+    return np.column_stack([np.zeros(len(logs)), ys, np.zeros(len(logs))])
+
+
+def _node(i: int, log: SimulationLog) -> str:
+    return f"run{i}_{log.meta.get('controller', 'run')}"
+
+
 def build_scene(vis: Any, logs: Sequence[SimulationLog], fps: float = 30.0,
-                speed: float = 1.0, trace_chunks: int = 40) -> Any:
-    """Load every run into ``vis`` and return the meshcat ``Animation`` of the replay."""
+                speed: float = 1.0, trace_chunks: int = 40, spacing: float | None = None,
+                geometry: str = "auto") -> Any:
+    """Load every run into ``vis`` and return the meshcat ``Animation`` of the replay.
+
+    Run i sits under node ``run{i}_{controller}``, offset along world y (``spacing`` [m];
+    0 overlays them), with its robot, the desired path (black), its tip trace (its colour,
+    appearing as the run goes), the current target (gold) and, for pose tasks, a triad at the
+    tip. ``fps`` [1/s] is the animation frame rate, ``speed`` the playback speed-up.
+    """
     import meshcat.geometry as g
     import meshcat.transformations as tf
     from meshcat.animation import Animation
@@ -185,61 +233,81 @@ def build_scene(vis: Any, logs: Sequence[SimulationLog], fps: float = 30.0,
     if len(names) > 1:
         raise InvalidParameterError(f"side-by-side runs must share one robot, got {sorted(names)}")
     robot = _robot_for(logs[0])
-    model, (collision, visual) = _visual_model(robot)
+    model, drawn = _visual_model(robot, geometry)
+    pose = any(lg.meta.get("task") == "pose" for lg in logs)
 
     vis.delete()
-    vis["/Background"].set_property("top_color", [0.55, 0.7, 0.9])
-    vis["/Background"].set_property("bottom_color", [0.12, 0.15, 0.3])
-    reach = float(np.max(np.linalg.norm(np.vstack([lg.p for lg in logs]), axis=1))) + 0.2
+    vis["/Background"].set_property("top_color", [0.92, 0.92, 0.92])
+    vis["/Background"].set_property("bottom_color", [0.55, 0.55, 0.58])
+    offsets = run_offsets(logs, spacing)
+    extent = float(np.abs(offsets[:, 1]).max()) + \
+        float(np.max(np.linalg.norm(np.vstack([lg.p for lg in logs]), axis=1))) + 0.2
+    # camera in meshcat's y-up "rotated" frame: in front (+x world), a little above, centred
     vis["/Cameras/default/rotated/<object>"].set_property(
-        "position", [1.1 * reach, 0.75 * reach, 0.95 * reach])
-
-    path = logs[0].p_des[:: max(1, len(logs[0]) // 2000)].T.astype(np.float32)
-    vis["path"].set_object(g.Line(g.PointsGeometry(path),
-                                  g.LineBasicMaterial(color=0xFFFFFF, linewidth=2)))
-    vis["target"].set_object(g.Sphere(0.012), g.MeshLambertMaterial(color=0xFFD700))
-    pose = any(lg.meta.get("task") == "pose" for lg in logs)
-    if pose:
-        vis["target_frame"].set_object(g.triad(0.08))
+        "position", [1.15 * extent, 0.6 * extent, 0.0])
+    vis["/Grid"].set_property("visible", False)
 
     vizs = []
     for i, log in enumerate(logs):
         rgba = _colour(log, i)
-        root = f"run{i}_{log.meta.get('controller', 'run')}"
-        viz = MeshcatVisualizer(model, collision, visual)
+        node = _node(i, log)
+        vis[node].set_transform(tf.translation_matrix(offsets[i]))
+        viz = MeshcatVisualizer(model, drawn, drawn)
         viz.initViewer(viewer=vis)
-        viz.loadViewerModel(rootNodeName=root, visual_color=list(rgba))
+        viz.loadViewerModel(rootNodeName=f"{node}/robot", visual_color=list(rgba))
         vizs.append(viz)
+        path = log.p_des[:: max(1, len(log) // 2000)].T.astype(np.float32)
+        vis[f"{node}/path"].set_object(g.Line(g.PointsGeometry(path),
+                                              g.LineBasicMaterial(color=0x111111, linewidth=2)))
+        # WebGL draws lines 1 px wide whatever linewidth says: dots make the path visible
+        dots = log.p_des[:: max(1, len(log) // 400)].T.astype(np.float32)
+        vis[f"{node}/path_dots"].set_object(g.Points(g.PointsGeometry(dots),
+                                                     g.PointsMaterial(size=0.006, color=0x111111)))
+        vis[f"{node}/target"].set_object(g.Sphere(0.015), g.MeshLambertMaterial(color=0xFFC000))
+        if pose:
+            vis[f"{node}/tip_frame"].set_object(g.triad(0.1))
         # tip trace in chunks that appear as the run reaches them
         edges = np.linspace(0, len(log) - 1, trace_chunks + 1).astype(int)
         for c in range(trace_chunks):
             seg = log.p[edges[c]: edges[c + 1] + 1: max(1, (edges[c + 1] - edges[c]) // 20)]
             seg = np.vstack([seg, log.p[edges[c + 1]]]).T.astype(np.float32)
-            vis[f"traces/{root}/{c:03d}"].set_object(
+            vis[f"{node}/trace/{c:03d}"].set_object(
                 g.Line(g.PointsGeometry(seg), g.LineBasicMaterial(color=_hex(rgba), linewidth=2)))
 
     anim = Animation(default_framerate=round(fps))
-    base = logs[0]
-    idx0 = frame_indices(base, fps, speed)
-    shown = [0] * len(logs)  # trace chunks made visible so far, per run
+    idx0 = frame_indices(logs[0], fps, speed)
+    reveal: list[list[int]] = [[] for _ in logs]  # per run: frame at which chunk c appears
     for j, k0 in enumerate(idx0):
         with anim.at_frame(vis, j) as frame:
-            frame["target"].set_transform(tf.translation_matrix(base.p_des[k0]))
-            if pose:
-                frame["target_frame"].set_transform(tf.translation_matrix(base.p_des[k0]))
             for i, (log, viz) in enumerate(zip(logs, vizs, strict=True)):
+                node = _node(i, log)
                 k = min(int(k0), len(log) - 1)
+                frame[f"{node}/target"].set_transform(tf.translation_matrix(log.p_des[k]))
                 viz.viewer = frame
                 try:
                     viz.display(robot.to_pinocchio(log.q[k]).copy())
                 finally:
                     viz.viewer = vis
-                root = f"run{i}_{log.meta.get('controller', 'run')}"
+                if pose:
+                    frame[f"{node}/tip_frame"].set_transform(robot.pose(log.q[k]).homogeneous)
                 reached = int(np.floor(k / max(1, len(log) - 1) * trace_chunks))
-                for c in range(shown[i], reached) if j else range(trace_chunks):
-                    frame[f"traces/{root}/{c:03d}"].set_property(
-                        "visible", "boolean", bool(c < reached))
-                shown[i] = max(shown[i], reached)
+                reveal[i].extend([j] * (reached - len(reveal[i])))
+    # Trace chunks wait out of sight (1 km below) and jump into place at the frame the run
+    # reaches them: position keyframes just before and at that frame. (meshcat 0.3.2's
+    # "visible" boolean tracks break the other objects' animation; transforms work.)
+    hidden = tf.translation_matrix([0.0, 0.0, -1000.0])
+    for i, log in enumerate(logs):
+        node = _node(i, log)
+        for c in range(trace_chunks):
+            j_c = reveal[i][c] if c < len(reveal[i]) else None
+            name = f"{node}/trace/{c:03d}"
+            with anim.at_frame(vis, 0) as frame:
+                frame[name].set_transform(np.eye(4) if j_c == 0 else hidden)
+            if j_c:
+                with anim.at_frame(vis, j_c - 1) as frame:
+                    frame[name].set_transform(hidden)
+                with anim.at_frame(vis, j_c) as frame:
+                    frame[name].set_transform(np.eye(4))
     return anim
 
 
@@ -253,11 +321,13 @@ def legend_html(logs: Sequence[SimulationLog]) -> str:
                      f'background:rgb({int(255 * r)},{int(255 * g)},{int(255 * b)});'
                      f'margin-right:6px"></span>{name}</div>')
     meta = logs[0].meta
-    title = f"{meta.get('robot')} · {meta.get('trajectory')} · {meta.get('task')} task"
+    order = " | ".join(LABELS.get(str(lg.meta.get("controller")), "?") for lg in logs)
+    title = (f"{meta.get('robot')} · {meta.get('trajectory')} · {meta.get('task')} task"
+             f"<br><span style='font-weight:normal'>left to right: {order}</span>")
     return ('<div id="filtered-ik-legend" style="position:fixed;left:10px;top:10px;'
-            'font:13px sans-serif;color:#fff;background:rgba(0,0,0,0.45);padding:6px 10px;'
+            'font:13px sans-serif;color:#fff;background:rgba(0,0,0,0.55);padding:6px 10px;'
             f'border-radius:4px;z-index:10"><b>{title}</b>'
-            + "".join(items) + '<div style="opacity:0.8">white: desired path, '
+            + "".join(items) + '<div style="opacity:0.8">black: desired path, '
             'gold: target</div></div>')
 
 
