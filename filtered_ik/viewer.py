@@ -2,8 +2,9 @@
 
 Draws each run's robot from its URDF visuals in its own colour, the desired path (black
 polyline), each run's tip trace (appearing as the run goes), a marker at the current target
-and, for pose tasks, a frame triad at the target. Several runs of the same robot share one
-scene, side by side along world y (left to right in the default view). Playback is a meshcat animation sub-sampled to ``fps``.
+and, for pose tasks, a frame triad at the tip. Several runs of the same robot share one
+scene, side by side along world y (left to right in the default view). Playback is a
+meshcat animation sub-sampled to ``fps``.
 
 * :func:`export_html` writes a self-contained HTML file (no server, no network needed).
 * :func:`play_live` serves the scene on ``host`` (loopback unless asked otherwise).
