@@ -100,8 +100,14 @@ class FilteredInverse:
                 f"matrix gamma (Γ) must be {self.n}×{self.n} (it multiplies Θ̇ ∈ R^{self.n}×"
                 f"{self.m} from the left), got shape {g.shape}"
             )
-        if not np.all(np.isfinite(g)) or not np.allclose(g, g.T, rtol=1e-12, atol=0.0):
-            raise InvalidParameterError("matrix gamma (Γ) must be finite and symmetric")
+        if not np.all(np.isfinite(g)):
+            raise InvalidParameterError("matrix gamma (Γ) must be finite")
+        asym = float(np.abs(g - g.T).max())
+        if asym > 1e-10 * float(np.abs(g).max()):
+            raise InvalidParameterError(
+                f"matrix gamma (Γ) must be symmetric: max |Γ − Γᵀ| = {asym:.3g}; use (Γ + Γᵀ)/2"
+            )
+        g = 0.5 * (g + g.T)  # remove rounding-level asymmetry (e.g. from Q diag Qᵀ)
         w, Q = np.linalg.eigh(g)
         if w.min() <= 0.0:
             raise InvalidParameterError(
