@@ -125,3 +125,27 @@ def test_any_arm_bad_input(args, needle):
     assert r.returncode != 0
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], r.stderr
+
+
+def test_ctrl_c_saves_partial_log_and_exits_130(tmp_path):
+    import signal
+    import time
+
+    import numpy as np
+
+    from filtered_ik.logio import load_npz
+
+    cmd = [EXE] if EXE else [sys.executable, "-m", "filtered_ik.cli"]
+    proc = subprocess.Popen([*cmd, "run", "--trajectory", "paper-2", "--duration", "600",
+                             "--csv", str(tmp_path / "o.csv"), "--npz", str(tmp_path / "o.npz")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)  # imports, trajectory sampling, then some seconds of stepping
+    proc.send_signal(signal.SIGINT)
+    _out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "partial log saved" in err and len(err.strip().splitlines()) == 1
+    text = (tmp_path / "o.csv").read_text()
+    assert text.rstrip().splitlines()[-1].startswith("# partial: interrupted at t = ")
+    log = load_npz(tmp_path / "o.npz")
+    assert log.partial and 100 < len(log) < 600_001 and np.isfinite(log.q).all()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []

@@ -1,0 +1,109 @@
+"""Long runs at singularities: the controller stepped for hours of simulated time, memory flat.
+
+No per-step log is kept (an hour at 1 kHz is 3.6 M steps); running extremes are tracked
+instead, and the trajectory is evaluated in chunks.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bundled import load_robot
+from .controllers import FilteredInverseController
+from .errors import NonFiniteError
+from .scenarios import singular
+from .trajectories import Harmonic, Trajectory
+
+
+@dataclass(frozen=True)
+class SoakReport:
+    """Figures of one soak run (units in the names: [s], [rad/s], [MB])."""
+
+    name: str
+    steps: int
+    simulated_s: float
+    wall_s: float
+    steps_per_s: float
+    max_theta_norm: float
+    peak_joint_speed: float
+    max_error_m: float
+    final_error_m: float
+    rss_start_mb: float
+    rss_end_mb: float
+
+    def line(self) -> str:
+        return (f"{self.name}: {self.steps} steps ({self.simulated_s:g} s simulated) in "
+                f"{self.wall_s:.1f} s = {self.steps_per_s:,.0f} steps/s; max ‖Θ‖_F "
+                f"{self.max_theta_norm:.4g}; peak joint speed {self.peak_joint_speed:.4g} rad/s; "
+                f"max ‖e‖ {self.max_error_m:.3g} m, final {self.final_error_m:.3g} m; "
+                f"RSS {self.rss_start_mb:.1f} → {self.rss_end_mb:.1f} MB")
+
+
+def rss_mb() -> float:
+    """Resident set size of this process [MB] (Linux /proc; 0 elsewhere)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            pages = int(fh.read().split()[1])
+    except (OSError, ValueError, IndexError):
+        return 0.0
+    import os
+
+    return pages * os.sysconf("SC_PAGE_SIZE") / 1e6
+
+
+def zebra_oscillation() -> Harmonic:
+    """x = 0.8 cos(2πt/20) m at y = 0, z = 0.25 m: through the shoulder singularity (the
+    base axis, x = 0) twice per period and out of the workspace (reach ≈ 0.62 m there)."""
+    return Harmonic((0.0, 0.0, 0.25), (0.8, 0.0, 0.0), (0.0, 0.0, 0.0), 2 * math.pi / 20.0,
+                    label="zebra-oscillation")
+
+
+def soak(robot_name: str, trajectory: Trajectory, q0: np.ndarray, simulated_s: float,
+         dt: float = 1e-3, chunk: int = 20_000, name: str = "") -> SoakReport:
+    """Run the filtered-inverse controller (position task, paper gains) for ``simulated_s``."""
+    robot = load_robot(robot_name)
+    ctrl = FilteredInverseController(robot, dt)
+    ctrl.reset(q0)
+    q = np.array(q0, dtype=float)
+    steps = round(simulated_s / dt)
+    step = ctrl.step_unchecked
+    theta = ctrl.estimator._theta  # the live buffer, read only here
+    max_theta2 = 0.0
+    peak = 0.0
+    max_err = 0.0
+    rss0 = rss_mb()
+    t0 = time.perf_counter()
+    for start in range(0, steps, chunk):
+        ts = (start + np.arange(min(chunk, steps - start))) * dt
+        P = trajectory.position(ts)
+        V = trajectory.velocity(ts)
+        for k in range(ts.size):
+            u = step(q, P[k], None, V[k])
+            q += dt * u
+            speed = float(np.abs(u).max())
+            if speed > peak:
+                peak = speed
+            th2 = float(np.vdot(theta, theta))
+            if th2 > max_theta2:
+                max_theta2 = th2
+            if ctrl.position_error > max_err:
+                max_err = ctrl.position_error
+        if not (math.isfinite(max_theta2) and np.isfinite(q).all()):
+            raise NonFiniteError(f"soak {name}: non-finite state at t = {ts[-1]:.3f} s")
+    wall = time.perf_counter() - t0
+    return SoakReport(name or robot_name, steps, steps * dt, wall, steps / wall,
+                      math.sqrt(max_theta2), peak, max_err, ctrl.position_error, rss0, rss_mb())
+
+
+def standard_soaks(simulated_s: float) -> list[SoakReport]:
+    """The two soaks of the hardening issue: Zebra-ZERO through the shoulder singularity and
+    out of the workspace; Panda through full stretch (its singular trajectory)."""
+    zebra = soak("zebra_zero", zebra_oscillation(), np.array([0.0, math.pi / 2, -math.pi]),
+                 simulated_s, name="zebra_zero shoulder+workspace")
+    panda = load_robot("panda")
+    sc = singular(panda, "position")
+    return [zebra, soak("panda", sc.trajectory, sc.q0, simulated_s, name="panda stretch")]
