@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels
 from .errors import InvalidParameterError, NonFiniteError, ShapeError, UnstableStepError
 from .linalg import singular_values, svd_full
 from .validation import as_finite_matrix, choice, positive
@@ -57,6 +58,8 @@ class FilteredInverse:
         law: ``"composite"`` (34, default), ``"right"`` (29) or ``"left"`` (32).
         integrator: ``"exact"`` (zero-order hold, default) or ``"euler"``.
         theta0: Initial estimate Θ(0) (n×m); default zeros.
+        jit: Use the compiled exact update of :mod:`filtered_ik.kernels` when numba is
+            installed (same results to rounding); ``False`` forces the numpy implementation.
     """
 
     def __init__(
@@ -68,6 +71,7 @@ class FilteredInverse:
         law: str = "composite",
         integrator: str = "exact",
         theta0: np.ndarray | None = None,
+        jit: bool = True,
     ) -> None:
         if not (isinstance(m, (int, np.integer)) and isinstance(n, (int, np.integer))
                 and m >= 1 and n >= 1):
@@ -84,6 +88,8 @@ class FilteredInverse:
         self._sm = np.zeros(self.m)
         self._r = min(self.m, self.n)
         self._x = np.zeros((self.n, self.m))
+        self._law_code = kernels.LAW_CODES[self.law]
+        self._jit = kernels.exact_update if (jit and kernels.AVAILABLE) else None
         self.singular_values = np.zeros(self._r)
         """Singular values of the last K given to :meth:`update` (descending) [units of K]."""
 
@@ -164,6 +170,13 @@ class FilteredInverse:
         return self.theta
 
     def _exact_scalar(self, K: np.ndarray, dt: float) -> None:
+        if self._jit is not None:
+            self.singular_values = self._jit(K, self._theta, self.gamma_scalar * dt,
+                                             self._law_code)
+            return
+        self._exact_scalar_numpy(K, dt)
+
+    def _exact_scalar_numpy(self, K: np.ndarray, dt: float) -> None:
         U, s, V = svd_full(K)
         self.singular_values = s
         r = self._r

@@ -28,6 +28,7 @@ import numpy as np
 
 from .atomic import write_atomic
 from .errors import FilteredIKError, InvalidParameterError
+from .msgpack_fast import send_animation
 from .simulation import SimulationLog
 from .validation import positive
 
@@ -106,6 +107,49 @@ class MeshcatServer:
 
 
 # -- scene ---------------------------------------------------------------------------------------
+class SceneRecorder:
+    """Stands in for ``meshcat.Visualizer`` while a scene is built: it records the commands,
+    :meth:`replay` sends them to a live viewer. Building needs no server, so an export can
+    build the scene while its server starts."""
+
+    def __init__(self, path: Any = None, commands: list[Any] | None = None) -> None:
+        from meshcat.path import Path as MeshcatPath
+
+        self.path = MeshcatPath(("meshcat",)) if path is None else path
+        self.commands: list[Any] = [] if commands is None else commands
+
+    def __getitem__(self, path: str) -> SceneRecorder:
+        return SceneRecorder(self.path.append(path), self.commands)
+
+    def set_object(self, geometry: Any, material: Any = None) -> None:
+        from meshcat.commands import SetObject
+
+        self.commands.append(SetObject(geometry, material, self.path))
+
+    def set_transform(self, matrix: np.ndarray | None = None) -> None:
+        from meshcat.commands import SetTransform
+
+        self.commands.append(SetTransform(np.eye(4) if matrix is None else matrix, self.path))
+
+    def set_property(self, key: str, value: Any) -> None:
+        from meshcat.commands import SetProperty
+
+        self.commands.append(SetProperty(key, value, self.path))
+
+    def delete(self) -> None:
+        from meshcat.commands import Delete
+
+        self.commands.append(Delete(self.path))
+
+    def get_image(self) -> Any:  # pinocchio checks that the attribute exists
+        raise ViewerError("a SceneRecorder has no image; replay it into a live viewer")
+
+    def replay(self, vis: Any) -> None:
+        """Send every recorded command to ``vis`` (a connected ``meshcat.Visualizer``)."""
+        for command in self.commands:
+            vis.window.send(command)
+
+
 def _meshcat_visualizer_class() -> Any:
     """``pinocchio.visualize.MeshcatVisualizer``, imported without the 1.4 s detour through
     trimesh that ``pinocchio.visualize`` takes (for its Viser viewer) when viser is absent."""
@@ -195,6 +239,30 @@ def frame_indices(log: SimulationLog, fps: float, speed: float) -> np.ndarray:
     return np.clip(idx, 0, len(log) - 1)
 
 
+def _fast_frame_class() -> Any:
+    """meshcat's AnimationFrameVisualizer with a fast ``set_transform``: meshcat converts every
+    keyframe's rotation with an eigen-decomposition (``quaternion_from_matrix``, 40 µs);
+    Pinocchio's quaternion does it in C++. Mesh scaling in the matrix is divided out first."""
+    import pinocchio as pin
+    from meshcat.animation import AnimationFrameVisualizer
+
+    class FastFrame(AnimationFrameVisualizer):  # type: ignore[misc]
+        __slots__ = ()
+
+        def set_transform(self, matrix: np.ndarray) -> None:
+            clip = self.get_clip()
+            R = matrix[:3, :3]
+            scale = np.sqrt((R * R).sum(axis=0))
+            quat = pin.Quaternion(R / scale).coeffs()  # x, y, z, w: three.js order
+            clip.set_property(self.current_frame, "position", "vector3", matrix[:3, 3].tolist())
+            clip.set_property(self.current_frame, "quaternion", "quaternion", quat.tolist())
+
+        def __getitem__(self, path: str) -> Any:
+            return FastFrame(self.animation, self.path.append(path), self.current_frame)
+
+    return FastFrame
+
+
 def run_offsets(logs: Sequence[SimulationLog], spacing: float | None = None) -> np.ndarray:
     """World offsets [m] of the runs: side by side along world y, centred on the origin.
 
@@ -276,10 +344,11 @@ def build_scene(vis: Any, logs: Sequence[SimulationLog], fps: float = 30.0,
                 g.Line(g.PointsGeometry(seg), g.LineBasicMaterial(color=_hex(rgba), linewidth=2)))
 
     anim = Animation(default_framerate=round(fps))
+    FastFrame = _fast_frame_class()
     idx0 = frame_indices(logs[0], fps, speed)
     reveal: list[list[int]] = [[] for _ in logs]  # per run: frame at which chunk c appears
     for j, k0 in enumerate(idx0):
-        with anim.at_frame(vis, j) as frame:
+        with FastFrame(anim, vis.path, j) as frame:
             for i, (log, viz) in enumerate(zip(logs, vizs, strict=True)):
                 node = _node(i, log)
                 k = min(int(k0), len(log) - 1)
@@ -334,14 +403,34 @@ def legend_html(logs: Sequence[SimulationLog]) -> str:
 
 def export_html(logs: Sequence[SimulationLog], path: str | Path, fps: float = 30.0,
                 speed: float = 1.0) -> Path:
-    """Write a self-contained HTML replay of ``logs`` (side by side) to ``path``, atomically."""
+    """Write a self-contained HTML replay of ``logs`` (side by side) to ``path``, atomically.
+
+    The scene is built while meshcat's server starts (on loopback), then sent to it; the
+    server's static scene is the file. The server is stopped before returning."""
     from .atomic import check_writable
 
     check_writable(path, "HTML replay")
-    with MeshcatServer("127.0.0.1") as vis:
-        anim = build_scene(vis, logs, fps, speed)
-        vis.set_animation(anim, play=True, repetitions=1)
+    import meshcat.animation
+    import meshcat.commands
+    import meshcat.geometry  # noqa: F401  (imported here: importing in two threads at once races)
+
+    _meshcat_visualizer_class()
+    server = MeshcatServer("127.0.0.1")
+    starter = threading.Thread(target=server.start, daemon=True)
+    starter.start()
+    try:
+        recorder = SceneRecorder()
+        anim = build_scene(recorder, logs, fps, speed)
+        starter.join()
+        if server.visualizer is None:
+            server.start()  # the background start failed: retry here, raising its error
+        vis = server.visualizer
+        recorder.replay(vis)
+        send_animation(vis, anim, play=True, repetitions=1)
         html = vis.static_html()
+    finally:
+        starter.join()
+        server.stop()
     html = html.replace("</body>", legend_html(logs) + "</body>", 1)
     return write_atomic(path, lambda p: p.write_text(html, encoding="utf-8"), "HTML replay")
 
@@ -354,7 +443,7 @@ def live_scene(logs: Sequence[SimulationLog], host: str = "127.0.0.1", speed: fl
     vis = server.start()
     try:
         anim = build_scene(vis, logs, fps, speed)
-        vis.set_animation(anim, play=True, repetitions=1)
+        send_animation(vis, anim, play=True, repetitions=1)
         yield server
     finally:
         server.stop()

@@ -121,3 +121,43 @@ def test_euler_filtered_controller_refuses_paper_gain_at_1ms(zebra):
     ctrl = fi.FilteredInverseController(zebra, 1e-3, integrator="euler")
     with pytest.raises(UnstableStepError, match="exact"):
         ctrl.step(PAPER_Q0, zebra.fk(PAPER_Q0), np.zeros(3))
+
+
+def test_reported_tip_is_a_snapshot(zebra):
+    # Pinocchio hands out views into its data; the controller must copy what it reports
+    ctrl = fi.FilteredInverseController(zebra, task="pose")
+    q1, q2 = PAPER_Q0, PAPER_Q0 + 0.3
+    T = zebra.pose(q1).homogeneous
+    ctrl.step(q1, T, np.zeros(6))
+    p1, R1 = ctrl.position.copy(), ctrl.rotation.copy()
+    seen_p, seen_R = ctrl.position, ctrl.rotation
+    ctrl.step(q2, T, np.zeros(6))
+    assert np.allclose(p1, zebra.fk(q1)) and np.allclose(ctrl.position, zebra.fk(q2))
+    assert np.allclose(R1, zebra.pose(q1).rotation)
+    assert seen_p is ctrl.position and seen_R is ctrl.rotation  # buffers reused, refreshed
+
+
+@pytest.mark.parametrize("task", ["position", "pose"])
+def test_compiled_and_numpy_filtered_steps_agree(panda, task):
+    from filtered_ik import kernels
+
+    if not kernels.AVAILABLE:
+        pytest.skip("numba not installed (the fast extra)")
+    q = panda.default_q0.copy()
+    T = panda.pose(q)
+    target = T.translation + 0.02 if task == "position" else pin_target(T)
+    a = fi.FilteredInverseController(panda, task=task)
+    b = fi.FilteredInverseController(panda, task=task, jit=False)
+    assert a._fused is not None and b._fused is None
+    for _ in range(20):
+        ua = a.step(q, target, np.zeros(a.m))
+        ub = b.step(q, target, np.zeros(b.m))
+        assert np.allclose(ua, ub, rtol=1e-10, atol=1e-12)
+        q = q + 1e-3 * ua
+    assert np.allclose(a.theta, b.theta, rtol=1e-10, atol=1e-12)
+
+
+def pin_target(T):
+    M = T.homogeneous.copy()
+    M[:3, 3] += 0.02
+    return M

@@ -70,9 +70,13 @@ class Controller(ABC):
         self.position_limits = bool(position_limits)
         self.velocity_limits = bool(velocity_limits)
         self._data = robot.create_data()
+        self._frame_jacobian = pin.computeFrameJacobian
         self._use_null_space = self.n > self.m and self.posture_gain > 0.0
+        self._has_continuous = bool(robot.continuous.any())
+        self._any_limits = self.position_limits or self.velocity_limits
         self._v = np.zeros(self.m)
         self.error = np.zeros(self.m)
+        self._e3 = self.error[:3]
         self.position = np.zeros(3)
         self.rotation = np.eye(3)
         self.position_error = 0.0
@@ -121,34 +125,37 @@ class Controller(ABC):
     def step_unchecked(self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray | None,
                        v_des: np.ndarray) -> np.ndarray:
         """:meth:`step` without input validation (finite arrays of the right shape assumed)."""
-        J = self.robot.frame_jacobian(self._data, q)
-        K = J[: self.m]
-        oMf = self._data.oMf[self.robot.tip_frame_id]
-        p = oMf.translation
+        robot = self.robot
+        J = self._frame_jacobian(robot.model, self._data, robot.to_pinocchio(q),
+                                 robot.tip_frame_id, _LWA)  # one forward pass: J and oMf
+        K = J[:3] if self.m == 3 else J
+        oMf = self._data.oMf[robot.tip_frame_id]
+        p = oMf.translation  # a view into Pinocchio's data: copied below
         e = self.error
-        np.subtract(position, p, out=e[:3])
+        np.subtract(position, p, out=self._e3)
         self.position[:] = p
-        self.position_error = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        ex, ey, ez = self._e3.tolist()
+        self.position_error = math.sqrt(ex * ex + ey * ey + ez * ez)
         if rotation is not None:
             R = oMf.rotation
             self.rotation[:] = R
             e[3:] = pin.log3(rotation @ R.T)
             self.rotation_error = float(np.linalg.norm(e[3:]))
-        v = self._v
-        np.multiply(e, self.lam, out=v)
+        v = np.multiply(e, self.lam, out=self._v)
         v += v_des  # Eq. (8)
         u, inverse = self._command(K, v)
         if self._use_null_space:
             z = self.rest - q
-            if self.robot.continuous.any():
-                z[self.robot.continuous] = _wrap(z[self.robot.continuous])
+            if self._has_continuous:
+                z[robot.continuous] = _wrap(z[robot.continuous])
             z *= self.posture_gain
             u += z - inverse @ (K @ z)  # Eq. (9): (I − X K) q̇₀
         if not math.isfinite(float(u @ u)):  # NaN/inf anywhere (or |u| > 1e154)
             raise NonFiniteError(
                 f"{self.name} produced a non-finite command at q = {q.tolist()}"
             )
-        self._apply_limits(q, u)
+        if self._any_limits:
+            self._apply_limits(q, u)
         return u
 
     # -- subclass hook ---------------------------------------------------------------------------
@@ -172,6 +179,9 @@ class Controller(ABC):
             if ratio > 1.0:
                 u /= ratio
                 self.velocity_limited = True
+
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import numpy as np
 
+from .. import kernels
 from ..estimator import FilteredInverse
 from ..robot import Robot
 from .base import Controller
@@ -28,6 +30,7 @@ class FilteredInverseController(Controller):
         law: Update law, ``"composite"`` (34), ``"right"`` (29) or ``"left"`` (32).
         integrator: ``"exact"`` or ``"euler"`` (refuses unstable steps).
         theta0: Initial Θ (n×m), default zeros.
+        jit: Use the compiled step of :mod:`filtered_ik.kernels` where numba is installed.
         **kwargs: Task, λ, posture and limit options of :class:`Controller`.
     """
 
@@ -43,12 +46,18 @@ class FilteredInverseController(Controller):
         law: str = "composite",
         integrator: str = "exact",
         theta0: np.ndarray | None = None,
+        jit: bool = True,
         **kwargs: Any,
     ) -> None:
         super().__init__(robot, dt, **kwargs)
         self.modified = bool(modified)
         self.estimator = FilteredInverse(self.m, self.n, gamma, law=law, integrator=integrator,
-                                         theta0=theta0)
+                                         theta0=theta0, jit=jit)
+        est = self.estimator
+        fused_ok = (jit and kernels.AVAILABLE and self.modified and est.integrator == "exact"
+                    and est.gamma_scalar is not None)
+        self._fused = kernels.filtered_step if fused_ok else None
+        self._h = (est.gamma_scalar or 0.0) * self.dt
 
     @property
     def theta(self) -> np.ndarray:
@@ -59,9 +68,19 @@ class FilteredInverseController(Controller):
         self.estimator.reset()
 
     def _command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        theta = self.estimator.update(K, self.dt)
-        s = self.estimator.singular_values
-        self.manipulability = float(np.prod(s)) if self.m <= self.n else 0.0
+        est = self.estimator
+        if self._fused is not None:  # compiled update + command (numba), same arithmetic
+            u, s = self._fused(K, est._theta, self._h, est._law_code, v)
+            est.singular_values = s
+            self.manipulability = _product(s) if self.m <= self.n else 0.0
+            return u, est._theta
+        theta = est.update(K, self.dt)
+        self.manipulability = _product(est.singular_values) if self.m <= self.n else 0.0
         # Eq. (47): Θ_M v = Θ Θᵀ Kᵀ v (modified law), else u = Θ v
         u = theta @ (theta.T @ (K.T @ v)) if self.modified else theta @ v
         return u, theta
+
+
+def _product(s: np.ndarray) -> float:
+    """Π σ_i = sqrt(det(K Kᵀ)) for m ≤ n (Eq. 11's w)."""
+    return math.prod(s.tolist())
