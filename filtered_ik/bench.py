@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from . import kernels
 from .bundled import load_robot
 from .controllers import CONTROLLERS, Controller
 from .errors import FilteredIKError
@@ -108,10 +109,14 @@ def bench_rows(calls: int = 2000, repeats: int = 5) -> list[dict[str, Any]]:
 
         row: dict[str, Any] = {"robot": robot_name, "task": task,
                                "floor_us": _median_us(floor, calls, repeats)}
-        for name, cls in CONTROLLERS.items():
-            ctrl = cls(robot, 1e-3, task=task)
+        variants: list[tuple[str, type[Controller], dict[str, Any]]] = [
+            (name, cls, {}) for name, cls in CONTROLLERS.items()]
+        if kernels.AVAILABLE:
+            variants.insert(1, ("filtered_numpy", CONTROLLERS["filtered"], {"jit": False}))
+        for name, cls, extra in variants:
+            ctrl = cls(robot, 1e-3, task=task, **extra)
             ctrl.reset(q)
-            theta_prev = ctrl.theta.copy() if name == "filtered" else None  # type: ignore[attr-defined]
+            theta_prev = ctrl.theta.copy() if cls.name == "filtered" else None  # type: ignore[attr-defined]
             u = ctrl.step_unchecked(q, p, R, v).copy()
             ref = _reference_command(ctrl, q, p, R, v, theta_prev)
             if not np.allclose(u, ref, rtol=1e-7, atol=1e-9):
@@ -122,11 +127,62 @@ def bench_rows(calls: int = 2000, repeats: int = 5) -> list[dict[str, Any]]:
                 return ctrl.step_unchecked(q, p, R, v)
 
             row[f"{name}_us"] = _median_us(step, calls, repeats)
+            row[f"{name}_bytes"] = transient_bytes(step)
         pink_us = _pink(robot, task, q, p, R, calls, repeats)
         if pink_us is not None:
             row["pink_us"] = pink_us
         results.append(row)
     return results
+
+
+def transient_bytes(fn: Callable[[], Any], calls: int = 200) -> int:
+    """Median peak of memory allocated (and freed) inside one call [bytes], by tracemalloc."""
+    import tracemalloc
+
+    for _ in range(20):
+        fn()
+    tracemalloc.start()
+    peaks = []
+    try:
+        for _ in range(calls):
+            base = tracemalloc.get_traced_memory()[0]
+            tracemalloc.reset_peak()
+            fn()
+            peaks.append(tracemalloc.get_traced_memory()[1] - base)
+    finally:
+        tracemalloc.stop()
+    return int(statistics.median(peaks))
+
+
+def pink_tracking(duration: float = 10.0) -> dict[str, float] | None:
+    """Peak position error [m] (after 2 s) on the Panda pose circle: Pink vs our filtered
+    inverse, same target samples, dt = 1 ms. ``None`` when Pink is not installed."""
+    try:
+        import pink
+        from pink.tasks import FrameTask
+    except ImportError:
+        return None
+    from .scenarios import resolve_trajectory
+    from .simulation import simulate
+
+    robot = load_robot("panda")
+    traj, q0 = resolve_trajectory("circle", robot, robot.default_q0, task="pose")
+    R0 = robot.pose(q0).rotation.copy()
+    ours = simulate(robot, CONTROLLERS["filtered"](robot, 1e-3, task="pose"), traj, q0, duration)
+    config = pink.Configuration(robot.model, robot.model.createData(), robot.to_pinocchio(q0))
+    task = FrameTask(robot.tip, position_cost=1.0, orientation_cost=1.0)
+    dt = 1e-3
+    errors = []
+    for k in range(round(duration / dt) + 1):
+        t = k * dt
+        task.set_target(pin.SE3(R0, traj.position(t)))
+        errors.append(float(np.linalg.norm(
+            traj.position(t) - config.get_transform_frame_to_world(robot.tip).translation)))
+        velocity = pink.solve_ik(config, [task], dt, solver="quadprog")
+        config.integrate_inplace(velocity, dt)
+    e = np.array(errors)[int(2.0 / dt):]
+    return {"pink_peak_error_m": float(e.max()),
+            "filtered_peak_error_m": float(ours.error[ours.t >= 2.0].max())}
 
 
 def _pink(robot: Any, task: str, q: np.ndarray, p: np.ndarray, R: np.ndarray | None,
@@ -153,7 +209,9 @@ def _pink(robot: Any, task: str, q: np.ndarray, p: np.ndarray, R: np.ndarray | N
 
 def format_table(rows: list[dict[str, Any]]) -> str:
     """Markdown table: µs per step and ratio to the floor."""
-    cols = ["filtered", "dls", "pinv"] + (["pink"] if any("pink_us" in r for r in rows) else [])
+    cols = ["filtered"] + (["filtered_numpy"] if any("filtered_numpy_us" in r for r in rows)
+                           else []) + ["dls", "pinv"]
+    cols += ["pink"] if any("pink_us" in r for r in rows) else []
     head = "| robot / task | floor µs | " + " | ".join(f"{c} µs (×floor)" for c in cols) + " |"
     out = [head, "|" + "---|" * (2 + len(cols))]
     for r in rows:
@@ -162,6 +220,12 @@ def format_table(rows: list[dict[str, Any]]) -> str:
             us = r.get(f"{c}_us")
             cells.append("–" if us is None else f"{us:.1f} ({us / r['floor_us']:.1f}×)")
         out.append(f"| {r['robot']} / {r['task']} | {r['floor_us']:.2f} | " + " | ".join(cells) + " |")
+    out += ["", "Memory allocated and freed inside one step (tracemalloc peak, bytes):", "",
+            "| robot / task | " + " | ".join(c for c in cols if c != "pink") + " |",
+            "|" + "---|" * (1 + len([c for c in cols if c != "pink"]))]
+    for r in rows:
+        out.append(f"| {r['robot']} / {r['task']} | " + " | ".join(
+            str(r.get(f"{c}_bytes", "–")) for c in cols if c != "pink") + " |")
     return "\n".join(out)
 
 
@@ -183,11 +247,15 @@ def main(calls: int = 2000, repeats: int = 5, json_path: str | Path | None = Non
         rows = bench_rows(calls, repeats)
     print(f"machine: {machine()}")
     print(format_table(rows))
+    tracking = pink_tracking()
+    if tracking is not None:
+        print(f"\nPanda pose circle, peak ‖e‖ after 2 s: filtered inverse "
+              f"{tracking['filtered_peak_error_m']:.2e} m, Pink {tracking['pink_peak_error_m']:.2e} m")
     if json_path is not None:
         from .atomic import write_atomic
 
         payload = json.dumps({"machine": machine(), "calls": calls, "repeats": repeats,
-                              "rows": rows}, indent=2)
+                              "rows": rows, "tracking": tracking}, indent=2)
         write_atomic(json_path, lambda p: p.write_text(payload), "benchmark JSON")
         print(f"wrote {json_path}")
     return 0

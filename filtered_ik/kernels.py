@@ -105,12 +105,27 @@ def _modified_command(theta: np.ndarray, K: np.ndarray, v: np.ndarray) -> np.nda
     return u
 
 
-def _filtered_step(K: np.ndarray, theta: np.ndarray, h: float, law: int, v: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """One controller tick fused: the exact update of Θ with K frozen, then u = Θ Θᵀ Kᵀ v.
+def _filtered_step(K: np.ndarray, theta: np.ndarray, h: float, law: int, v: np.ndarray,
+                   z: np.ndarray, use_z: bool) -> tuple[np.ndarray, np.ndarray]:
+    """One controller tick fused: the exact update of Θ with K frozen, then u = Θ Θᵀ Kᵀ v
+    (47), plus the null-space term (I − Θ K) z (9) when ``use_z``.
     Returns (u, singular values of K)."""
     s = exact_update(K, theta, h, law)
-    return modified_command(theta, K, v), s
+    u = modified_command(theta, K, v)
+    if use_z:
+        m, n = K.shape
+        kz = np.zeros(m)
+        for i in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += K[i, k] * z[k]
+            kz[i] = acc
+        for k in range(n):
+            acc = 0.0
+            for i in range(m):
+                acc += theta[k, i] * kz[i]
+            u[k] += z[k] - acc
+    return u, s
 
 
 if AVAILABLE:  # pragma: no cover - exercised where numba is installed

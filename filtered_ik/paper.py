@@ -35,15 +35,19 @@ class PaperRun:
     dls: SimulationLog
 
 
+def run_method(number: int, method: str, dt: float = 1e-3, duration: float = 30.0
+               ) -> SimulationLog:
+    """Trajectory ``number`` (1–3) with ``method`` (``filtered`` or ``dls``) at the paper's gains."""
+    robot = load_robot("zebra_zero")
+    cls = FilteredInverseController if method == "filtered" else DLSController
+    return simulate(robot, cls(robot, dt), paper_trajectory(number), PAPER_Q0, duration,
+                    meta={"trajectory": f"paper-{number}"})
+
+
 def run_case(number: int, dt: float = 1e-3, duration: float = 30.0) -> PaperRun:
     """Trajectory ``number`` (1–3) with the filtered inverse and DLS at the paper's gains."""
-    robot = load_robot("zebra_zero")
-    traj = paper_trajectory(number)
-    logs = []
-    for ctrl in (FilteredInverseController(robot, dt), DLSController(robot, dt)):
-        logs.append(simulate(robot, ctrl, traj, PAPER_Q0, duration,
-                             meta={"trajectory": f"paper-{number}"}))
-    return PaperRun(number, logs[0], logs[1])
+    return PaperRun(number, run_method(number, "filtered", dt, duration),
+                    run_method(number, "dls", dt, duration))
 
 
 def summary_table(rows: list[tuple[int, str, Summary]]) -> str:
@@ -64,21 +68,44 @@ def summary_table(rows: list[tuple[int, str, Summary]]) -> str:
 _ROMAN = {1: "I", 2: "II", 3: "III"}
 
 
-def write_case(number: int, folder: Path, dt: float = 1e-3, duration: float = 30.0,
-               html: bool = True) -> tuple[list[Path], list[tuple[int, str, Summary]]]:
-    """Run trajectory ``number`` with both methods and write its figure, CSVs (and HTML)."""
-    run = run_case(number, dt, duration)
-    stem = f"trajectory_{number}"
-    written = [plot_logs([run.filtered, run.dls], folder / f"{stem}.png", PAPER_TITLES[number]),
-               save_csv(run.filtered, folder / f"{stem}_filtered.csv"),
-               save_csv(run.dls, folder / f"{stem}_dls.csv")]
+def _simulate_and_save(number: int, method: str, folder: Path, dt: float, duration: float
+                       ) -> tuple[SimulationLog, Path]:
+    log = run_method(number, method, dt, duration)
+    return log, save_csv(log, folder / f"trajectory_{number}_{method}.csv")
+
+
+def _figures(run: PaperRun, folder: Path, html: bool) -> list[Path]:
+    stem = f"trajectory_{run.number}"
+    written = [plot_logs([run.filtered, run.dls], folder / f"{stem}.png",
+                         PAPER_TITLES[run.number])]
     if html:
         from .viewer import export_html
 
         written.append(export_html([run.filtered, run.dls], folder / f"{stem}.html"))
-    rows = [(number, "filtered inverse", run.filtered.summary()),
-            (number, "DLS", run.dls.summary())]
-    return written, rows
+    return written
+
+
+def _preload(html: bool) -> None:
+    """Import the heavy modules (and load the compiled step) before the workers fork."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot
+
+    from . import kernels
+
+    if kernels.AVAILABLE:
+        robot = load_robot("zebra_zero")
+        ctrl = FilteredInverseController(robot)
+        ctrl.reset(PAPER_Q0)
+        ctrl.step(PAPER_Q0, robot.fk(PAPER_Q0), np.zeros(3))
+    if html:
+        from . import viewer
+
+        viewer._meshcat_visualizer_class()
+        import meshcat.animation
+        import meshcat.commands
+        import meshcat.geometry  # noqa: F401
 
 
 def run_paper(out: str | Path, dt: float = 1e-3, duration: float = 30.0,
@@ -97,14 +124,22 @@ def run_paper(out: str | Path, dt: float = 1e-3, duration: float = 30.0,
         raise OutputError(f"cannot create output folder '{folder}': {exc}") from exc
     check_writable(folder / "summary.md", "summary")
     workers = workers or min(3, os.cpu_count() or 1)
-    if workers > 1:
+    _preload(html)  # imported once here, inherited by the forked workers
+    jobs = [(k, method) for k in (1, 2, 3) for method in ("filtered", "dls")]
+    args = ([k for k, _ in jobs], [mth for _, mth in jobs], [folder] * 6, [dt] * 6,
+            [duration] * 6)
+    if workers > 1:  # six simulations, then three figure/replay jobs, balanced over workers
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            results = list(pool.map(write_case, (1, 2, 3), [folder] * 3, [dt] * 3,
-                                    [duration] * 3, [html] * 3))
+            sims = list(pool.map(_simulate_and_save, *args))
+            runs = [PaperRun(k, sims[2 * i][0], sims[2 * i + 1][0]) for i, k in enumerate((1, 2, 3))]
+            figures = list(pool.map(_figures, runs, [folder] * 3, [html] * 3))
     else:
-        results = [write_case(k, folder, dt, duration, html) for k in (1, 2, 3)]
-    written = [p for paths, _ in results for p in paths]
-    rows = [r for _, rs in results for r in rs]
+        sims = [_simulate_and_save(*a) for a in zip(*args, strict=True)]
+        runs = [PaperRun(k, sims[2 * i][0], sims[2 * i + 1][0]) for i, k in enumerate((1, 2, 3))]
+        figures = [_figures(run, folder, html) for run in runs]
+    written = [path for _, path in sims] + [p for paths in figures for p in paths]
+    rows = [(run.number, label, log.summary()) for run in runs
+            for label, log in (("filtered inverse", run.filtered), ("DLS", run.dls))]
     text = f"# filtered-ik: the paper's case studies (Zebra-ZERO, dt = {dt:g} s)\n\n"
     text += summary_table(rows)
     written.append(write_atomic(folder / "summary.md",

@@ -139,17 +139,14 @@ class Controller(ABC):
         if rotation is not None:
             R = oMf.rotation
             self.rotation[:] = R
-            e[3:] = pin.log3(rotation @ R.T)
-            self.rotation_error = float(np.linalg.norm(e[3:]))
+            w = pin.log3(rotation @ R.T)
+            e[3:] = w
+            wx, wy, wz = w.tolist()
+            self.rotation_error = math.sqrt(wx * wx + wy * wy + wz * wz)
         v = np.multiply(e, self.lam, out=self._v)
         v += v_des  # Eq. (8)
-        u, inverse = self._command(K, v)
-        if self._use_null_space:
-            z = self.rest - q
-            if self._has_continuous:
-                z[robot.continuous] = _wrap(z[robot.continuous])
-            z *= self.posture_gain
-            u += z - inverse @ (K @ z)  # Eq. (9): (I − X K) q̇₀
+        z = self.posture_velocity(q) if self._use_null_space else None
+        u = self._command(K, v, z)
         if not math.isfinite(float(u @ u)):  # NaN/inf anywhere (or |u| > 1e154)
             raise NonFiniteError(
                 f"{self.name} produced a non-finite command at q = {q.tolist()}"
@@ -158,9 +155,25 @@ class Controller(ABC):
             self._apply_limits(q, u)
         return u
 
+    def posture_velocity(self, q: np.ndarray) -> np.ndarray:
+        """q̇₀ = k₀ (q_rest − q) [rad/s], continuous joints the short way round."""
+        z = self.rest - q
+        if self._has_continuous:
+            z[self.robot.continuous] = _wrap(z[self.robot.continuous])
+        z *= self.posture_gain
+        return z
+
     # -- subclass hook ---------------------------------------------------------------------------
+    def _command(self, K: np.ndarray, v: np.ndarray, z: np.ndarray | None) -> np.ndarray:
+        """u = X v + (I − X K) z (Eqs. 5–10 with 9), X the generalised inverse of K from
+        :meth:`_inverse`; z the posture velocity, ``None`` when not redundant."""
+        u, X = self._inverse_and_command(K, v)
+        if z is not None:
+            u += z - X @ (K @ z)  # Eq. (9): (I − X K) q̇₀
+        return u
+
     @abstractmethod
-    def _command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (u, X): the command for task velocity ``v`` and the n×m inverse X used to
         project the posture term onto the null space of K. Also set ``self.manipulability``."""
 

@@ -41,7 +41,7 @@ class DLSController(Controller):
         self.w0 = positive(w0, "w0 (w₀)", "m³")
         self.damping = 0.0
 
-    def _command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         U, s, V = svd_thin(K)
         w = float(np.prod(s)) if self.m <= self.n else 0.0  # sqrt(det(J Jᵀ)) = Π σ_i
         self.manipulability = w

@@ -58,6 +58,7 @@ class FilteredInverseController(Controller):
                     and est.gamma_scalar is not None)
         self._fused = kernels.filtered_step if fused_ok else None
         self._h = (est.gamma_scalar or 0.0) * self.dt
+        self._no_z = np.zeros(self.n)
 
     @property
     def theta(self) -> np.ndarray:
@@ -67,13 +68,19 @@ class FilteredInverseController(Controller):
     def _reset_state(self) -> None:
         self.estimator.reset()
 
-    def _command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _command(self, K: np.ndarray, v: np.ndarray, z: np.ndarray | None) -> np.ndarray:
         est = self.estimator
-        if self._fused is not None:  # compiled update + command (numba), same arithmetic
-            u, s = self._fused(K, est._theta, self._h, est._law_code, v)
-            est.singular_values = s
-            self.manipulability = _product(s) if self.m <= self.n else 0.0
-            return u, est._theta
+        if self._fused is None:
+            return super()._command(K, v, z)
+        # compiled update + command + null-space term (numba): the same arithmetic
+        u, s = self._fused(K, est._theta, self._h, est._law_code, v,
+                           self._no_z if z is None else z, z is not None)
+        est.singular_values = s
+        self.manipulability = _product(s) if self.m <= self.n else 0.0
+        return u
+
+    def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        est = self.estimator
         theta = est.update(K, self.dt)
         self.manipulability = _product(est.singular_values) if self.m <= self.n else 0.0
         # Eq. (47): Θ_M v = Θ Θᵀ Kᵀ v (modified law), else u = Θ v

@@ -34,7 +34,7 @@ class PseudoInverseController(Controller):
         super().__init__(robot, dt, **kwargs)
         self.rcond = positive(rcond, "rcond")
 
-    def _command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         U, s, V = svd_thin(K)
         self.manipulability = float(np.prod(s)) if self.m <= self.n else 0.0
         cutoff = self.rcond * (s[0] if s.size else 0.0)
