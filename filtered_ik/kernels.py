@@ -28,6 +28,39 @@ except ImportError:  # pragma: no cover
     AVAILABLE = False
 
 
+def _mm(A: np.ndarray, B: np.ndarray, ta: bool, tb: bool) -> np.ndarray:
+    """op(A) @ op(B) with op = transpose where ``ta`` / ``tb``, as plain loops (tiny sizes)."""
+    rows = A.shape[1] if ta else A.shape[0]
+    inner = A.shape[0] if ta else A.shape[1]
+    cols = B.shape[0] if tb else B.shape[1]
+    C = np.zeros((rows, cols))
+    for i in range(rows):
+        for j in range(cols):
+            acc = 0.0
+            for k in range(inner):
+                acc += (A[k, i] if ta else A[i, k]) * (B[j, k] if tb else B[k, j])
+            C[i, j] = acc
+    return C
+
+
+def _mv(A: np.ndarray, x: np.ndarray, ta: bool) -> np.ndarray:
+    """op(A) @ x, op = transpose where ``ta``."""
+    rows = A.shape[1] if ta else A.shape[0]
+    inner = A.shape[0] if ta else A.shape[1]
+    y = np.zeros(rows)
+    for i in range(rows):
+        acc = 0.0
+        for k in range(inner):
+            acc += (A[k, i] if ta else A[i, k]) * x[k]
+        y[i] = acc
+    return y
+
+
+if AVAILABLE:  # pragma: no cover - the helpers must be compiled before the kernels use them
+    _mm = numba.njit(cache=True, nogil=True)(_mm)
+    _mv = numba.njit(cache=True, nogil=True)(_mv)
+
+
 def _exact_update(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> np.ndarray:
     """Θ ← Θ + V ΔΨ Uᵀ with ΔΨ_ij = expm1(−a_ij) ψ_ij (+ the forcing −expm1(−a_ii)/σ_i on the
     diagonal), a_ij = h(σ_i*² + σ_j*²) (composite), hσ_i*² (right), hσ_j*² (left), h = Γ dt.
@@ -40,20 +73,9 @@ def _exact_update(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> np.nd
     for i in range(r):
         sn2[i] = s[i] * s[i]
         sm2[i] = s[i] * s[i]
-    # psi = Vt @ theta @ U
-    tmp = np.zeros((n, m))
+    psi = _mm(_mm(Vt, theta, False, False), U, False, False)  # Ψ = Vᵀ Θ U (36)
     for i in range(n):
         for j in range(m):
-            acc = 0.0
-            for k in range(n):
-                acc += Vt[i, k] * theta[k, j]
-            tmp[i, j] = acc
-    psi = np.zeros((n, m))
-    for i in range(n):
-        for j in range(m):
-            acc = 0.0
-            for k in range(m):
-                acc += tmp[i, k] * U[k, j]
             if law == 0:
                 a = sn2[i] + sm2[j]
             elif law == 1:
@@ -61,48 +83,17 @@ def _exact_update(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> np.nd
             else:
                 a = sm2[j]
             e = math.expm1(-h * a)
-            d = e * acc
+            d = e * psi[i, j]
             if i == j and i < r:
                 d -= e / max(s[i], 1e-300)
             psi[i, j] = d
-    # theta += Vt.T @ psi @ U.T
-    for i in range(n):
-        for j in range(m):
-            acc = 0.0
-            for k in range(n):
-                acc += Vt[k, i] * psi[k, j]
-            tmp[i, j] = acc
-    for i in range(n):
-        for j in range(m):
-            acc = 0.0
-            for k in range(m):
-                acc += tmp[i, k] * U[j, k]
-            theta[i, j] += acc
+    theta += _mm(_mm(Vt, psi, True, False), U, False, True)  # Θ += V ΔΨ Uᵀ
     return s
 
 
 def _modified_command(theta: np.ndarray, K: np.ndarray, v: np.ndarray) -> np.ndarray:
     """u = Θ (Θᵀ (Kᵀ v)) (Eq. 47)."""
-    m, n = K.shape
-    w = np.zeros(n)
-    for k in range(n):
-        acc = 0.0
-        for i in range(m):
-            acc += K[i, k] * v[i]
-        w[k] = acc
-    z = np.zeros(m)
-    for i in range(m):
-        acc = 0.0
-        for k in range(n):
-            acc += theta[k, i] * w[k]
-        z[i] = acc
-    u = np.zeros(n)
-    for k in range(n):
-        acc = 0.0
-        for i in range(m):
-            acc += theta[k, i] * z[i]
-        u[k] = acc
-    return u
+    return _mv(theta, _mv(theta, _mv(K, v, True), True), False)
 
 
 def _filtered_step(K: np.ndarray, theta: np.ndarray, h: float, law: int, v: np.ndarray,
@@ -113,18 +104,7 @@ def _filtered_step(K: np.ndarray, theta: np.ndarray, h: float, law: int, v: np.n
     s = exact_update(K, theta, h, law)
     u = modified_command(theta, K, v)
     if use_z:
-        m, n = K.shape
-        kz = np.zeros(m)
-        for i in range(m):
-            acc = 0.0
-            for k in range(n):
-                acc += K[i, k] * z[k]
-            kz[i] = acc
-        for k in range(n):
-            acc = 0.0
-            for i in range(m):
-                acc += theta[k, i] * kz[i]
-            u[k] += z[k] - acc
+        u += z - _mv(theta, _mv(K, z, False), False)
     return u, s
 
 

@@ -208,3 +208,24 @@ def test_bad_inputs():
         with pytest.raises(InvalidParameterError):
             est.update(np.eye(3), dt)
     assert issubclass(UnstableStepError, FilteredIKError)
+
+
+@pytest.mark.parametrize("law", ["composite", "right", "left"])
+@pytest.mark.parametrize("shape", [(1, 1), (3, 3), (3, 7), (7, 3), (6, 7), (2, 5)])
+def test_compiled_update_equals_numpy_update(law, shape):
+    from filtered_ik import kernels
+
+    if not kernels.AVAILABLE:
+        pytest.skip("numba not installed (the fast extra)")
+    rng = np.random.default_rng(sum(shape))
+    m, n = shape
+    th0 = rng.normal(size=(n, m))
+    a = FilteredInverse(m, n, 1.5e5, law=law, theta0=th0)
+    b = FilteredInverse(m, n, 1.5e5, law=law, theta0=th0, jit=False)
+    Ks = [rng.normal(size=shape) * 0.3, np.zeros(shape), rng.normal(size=shape) * 1e-5]
+    for K in Ks:
+        for dt in (1e-3, 1e-7, 10.0):
+            a.update(K, dt)
+            b.update(K, dt)
+            assert np.allclose(a.theta, b.theta, rtol=1e-10, atol=1e-12)
+    assert np.allclose(a.singular_values, b.singular_values)
