@@ -221,10 +221,6 @@ class Robot:
         """w = sqrt(det(J Jᵀ)) of the task Jacobian (Eq. 11) [m³ for the position task]."""
         return manipulability_of(self.jacobian(q, task))
 
-    def describe(self) -> str:
-        kinds = {j.kind for j in self.joints}
-        return f"{self.name}: {self.dof} DoF ({', '.join(sorted(kinds))}), tip '{self.tip}'"
-
 
 def manipulability_of(J: np.ndarray) -> float:
     """w = sqrt(det(J Jᵀ)) [SI], 0 when J has more rows than columns."""

@@ -124,7 +124,7 @@ class Summary:
             lost_threshold=lost_threshold,
         )
 
-    def lines(self, unit_scale: float = 1.0) -> list[str]:
+    def lines(self) -> list[str]:
         """Human-readable lines."""
         out = [
             f"steps                {self.steps}",

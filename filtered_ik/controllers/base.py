@@ -166,7 +166,7 @@ class Controller(ABC):
     # -- subclass hook ---------------------------------------------------------------------------
     def _command(self, K: np.ndarray, v: np.ndarray, z: np.ndarray | None) -> np.ndarray:
         """u = X v + (I − X K) z (Eqs. 5–10 with 9), X the generalised inverse of K from
-        :meth:`_inverse`; z the posture velocity, ``None`` when not redundant."""
+        :meth:`_inverse_and_command`; z the posture velocity, ``None`` when not redundant."""
         u, X = self._inverse_and_command(K, v)
         if z is not None:
             u += z - X @ (K @ z)  # Eq. (9): (I − X K) q̇₀
