@@ -315,6 +315,7 @@ def build_scene(vis: Any, logs: Sequence[SimulationLog], fps: float = 30.0,
     vis["/Cameras/default/rotated/<object>"].set_property(
         "position", [1.15 * extent, 0.6 * extent, 0.0])
     vis["/Grid"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)  # world axes would mix with the run colours
 
     vizs = []
     for i, log in enumerate(logs):

@@ -49,7 +49,7 @@ def test_html_replay_renders_and_moves(paper2_logs, tmp_path):
     for png in (early, late):
         s = assert_rendered(png, below=legend)
         assert s["blue"] > 500 and s["red"] > 500                # both robots drawn
-        assert s["blue_bbox"][2] < s["red_bbox"][0] + 40          # filtered left of DLS
+        assert s["blue_bbox"][2] < s["red_bbox"][0]                # filtered left of DLS
         assert s["dark"] > 20                                    # the desired path (black)
     assert diff_pixels(early, late) > 300                        # the robots moved
     assert image_stats(early, legend)["blue_bbox"] != image_stats(late, legend)["blue_bbox"]
