@@ -158,7 +158,11 @@ def _simulate_runs(args: argparse.Namespace, names: Sequence[str]) -> list[Any]:
     q0 = robot.default_q0 if args.q0 is None else np.asarray(args.q0, float)
     traj, q0 = resolve_trajectory(args.trajectory, robot, q0, args, explicit_q0=args.q0 is not None)
     logs = []
+    duration = args.duration if args.duration is not None else traj.duration
     for ctrl in controllers:
+        if duration is not None:
+            print(f"simulating {robot.name} / {ctrl.name} / {args.trajectory}: "
+                  f"{duration:g} s at dt = {ctrl.dt:g} s ...", flush=True)
         logs.append(simulate(robot, ctrl, traj, q0, args.duration,
                              meta={"trajectory": args.trajectory}))
     return logs

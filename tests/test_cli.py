@@ -139,7 +139,9 @@ def test_ctrl_c_saves_partial_log_and_exits_130(tmp_path):
     proc = subprocess.Popen([*cmd, "run", "--trajectory", "paper-2", "--duration", "600",
                              "--csv", str(tmp_path / "o.csv"), "--npz", str(tmp_path / "o.npz")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # imports, trajectory sampling, then some seconds of stepping
+    started = proc.stdout.readline()  # printed just before the run starts
+    assert started.startswith("simulating zebra_zero / filtered / paper-2: 600 s"), started
+    time.sleep(2.0)  # trajectory sampling (0.1 s), then stepping
     proc.send_signal(signal.SIGINT)
     _out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
