@@ -61,33 +61,130 @@ if AVAILABLE:  # pragma: no cover - the helpers must be compiled before the kern
     _mv = numba.njit(cache=True, nogil=True)(_mv)
 
 
-def _exact_update(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> np.ndarray:
-    """Θ ← Θ + V ΔΨ Uᵀ with ΔΨ_ij = expm1(−a_ij) ψ_ij (+ the forcing −expm1(−a_ii)/σ_i on the
-    diagonal), a_ij = h(σ_i*² + σ_j*²) (composite), hσ_i*² (right), hσ_j*² (left), h = Γ dt.
-    Updates ``theta`` in place; returns the singular values of K."""
-    m, n = K.shape
-    U, s, Vt = np.linalg.svd(np.ascontiguousarray(K))
-    r = min(m, n)
-    sn2 = np.zeros(n)
-    sm2 = np.zeros(m)
-    for i in range(r):
-        sn2[i] = s[i] * s[i]
-        sm2[i] = s[i] * s[i]
-    psi = _mm(_mm(Vt, theta, False, False), U, False, False)  # Ψ = Vᵀ Θ U (36)
-    for i in range(n):
+def _phi1(x: float) -> float:
+    """φ₁(x) = (eˣ − 1)/x, φ₁(0) = 1 (accurate for small |x|)."""
+    return math.expm1(x) / x if x != 0.0 else 1.0
+
+
+def _sym_eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigen-decomposition A = Q diag(w) Qᵀ of a small symmetric matrix, cyclic Jacobi
+    (Golub & Van Loan 8.5): rotations until the off-diagonal part is below 1e-15 ‖A‖_F."""
+    m = A.shape[0]
+    a = A.copy()
+    Q = np.eye(m)
+    total = 0.0
+    for i in range(m):
         for j in range(m):
-            if law == 0:
-                a = sn2[i] + sm2[j]
-            elif law == 1:
-                a = sn2[i]
-            else:
-                a = sm2[j]
-            e = math.expm1(-h * a)
-            d = e * psi[i, j]
-            if i == j and i < r:
-                d -= e / max(s[i], 1e-300)
-            psi[i, j] = d
-    theta += _mm(_mm(Vt, psi, True, False), U, False, True)  # Θ += V ΔΨ Uᵀ
+            total += a[i, j] * a[i, j]
+    for _ in range(60):
+        off = 0.0
+        for p in range(m - 1):
+            for q in range(p + 1, m):
+                off += a[p, q] * a[p, q]
+        if off <= 1e-30 * total:
+            break
+        for p in range(m - 1):
+            for q in range(p + 1, m):
+                apq = a[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                t = 1.0 / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(m):  # A ← A J
+                    akp = a[k, p]
+                    akq = a[k, q]
+                    a[k, p] = c * akp - s * akq
+                    a[k, q] = s * akp + c * akq
+                for k in range(m):  # A ← Jᵀ A
+                    apk = a[p, k]
+                    aqk = a[q, k]
+                    a[p, k] = c * apk - s * aqk
+                    a[q, k] = s * apk + c * aqk
+                for k in range(m):  # Q ← Q J
+                    qkp = Q[k, p]
+                    qkq = Q[k, q]
+                    Q[k, p] = c * qkp - s * qkq
+                    Q[k, q] = s * qkp + c * qkq
+    w = np.zeros(m)
+    for i in range(m):
+        w[i] = a[i, i]
+    return w, Q
+
+
+def _exact_update_wide(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> np.ndarray:
+    """The exact step for m ≤ n, written without V and without any 1/σ.
+
+    With K Kᵀ = U diag(σ²) Uᵀ and B = Kᵀ U (its columns are σ_j v_j), the zero-order-hold
+    solution of (29), (32), (34) is, with g_j = expm1(−hσ_j²):
+      composite: Θ ← (I + P) Θ (I + G) + 2h B diag(φ₁(−2hσ²)) Uᵀ
+      right:     Θ ← (I + P) Θ + h B diag(φ₁(−hσ²)) Uᵀ
+      left:      Θ ← Θ (I + G) + h B diag(φ₁(−hσ²)) Uᵀ
+    where G = U diag(g) Uᵀ and P = −h B diag(φ₁(−hσ²)) Bᵀ = V diag(expm1(−hσ²)) Vᵀ on the
+    row space. Every coefficient is a bounded function of σ²: small σ stays well conditioned
+    and K = 0 leaves Θ exactly unchanged (P1). Returns the singular values, descending."""
+    m, n = K.shape
+    A = _mm(K, K, False, True)
+    w, U = _sym_eig(A)
+    s2 = np.zeros(m)
+    for j in range(m):
+        s2[j] = max(w[j], 0.0)
+    B = _mm(K, U, True, False)  # n×m
+    c = 2.0 if law == 0 else 1.0
+    pf = np.zeros(m)  # φ₁(−hσ²) for P, and the forcing weights
+    ff = np.zeros(m)
+    g = np.zeros(m)
+    for j in range(m):
+        pf[j] = _phi1(-h * s2[j])
+        ff[j] = c * h * _phi1(-c * h * s2[j])
+        g[j] = math.expm1(-h * s2[j])
+    T = theta.copy()
+    if law != 1:  # T = Θ (I + G) = Θ + (Θ U) diag(g) Uᵀ
+        TU = _mm(theta, U, False, False)
+        for i in range(n):
+            for j in range(m):
+                acc = 0.0
+                for k in range(m):
+                    acc += TU[i, k] * g[k] * U[j, k]
+                T[i, j] += acc
+    if law != 2:  # T ← (I + P) T,  P = −h B diag(pf) Bᵀ
+        BtT = _mm(B, T, True, False)  # m×m
+        for i in range(n):
+            for j in range(m):
+                acc = 0.0
+                for k in range(m):
+                    acc += B[i, k] * pf[k] * BtT[k, j]
+                T[i, j] -= h * acc
+    for i in range(n):  # + forcing
+        for j in range(m):
+            acc = 0.0
+            for k in range(m):
+                acc += B[i, k] * ff[k] * U[j, k]
+            theta[i, j] = T[i, j] + acc
+    sv = np.sqrt(s2)
+    return -np.sort(-sv)[: min(m, n)]
+
+
+if AVAILABLE:  # pragma: no cover
+    _phi1 = numba.njit(cache=True, nogil=True)(_phi1)
+    _sym_eig = numba.njit(cache=True, nogil=True)(_sym_eig)
+    _exact_update_wide = numba.njit(cache=True, nogil=True)(_exact_update_wide)
+
+
+def _exact_update(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> np.ndarray:
+    """Exact step of (29)/(32)/(34) with K frozen (h = Γ dt), in place on ``theta``; returns
+    the singular values of K (descending). For m > n the transposed problem is solved
+    (Θᵀ estimates (Kᵀ)⁺; the composite law maps onto itself, right and left swap)."""
+    m, n = K.shape
+    if m <= n:
+        return _exact_update_wide(K, theta, h, law)
+    tt = np.ascontiguousarray(theta.T)
+    swapped = 2 if law == 1 else (1 if law == 2 else 0)
+    s = _exact_update_wide(np.ascontiguousarray(K.T), tt, h, swapped)
+    theta[:, :] = tt.T
     return s
 
 
@@ -96,23 +193,35 @@ def _modified_command(theta: np.ndarray, K: np.ndarray, v: np.ndarray) -> np.nda
     return _mv(theta, _mv(theta, _mv(K, v, True), True), False)
 
 
-def _filtered_step(K: np.ndarray, theta: np.ndarray, h: float, law: int, v: np.ndarray,
-                   z: np.ndarray, use_z: bool) -> tuple[np.ndarray, np.ndarray]:
-    """One controller tick fused: the exact update of Θ with K frozen, then u = Θ Θᵀ Kᵀ v
-    (47), plus the null-space term (I − Θ K) z (9) when ``use_z``.
-    Returns (u, singular values of K)."""
+def _filtered_tick(K: np.ndarray, theta: np.ndarray, h: float, law: int,
+                   target: np.ndarray, tip: np.ndarray, e: np.ndarray, lam: float,
+                   v_des: np.ndarray, z: np.ndarray, use_z: bool
+                   ) -> tuple[np.ndarray, np.ndarray, float, bool]:
+    """One controller tick fused: e[:3] = target − tip (e[3:] as given), v = v_des + λe (8),
+    the exact update of Θ with K frozen, u = Θ Θᵀ Kᵀ v (47), plus (I − Θ K) z (9) when
+    ``use_z``. Returns (u, singular values of K, ‖e[:3]‖, whether u is finite)."""
+    m = K.shape[0]
+    for i in range(3):
+        e[i] = target[i] - tip[i]
+    v = np.empty(m)
+    for i in range(m):
+        v[i] = v_des[i] + lam * e[i]
     s = exact_update(K, theta, h, law)
     u = modified_command(theta, K, v)
     if use_z:
         u += z - _mv(theta, _mv(K, z, False), False)
-    return u, s
+    finite = True
+    for k in range(u.shape[0]):
+        if not math.isfinite(u[k]):
+            finite = False
+    return u, s, math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), finite
 
 
 if AVAILABLE:  # pragma: no cover - exercised where numba is installed
     exact_update: Any = numba.njit(cache=True, nogil=True)(_exact_update)
     modified_command: Any = numba.njit(cache=True, nogil=True)(_modified_command)
-    filtered_step: Any = numba.njit(cache=True, nogil=True)(_filtered_step)
+    filtered_tick: Any = numba.njit(cache=True, nogil=True)(_filtered_tick)
 else:  # pragma: no cover
     exact_update = None
     modified_command = None
-    filtered_step = None
+    filtered_tick = None

@@ -131,29 +131,35 @@ class Controller(ABC):
         K = J[:3] if self.m == 3 else J
         oMf = self._data.oMf[robot.tip_frame_id]
         p = oMf.translation  # a view into Pinocchio's data: copied below
-        e = self.error
-        np.subtract(position, p, out=self._e3)
         self.position[:] = p
-        ex, ey, ez = self._e3.tolist()
-        self.position_error = math.sqrt(ex * ex + ey * ey + ez * ez)
         if rotation is not None:
             R = oMf.rotation
             self.rotation[:] = R
             w = pin.log3(rotation @ R.T)
-            e[3:] = w
+            self.error[3:] = w
             wx, wy, wz = w.tolist()
             self.rotation_error = math.sqrt(wx * wx + wy * wy + wz * wz)
-        v = np.multiply(e, self.lam, out=self._v)
+        u = self._track(K, p, position, v_des, q)
+        if self._any_limits:
+            self._apply_limits(q, u)
+        return u
+
+    def _track(self, K: np.ndarray, p: np.ndarray, position: np.ndarray, v_des: np.ndarray,
+               q: np.ndarray) -> np.ndarray:
+        """The position error, v of Eq. (8) and the command (rotation error already set)."""
+        np.subtract(position, p, out=self._e3)
+        ex, ey, ez = self._e3.tolist()
+        self.position_error = math.sqrt(ex * ex + ey * ey + ez * ez)
+        v = np.multiply(self.error, self.lam, out=self._v)
         v += v_des  # Eq. (8)
         z = self.posture_velocity(q) if self._use_null_space else None
         u = self._command(K, v, z)
         if not math.isfinite(float(u @ u)):  # NaN/inf anywhere (or |u| > 1e154)
-            raise NonFiniteError(
-                f"{self.name} produced a non-finite command at q = {q.tolist()}"
-            )
-        if self._any_limits:
-            self._apply_limits(q, u)
+            raise self._non_finite(q)
         return u
+
+    def _non_finite(self, q: np.ndarray) -> NonFiniteError:
+        return NonFiniteError(f"{self.name} produced a non-finite command at q = {q.tolist()}")
 
     def posture_velocity(self, q: np.ndarray) -> np.ndarray:
         """q̇₀ = k₀ (q_rest − q) [rad/s], continuous joints the short way round."""

@@ -56,7 +56,7 @@ class FilteredInverseController(Controller):
         est = self.estimator
         fused_ok = (jit and kernels.AVAILABLE and self.modified and est.integrator == "exact"
                     and est.gamma_scalar is not None)
-        self._fused = kernels.filtered_step if fused_ok else None
+        self._fused = kernels.filtered_tick if fused_ok else None
         self._h = (est.gamma_scalar or 0.0) * self.dt
         self._no_z = np.zeros(self.n)
 
@@ -68,15 +68,21 @@ class FilteredInverseController(Controller):
     def _reset_state(self) -> None:
         self.estimator.reset()
 
-    def _command(self, K: np.ndarray, v: np.ndarray, z: np.ndarray | None) -> np.ndarray:
-        est = self.estimator
+    def _track(self, K: np.ndarray, p: np.ndarray, position: np.ndarray, v_des: np.ndarray,
+               q: np.ndarray) -> np.ndarray:
         if self._fused is None:
-            return super()._command(K, v, z)
-        # compiled update + command + null-space term (numba): the same arithmetic
-        u, s = self._fused(K, est._theta, self._h, est._law_code, v,
-                           self._no_z if z is None else z, z is not None)
+            return super()._track(K, p, position, v_des, q)
+        # compiled: error, Eq. (8), update, command and null-space term in one call (numba)
+        est = self.estimator
+        use_z = self._use_null_space
+        z = self.posture_velocity(q) if use_z else self._no_z
+        u, s, self.position_error, finite = self._fused(
+            K, est._theta, self._h, est._law_code, position, p, self.error, self.lam, v_des,
+            z, use_z)
         est.singular_values = s
         self.manipulability = _product(s) if self.m <= self.n else 0.0
+        if not finite:
+            raise self._non_finite(q)
         return u
 
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
