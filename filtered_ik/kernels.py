@@ -128,7 +128,10 @@ def _exact_update_wide(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> 
     and K = 0 leaves Θ exactly unchanged (P1). Returns the singular values, descending."""
     m, n = K.shape
     A = _mm(K, K, False, True)
-    w, U = _sym_eig(A)
+    if m <= 4:  # Jacobi beats LAPACK's call overhead on tiny matrices (1.4 vs 2.2 µs at 3×3)
+        w, U = _sym_eig(A)
+    else:  # and loses from 5×5 up (6×6: 5.6 vs 4.0 µs)
+        w, U = np.linalg.eigh(A)
     s2 = np.zeros(m)
     for j in range(m):
         s2[j] = max(w[j], 0.0)
