@@ -229,3 +229,27 @@ def test_compiled_update_equals_numpy_update(law, shape):
             b.update(K, dt)
             assert np.allclose(a.theta, b.theta, rtol=1e-10, atol=1e-12)
     assert np.allclose(a.singular_values, b.singular_values)
+
+
+def test_compiled_log3_matches_pinocchio():
+    import pinocchio as pin
+
+    from filtered_ik import kernels
+
+    if not kernels.AVAILABLE:
+        pytest.skip("numba not installed (the fast extra)")
+    rng = np.random.default_rng(3)
+    out = np.zeros(3)
+    cases = [rng.normal(size=3) for _ in range(200)]
+    cases += [a / np.linalg.norm(a) * ang for a in rng.normal(size=(30, 3))
+              for ang in (0.0, 1e-9, 1e-5, 1e-4, 2e-4, np.pi - 2e-4, np.pi - 1e-5, np.pi)]
+    for w in cases:
+        R = pin.exp3(rng.normal(size=3))
+        Rd = pin.exp3(w) @ R
+        angle = kernels._log3_error(Rd, R, out)
+        expected = pin.log3(Rd @ R.T)
+        if np.linalg.norm(expected) > np.pi - 1e-6:  # ±axis at exactly π: either is right
+            assert np.allclose(np.abs(out), np.abs(expected), atol=1e-6)
+        else:
+            assert np.allclose(out, expected, atol=1e-9)
+        assert angle == pytest.approx(np.linalg.norm(expected), abs=1e-9)

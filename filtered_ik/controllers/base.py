@@ -130,23 +130,27 @@ class Controller(ABC):
                                  robot.tip_frame_id, _LWA)  # one forward pass: J and oMf
         K = J[:3] if self.m == 3 else J
         oMf = self._data.oMf[robot.tip_frame_id]
-        p = oMf.translation  # a view into Pinocchio's data: copied below
+        p = oMf.translation  # views into Pinocchio's data: copied below
         self.position[:] = p
+        R = None
         if rotation is not None:
             R = oMf.rotation
             self.rotation[:] = R
-            w = pin.log3(rotation @ R.T)
-            self.error[3:] = w
-            wx, wy, wz = w.tolist()
-            self.rotation_error = math.sqrt(wx * wx + wy * wy + wz * wz)
-        u = self._track(K, p, position, v_des, q)
+        u = self._track(K, p, position, R, rotation, v_des, q)
         if self._any_limits:
             self._apply_limits(q, u)
         return u
 
-    def _track(self, K: np.ndarray, p: np.ndarray, position: np.ndarray, v_des: np.ndarray,
+    def _track(self, K: np.ndarray, p: np.ndarray, position: np.ndarray,
+               R: np.ndarray | None, rotation: np.ndarray | None, v_des: np.ndarray,
                q: np.ndarray) -> np.ndarray:
-        """The position error, v of Eq. (8) and the command (rotation error already set)."""
+        """The task error (tip p, R against the target position, rotation), v of Eq. (8)
+        and the command."""
+        if rotation is not None:
+            w = pin.log3(rotation @ R.T)
+            self.error[3:] = w
+            wx, wy, wz = w.tolist()
+            self.rotation_error = math.sqrt(wx * wx + wy * wy + wz * wz)
         np.subtract(position, p, out=self._e3)
         ex, ey, ez = self._e3.tolist()
         self.position_error = math.sqrt(ex * ex + ey * ey + ez * ez)

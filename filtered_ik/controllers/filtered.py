@@ -59,6 +59,7 @@ class FilteredInverseController(Controller):
         self._fused = kernels.filtered_tick if fused_ok else None
         self._h = (est.gamma_scalar or 0.0) * self.dt
         self._no_z = np.zeros(self.n)
+        self._no_rotation = np.eye(3)
 
     @property
     def theta(self) -> np.ndarray:
@@ -68,17 +69,22 @@ class FilteredInverseController(Controller):
     def _reset_state(self) -> None:
         self.estimator.reset()
 
-    def _track(self, K: np.ndarray, p: np.ndarray, position: np.ndarray, v_des: np.ndarray,
+    def _track(self, K: np.ndarray, p: np.ndarray, position: np.ndarray,
+               R: np.ndarray | None, rotation: np.ndarray | None, v_des: np.ndarray,
                q: np.ndarray) -> np.ndarray:
         if self._fused is None:
-            return super()._track(K, p, position, v_des, q)
+            return super()._track(K, p, position, R, rotation, v_des, q)
         # compiled: error, Eq. (8), update, command and null-space term in one call (numba)
         est = self.estimator
         use_z = self._use_null_space
         z = self.posture_velocity(q) if use_z else self._no_z
-        u, s, self.position_error, finite = self._fused(
-            K, est._theta, self._h, est._law_code, position, p, self.error, self.lam, v_des,
-            z, use_z)
+        if rotation is None:
+            rotation = R = self._no_rotation
+        u, s, self.position_error, angle, finite = self._fused(
+            K, est._theta, self._h, est._law_code, position, p, rotation, R, self.error,
+            self.lam, v_des, z, use_z)
+        if self.m == 6:
+            self.rotation_error = angle
         est.singular_values = s
         self.manipulability = _product(s) if self.m <= self.n else 0.0
         if not finite:
