@@ -67,8 +67,13 @@ def soak(robot_name: str, trajectory: Trajectory, q0: np.ndarray, simulated_s: f
     """Run the filtered-inverse controller (position task, paper gains) for ``simulated_s``."""
     robot = load_robot(robot_name)
     ctrl = FilteredInverseController(robot, dt)
-    ctrl.reset(q0)
     q = np.array(q0, dtype=float)
+    # warm up first (loads or compiles the numba kernel, ~50 MB once per process), so that
+    # the RSS figures show the run, not the first call
+    ctrl.reset(q0)
+    for _ in range(10):
+        ctrl.step_unchecked(q, trajectory.position(0.0), None, trajectory.velocity(0.0))
+    ctrl.reset(q0)
     steps = round(simulated_s / dt)
     step = ctrl.step_unchecked
     theta = ctrl.estimator._theta  # the live buffer, read only here
