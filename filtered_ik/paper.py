@@ -74,15 +74,14 @@ def _simulate_and_save(number: int, method: str, folder: Path, dt: float, durati
     return log, save_csv(log, folder / f"trajectory_{number}_{method}.csv")
 
 
-def _figures(run: PaperRun, folder: Path, html: bool) -> list[Path]:
+def _output(run: PaperRun, folder: Path, kind: str) -> Path:
+    """Write one output of a trajectory: its figure (``png``) or its HTML replay (``html``)."""
     stem = f"trajectory_{run.number}"
-    written = [plot_logs([run.filtered, run.dls], folder / f"{stem}.png",
-                         PAPER_TITLES[run.number])]
-    if html:
-        from .viewer import export_html
+    if kind == "png":
+        return plot_logs([run.filtered, run.dls], folder / f"{stem}.png", PAPER_TITLES[run.number])
+    from .viewer import export_html
 
-        written.append(export_html([run.filtered, run.dls], folder / f"{stem}.html"))
-    return written
+    return export_html([run.filtered, run.dls], folder / f"{stem}.html")
 
 
 def _preload(html: bool) -> None:
@@ -128,16 +127,19 @@ def run_paper(out: str | Path, dt: float = 1e-3, duration: float = 30.0,
     jobs = [(k, method) for k in (1, 2, 3) for method in ("filtered", "dls")]
     args = ([k for k, _ in jobs], [mth for _, mth in jobs], [folder] * 6, [dt] * 6,
             [duration] * 6)
-    if workers > 1:  # six simulations, then three figure/replay jobs, balanced over workers
+    kinds = ["html", "png"] if html else ["png"]
+    if workers > 1:  # six simulations, then the figures and replays, balanced over workers
         with ProcessPoolExecutor(max_workers=workers) as pool:
             sims = list(pool.map(_simulate_and_save, *args))
             runs = [PaperRun(k, sims[2 * i][0], sims[2 * i + 1][0]) for i, k in enumerate((1, 2, 3))]
-            figures = list(pool.map(_figures, runs, [folder] * 3, [html] * 3))
+            jobs_out = [(run, kind) for kind in kinds for run in runs]
+            outputs = list(pool.map(_output, [r for r, _ in jobs_out], [folder] * len(jobs_out),
+                                    [k for _, k in jobs_out]))
     else:
         sims = [_simulate_and_save(*a) for a in zip(*args, strict=True)]
         runs = [PaperRun(k, sims[2 * i][0], sims[2 * i + 1][0]) for i, k in enumerate((1, 2, 3))]
-        figures = [_figures(run, folder, html) for run in runs]
-    written = [path for _, path in sims] + [p for paths in figures for p in paths]
+        outputs = [_output(run, folder, kind) for kind in kinds for run in runs]
+    written = [path for _, path in sims] + outputs
     rows = [(run.number, label, log.summary()) for run in runs
             for label, log in (("filtered inverse", run.filtered), ("DLS", run.dls))]
     text = f"# filtered-ik: the paper's case studies (Zebra-ZERO, dt = {dt:g} s)\n\n"
