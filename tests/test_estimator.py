@@ -90,33 +90,25 @@ def _null_projectors(K):
     return np.eye(K.shape[1]) - P @ K, np.eye(K.shape[0]) - K @ P
 
 
-def test_right_law_leaves_null_space_residual_on_fat_K():
-    # Right law (29): rate Γσ_i*² per row of Ψ, zero for the n − m null rows: the part of
-    # Θ₀ in Nul(K), (I − K⁺K) Θ₀, is never corrected. The composite law removes it.
+@pytest.mark.parametrize("law, shape", [("right", (3, 7)), ("left", (7, 3))])
+def test_one_sided_laws_leave_a_residual_the_composite_law_removes(law, shape):
+    # Right law (29): rate Γσ_i*² per row of Ψ, zero for the n − m null rows: on a fat K the
+    # part of Θ₀ in Nul(K), (I − K⁺K) Θ₀, is never corrected. Left law (32), tall K: likewise
+    # Θ₀ (I − K K⁺). The composite law (34) removes both.
     rng = np.random.default_rng(9)
-    K = rng.normal(size=(3, 7))
-    th0 = rng.normal(size=(7, 3))
-    N, _ = _null_projectors(K)
-    right = FilteredInverse(3, 7, 1.0, law="right", theta0=th0)
-    comp = FilteredInverse(3, 7, 1.0, theta0=th0)
+    m, n = shape
+    K = rng.normal(size=shape)
+    th0 = rng.normal(size=(n, m))
+    N, M = _null_projectors(K)
+    residual = N @ th0 if law == "right" else th0 @ M
+    one_sided = FilteredInverse(m, n, 1.0, law=law, theta0=th0)
+    comp = FilteredInverse(m, n, 1.0, theta0=th0)
     for _ in range(400):
-        right.update(K, 0.5)
+        one_sided.update(K, 0.5)
         comp.update(K, 0.5)
-    assert np.allclose(right.theta, np.linalg.pinv(K) + N @ th0, atol=1e-9)
-    assert np.linalg.norm(N @ th0) > 0.5
+    assert np.linalg.norm(residual) > 0.5
+    assert np.allclose(one_sided.theta, np.linalg.pinv(K) + residual, atol=1e-9)
     assert np.allclose(comp.theta, np.linalg.pinv(K), atol=1e-9)
-
-
-def test_left_law_leaves_residual_on_tall_K():
-    rng = np.random.default_rng(10)
-    K = rng.normal(size=(7, 3))
-    th0 = rng.normal(size=(3, 7))
-    _, M = _null_projectors(K)
-    left = FilteredInverse(7, 3, 1.0, law="left", theta0=th0)
-    for _ in range(400):
-        left.update(K, 0.5)
-    assert np.allclose(left.theta, np.linalg.pinv(K) + th0 @ M, atol=1e-9)
-    assert np.linalg.norm(th0 @ M) > 0.5
 
 
 def test_rank_deficient_composite_keeps_only_the_invisible_part():
