@@ -10,6 +10,7 @@ from .controllers import (
 )
 from .errors import FilteredIKError
 from .estimator import FilteredInverse
+from .logio import load_npz, save_csv, save_npz
 from .robot import Robot
 from .simulation import SimulationLog, Summary, simulate
 from .trajectories import Harmonic, Line, Trajectory, circle, paper_trajectory
@@ -33,7 +34,10 @@ __all__ = [
     "Trajectory",
     "__version__",
     "circle",
+    "load_npz",
     "load_robot",
     "paper_trajectory",
+    "save_csv",
+    "save_npz",
     "simulate",
 ]
