@@ -275,3 +275,26 @@ else:  # pragma: no cover
     exact_update = None
     modified_command = None
     filtered_tick = None
+
+
+def reraise_interrupt(exc: SystemError) -> None:
+    """A Ctrl-C while a numba function runs surfaces as a SystemError whose cause chain holds
+    the KeyboardInterrupt: raise that instead (anything else is raised as it was)."""
+    cause = exc.__cause__ or exc.__context__
+    while cause is not None and not isinstance(cause, KeyboardInterrupt):
+        cause = cause.__cause__ or cause.__context__
+    if isinstance(cause, KeyboardInterrupt):
+        raise KeyboardInterrupt from None
+    raise exc
+
+
+def warm_up(m: int, n: int) -> None:
+    """Load (or compile, the first time on a machine: a few seconds) the tick kernel for an
+    m×n task, so that it does not happen inside a control loop."""
+    if filtered_tick is None:
+        return
+    try:
+        filtered_tick(np.zeros((m, n)), np.zeros((n, m)), 1.0, 0, np.zeros(3), np.zeros(3),
+                      np.eye(3), np.eye(3), np.zeros(m), 1.0, np.zeros(m), np.zeros(n), False)
+    except SystemError as exc:
+        reraise_interrupt(exc)

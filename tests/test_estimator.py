@@ -245,3 +245,18 @@ def test_compiled_log3_matches_pinocchio():
         else:
             assert np.allclose(out, expected, atol=1e-9)
         assert angle == pytest.approx(np.linalg.norm(expected), abs=1e-9)
+
+
+def test_interrupt_wrapped_by_numba_is_raised_as_keyboard_interrupt():
+    from filtered_ik.kernels import reraise_interrupt
+
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as inner:
+            raise SystemError("returned a result with an exception set") from inner
+    except SystemError as exc:
+        with pytest.raises(KeyboardInterrupt):
+            reraise_interrupt(exc)
+    with pytest.raises(SystemError, match="other"):
+        reraise_interrupt(SystemError("other"))

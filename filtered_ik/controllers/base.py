@@ -70,7 +70,6 @@ class Controller(ABC):
         self.position_limits = bool(position_limits)
         self.velocity_limits = bool(velocity_limits)
         self._data = robot.create_data()
-        self._frame_jacobian = pin.computeFrameJacobian
         self._use_null_space = self.n > self.m and self.posture_gain > 0.0
         self._has_continuous = bool(robot.continuous.any())
         self._any_limits = self.position_limits or self.velocity_limits
@@ -126,8 +125,7 @@ class Controller(ABC):
                        v_des: np.ndarray) -> np.ndarray:
         """:meth:`step` without input validation (finite arrays of the right shape assumed)."""
         robot = self.robot
-        J = self._frame_jacobian(robot.model, self._data, robot.to_pinocchio(q),
-                                 robot.tip_frame_id, _LWA)  # one forward pass: J and oMf
+        J = robot.frame_jacobian(self._data, q)  # one forward pass: J and oMf
         K = J[:3] if self.m == 3 else J
         oMf = self._data.oMf[robot.tip_frame_id]
         p = oMf.translation  # views into Pinocchio's data: copied below
@@ -164,6 +162,10 @@ class Controller(ABC):
 
     def _non_finite(self, q: np.ndarray) -> NonFiniteError:
         return NonFiniteError(f"{self.name} produced a non-finite command at q = {q.tolist()}")
+
+    def _manipulability_from(self, s: np.ndarray) -> float:
+        """w = sqrt(det(K Kᵀ)) = Π σ_i of the task Jacobian (Eq. 11), 0 when m > n."""
+        return math.prod(s.tolist()) if self.m <= self.n else 0.0
 
     def posture_velocity(self, q: np.ndarray) -> np.ndarray:
         """q̇₀ = k₀ (q_rest − q) [rad/s], continuous joints the short way round."""
@@ -202,9 +204,6 @@ class Controller(ABC):
             if ratio > 1.0:
                 u /= ratio
                 self.velocity_limited = True
-
-
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

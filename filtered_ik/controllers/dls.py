@@ -43,8 +43,7 @@ class DLSController(Controller):
 
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         U, s, V = svd_thin(K)
-        w = float(np.prod(s)) if self.m <= self.n else 0.0  # sqrt(det(J Jᵀ)) = Π σ_i
-        self.manipulability = w
+        self.manipulability = w = self._manipulability_from(s)
         self.damping = alpha = damping(w, self.alpha0, self.w0)
         # J* = Jᵀ (J Jᵀ + αI)⁻¹ = V diag(σ/(σ² + α)) Uᵀ (10); α > 0 whenever some σ = 0
         inverse = (V * (s / (s * s + alpha))) @ U.T

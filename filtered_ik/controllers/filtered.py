@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -57,6 +56,8 @@ class FilteredInverseController(Controller):
         fused_ok = (jit and kernels.AVAILABLE and self.modified and est.integrator == "exact"
                     and est.gamma_scalar is not None)
         self._fused = kernels.filtered_tick if fused_ok else None
+        if fused_ok:
+            kernels.warm_up(self.m, self.n)  # compile/load now, not inside the first tick
         self._h = (est.gamma_scalar or 0.0) * self.dt
         self._no_z = np.zeros(self.n)
         self._no_rotation = np.eye(3)
@@ -80,13 +81,16 @@ class FilteredInverseController(Controller):
         z = self.posture_velocity(q) if use_z else self._no_z
         if rotation is None:
             rotation = R = self._no_rotation
-        u, s, self.position_error, angle, finite = self._fused(
-            K, est._theta, self._h, est._law_code, position, p, rotation, R, self.error,
-            self.lam, v_des, z, use_z)
+        try:
+            u, s, self.position_error, angle, finite = self._fused(
+                K, est._theta, self._h, est._law_code, position, p, rotation, R, self.error,
+                self.lam, v_des, z, use_z)
+        except SystemError as exc:  # Ctrl-C inside numba arrives wrapped
+            kernels.reraise_interrupt(exc)
         if self.m == 6:
             self.rotation_error = angle
         est.singular_values = s
-        self.manipulability = _product(s) if self.m <= self.n else 0.0
+        self.manipulability = self._manipulability_from(s)
         if not finite:
             raise self._non_finite(q)
         return u
@@ -94,12 +98,7 @@ class FilteredInverseController(Controller):
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         est = self.estimator
         theta = est.update(K, self.dt)
-        self.manipulability = _product(est.singular_values) if self.m <= self.n else 0.0
+        self.manipulability = self._manipulability_from(est.singular_values)
         # Eq. (47): Θ_M v = Θ Θᵀ Kᵀ v (modified law), else u = Θ v
         u = theta @ (theta.T @ (K.T @ v)) if self.modified else theta @ v
         return u, theta
-
-
-def _product(s: np.ndarray) -> float:
-    """Π σ_i = sqrt(det(K Kᵀ)) for m ≤ n (Eq. 11's w)."""
-    return math.prod(s.tolist())

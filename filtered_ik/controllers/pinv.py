@@ -36,7 +36,7 @@ class PseudoInverseController(Controller):
 
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         U, s, V = svd_thin(K)
-        self.manipulability = float(np.prod(s)) if self.m <= self.n else 0.0
+        self.manipulability = self._manipulability_from(s)
         cutoff = self.rcond * (s[0] if s.size else 0.0)
         inv_s = np.zeros_like(s)
         keep = s > cutoff
