@@ -28,3 +28,11 @@ def svd_thin(K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def singular_values(K: np.ndarray) -> np.ndarray:
     """Singular values of K, descending."""
     return eigenpy.BDCSVD(K, 0).singularValues()
+
+
+def add_null_space(u: np.ndarray, X: np.ndarray, K: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """u + (I − X K) z in place (Eq. 9): the posture velocity z (n,) projected onto the null
+    space of the task Jacobian K (m×n) through its generalised inverse X (n×m). The numpy
+    reference of :func:`filtered_ik.estimator.compiled.null_space_command`."""
+    u += z - X @ (K @ z)
+    return u

@@ -22,6 +22,7 @@ import pinocchio as pin
 from ..errors import ConcurrentUseError, InvalidParameterError, NonFiniteError, ShapeError
 from ..limits import Limit, LimitStatus, PositionLimit, VelocityLimit, combine_bounds, enforce
 from ..limits.compiled import OTHER_VIOLATED, POSITION_VIOLATED, fused_box
+from ..linalg import add_null_space
 from ..robot.model import Robot
 from ..tasks import Task, as_task
 from ..validation import non_negative, positive
@@ -156,20 +157,42 @@ class Controller(ABC):
         const[: compiled.C_REST] = (self.lam, self.posture_gain, h, law, float(self._use_null_space), modified, m)
         const[compiled.C_REST : compiled.C_REST + n] = self.rest
         const[compiled.C_REST + n :] = self.robot.continuous
-        out = np.zeros(compiled.out_size(m, n))
+        buf = compiled.TickBuffer.allocate(m, n)
         J = self.robot.frame_jacobian(self.robot.create_data(), self.robot.default_q0)  # its layout
         if not compiled.load(kernel, m, J, state):
             return False
-        self._kernel, self._kstate, self._const, self._out = kernel, state, const, out
-        out[n + 3 + m + min(m, n) :].reshape(m, m)[...] = np.eye(m)  # warm start of the factorisation
-        out[n + 3 : n + 3 + m] = self.error
-        self.error = out[n + 3 : n + 3 + m]  # the kernel writes e here; the Python path too
+        self._kernel, self._kstate, self._const, self._buf, self._out = kernel, state, const, buf, buf.out
+        buf.error[...] = self.error
+        self.error = buf.error  # the kernel writes e here; the Python path too
         self._model = self.robot.model
         self._direct_q = self._model.nq == self._model.nv  # q is Pinocchio's q: call it directly
         self._tip_pose = self._data.oMf[self._tip]  # a reference into data: updated by each forward pass
         self._eye3 = np.eye(3)
         self._zero3 = np.zeros(3)
         return True
+
+    # -- copies and pickles: the lock is per object, the buffers' views are re-made -----------
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state.pop("_busy", None)
+        state.pop("_tip_pose", None)  # a reference into the Pinocchio workspace
+        state.pop("_box", None)  # a compiled closure: made again from the limits
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._busy = threading.Lock()
+        self._box = fused_box(self.limits, self.n)
+        if self._kernel is not None:
+            self._rebind()
+
+    def _rebind(self) -> None:
+        """Re-make the views into the compiled tick's buffer (a copy has its own buffer)."""
+        from . import compiled
+
+        self._buf = compiled.TickBuffer.views(self._out, self.m, self.n)
+        self.error = self._buf.error
+        self._tip_pose = self._data.oMf[self._tip]
 
     @property
     def backend(self) -> str:
@@ -197,9 +220,9 @@ class Controller(ABC):
             if status == 2:
                 raise self._non_finite(q)
             return None
-        out, n = self._out, self.n
-        u = out[:n].copy()
-        perr, rerr, w = out[n : n + 3].tolist()
+        buf = self._buf
+        u = buf.u.copy()
+        perr, rerr, w = buf.norms.tolist()
         pl = vl = False
         if self._any_limits:
             u, pl, vl = self._limited(q, u, J)
@@ -228,13 +251,21 @@ class Controller(ABC):
         if q0 is not None:
             self.robot.check_configuration(q0, what="q0", check_limits=self.position_limits)
         if self._kernel is not None:  # the factorisation's warm start: runs repeat bit for bit
-            m = self.m
-            self._out[self.n + 3 + m + min(m, self.n) :].reshape(m, m)[...] = np.eye(m)
+            self._buf.warm_start[...] = np.eye(self.m)
         self._u_prev = np.zeros(self.n)
         self._reset_state()
 
     def _reset_state(self) -> None:  # noqa: B027 - optional hook
         """Subclasses with internal state reset it here."""
+
+    def _save_state(self) -> Any:
+        """A copy of the state a tick changes (e.g. Θ), restored by :meth:`_restore_state` when
+        the tick is refused (non-finite command), so that a refused call changes nothing;
+        ``None`` for stateless controllers."""
+        return None
+
+    def _restore_state(self, saved: Any) -> None:  # noqa: B027 - optional hook
+        """Put back what :meth:`_save_state` returned."""
 
     def step(self, q: np.ndarray, p_des: object, v_des: object) -> np.ndarray:
         """One control tick: the joint-velocity command u [rad/s] to apply over ``dt``.
@@ -269,7 +300,7 @@ class Controller(ABC):
             if v_des.shape != (self.m,):
                 raise ShapeError(f"v_des must have shape ({self.m},) for the {self.task} task, got {v_des.shape}")
             position, rotation = self.task_space.target(p_des)
-            if not math.isfinite(float(q.sum() + v_des.sum())):
+            if not (np.isfinite(q).all() and np.isfinite(v_des).all()):
                 raise NonFiniteError("q and v_des must be finite (no NaN or inf)")
             return self.tick(q, position, rotation, v_des).u
         finally:
@@ -303,8 +334,10 @@ class Controller(ABC):
         v = self.error * self.lam
         v += v_des  # Eq. (8)
         z = self.posture_velocity(q) if self._use_null_space else None
+        saved = self._save_state()
         u, w = self._command(self.task_space.rows(J), v, z)
-        if not math.isfinite(float(u @ u)):  # NaN/inf anywhere (or |u| > 1e154)
+        if not np.isfinite(u).all():  # refused: the controller stays exactly as it was
+            self._restore_state(saved)
             raise self._non_finite(q)
         pl = vl = False
         if self._any_limits:
@@ -360,7 +393,7 @@ class Controller(ABC):
         redundant); w the manipulability of K."""
         u, X, w = self._inverse_and_command(K, v)
         if z is not None:
-            u += z - X @ (K @ z)  # Eq. (9): (I − X K) q̇₀
+            add_null_space(u, X, K, z)  # Eq. (9): (I − X K) q̇₀
         return u, w
 
     @abstractmethod

@@ -15,20 +15,26 @@ warm-started from the previous tick's left singular vectors (K moves little betw
 one or two sweeps converge): W = Kᵀ Q with orthogonal Q rotated until W's columns are
 orthogonal gives K Kᵀ = Q diag(σ²) Qᵀ and W = V Σ, to full relative accuracy in every σ.
 
-* filtered inverse: the exact update of Θ (36)–(45) in the form of
-  :func:`filtered_ik.estimator.compiled._exact_update_wide` (U = Q, B = W), then (47) and (9);
+* filtered inverse: the estimator's own exact step of Θ (36)–(45),
+  :func:`filtered_ik.estimator.compiled.exact_step` (U = Q, B = W), then its (47)
+  (:func:`~filtered_ik.estimator.compiled.task_vector`) and (9);
 * DLS: J* = Σ_j w_j q_jᵀ / (σ_j² + α) (10), α from w = Π σ_j (11);
 * pseudoinverse: J† = Σ_j w_j q_jᵀ / σ_j² over σ_j > rcond σ_max (6).
 
+Every tick ends in the one compiled copy of the null-space term (9),
+:func:`filtered_ik.estimator.compiled.null_space_command`. State (Θ, the warm start Q) is
+written only when the command is finite: a refused tick leaves the controller as it was.
+
 Layout of ``const`` (per controller, fixed): [λ, k₀, h = Γ dt or α₀, law or w₀, use_z,
 modified or rcond, m, rest (n), wrap flags (n)]. Layout of ``out`` (per controller, reused):
-[u (n), ‖e_p‖, angle, w, e (m), σ descending (min(m, n)), Q (m·m)].
+:func:`layout` — [u (n), ‖e_p‖, angle, w, e (m), σ descending (min(m, n)), Q (m·m)] — read in
+Python through :class:`TickBuffer`.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -70,9 +76,47 @@ def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray) -> bool:
     return True
 
 
+def layout(m: int, n: int) -> tuple[int, int, int, int, int]:
+    """Offsets in ``out`` for an m×n task: (‖e_p‖ at, e at, σ at, Q at, total length); u is
+    out[:n], then ‖e_p‖, the rotation angle and w. The one description of the buffer."""
+    at_norms = n
+    at_e = at_norms + 3
+    at_sigma = at_e + m
+    at_q = at_sigma + min(m, n)
+    return at_norms, at_e, at_sigma, at_q, at_q + m * m
+
+
+_layout = layout  # what the kernels call (compiled below where numba is available)
+
+
 def out_size(m: int, n: int) -> int:
     """Length of the ``out`` buffer for an m×n task."""
-    return n + 3 + m + min(m, n) + m * m
+    return layout(m, n)[4]
+
+
+class TickBuffer(NamedTuple):
+    """Named views into one controller's ``out`` buffer (see :func:`layout`)."""
+
+    out: np.ndarray
+    u: np.ndarray  # (n,) the command [rad/s]
+    norms: np.ndarray  # (3,) ‖e_p‖ [m], rotation angle [rad], w
+    error: np.ndarray  # (m,) the task error e [m, rad]
+    sigma: np.ndarray  # (min(m, n),) σ of K, descending
+    warm_start: np.ndarray  # (m, m) Q of the last factorisation
+
+    @classmethod
+    def allocate(cls, m: int, n: int) -> TickBuffer:
+        """A zeroed buffer with Q = I (the first factorisation's warm start)."""
+        buf = cls.views(np.zeros(out_size(m, n)), m, n)
+        buf.warm_start[...] = np.eye(m)
+        return buf
+
+    @classmethod
+    def views(cls, out: np.ndarray, m: int, n: int) -> TickBuffer:
+        """The named views of an existing ``out`` buffer (e.g. after a copy of the controller)."""
+        at_norms, at_e, at_sigma, at_q, _ = layout(m, n)
+        return cls(out, out[:n], out[at_norms:at_e], out[at_e:at_sigma], out[at_sigma:at_q],
+                   out[at_q:].reshape(m, m))  # fmt: skip
 
 
 def _rotation_ok(T: np.ndarray) -> bool:
@@ -177,7 +221,7 @@ def _preamble(
         p0, p1, p2 = tp[0], tp[1], tp[2]
     if not (math.isfinite(p0) and math.isfinite(p1) and math.isfinite(p2)):
         return False
-    ie = n + 3
+    ie = _layout(m, n)[1]
     out[ie], out[ie + 1], out[ie + 2] = p0 - H[0, 3], p1 - H[1, 3], p2 - H[2, 3]
     out[n] = math.sqrt(out[ie] ** 2 + out[ie + 1] ** 2 + out[ie + 2] ** 2)
     out[n + 1] = _log3_error(T, H, out, ie + 3) if m == 6 else 0.0
@@ -242,62 +286,66 @@ def _jacobi_svd(J: np.ndarray, m: int, Q: np.ndarray, W: np.ndarray, s2: np.ndar
 
 
 def _finish(out: np.ndarray, s2: np.ndarray, m: int, n: int) -> int:
-    """σ descending and w = Π σ (0 when m > n) into ``out``; NON_FINITE if u is not finite."""
+    """σ descending and w = Π σ (0 when m > n) into ``out``."""
     r = min(m, n)
+    at_sigma = _layout(m, n)[2]
     sv = est_kernels.descending_sqrt(s2)
     w = 1.0
     for j in range(r):
-        out[n + 3 + m + j] = sv[j]
+        out[at_sigma + j] = sv[j]
         w *= sv[j]
     out[n + 2] = w if m <= n else 0.0
-    for i in range(n):
-        if not math.isfinite(out[i]):
-            return NON_FINITE
     return OK
 
 
 def _factor(J: np.ndarray, out: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Q, W, s2) of K = J[:m] by :func:`_jacobi_svd`, warm-started from the Q stored in
+    ``out``; Q is a copy (committed by :func:`_commit` only when the tick succeeds)."""
     n = J.shape[1]
-    at = n + 3 + m + min(m, n)
-    Q = out[at : at + m * m].reshape((m, m))
+    at = _layout(m, n)[3]
+    Q = out[at : at + m * m].reshape((m, m)).copy()
     W = np.empty((n, m))
     s2 = np.empty(m)
     _jacobi_svd(J, m, Q, W, s2)
     return Q, W, s2
 
 
-def _apply_inverse(
-    W: np.ndarray,
-    Q: np.ndarray,
-    d: np.ndarray,
-    v: np.ndarray,
-    z: np.ndarray,
-    use_z: bool,
-    J: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """u = X v + (I − X K) z with X = Σ_j d_j w_j q_jᵀ (K = J[:m]), into out[:n]."""
+def _commit(out: np.ndarray, Q: np.ndarray, m: int) -> None:
+    """Store the factorisation's Q (the last m·m entries of ``out``) as the next warm start."""
+    at = out.shape[0] - m * m
+    for i in range(m):
+        for j in range(m):
+            out[at + i * m + j] = Q[i, j]
+
+
+def _factored_command(
+    W: np.ndarray, Q: np.ndarray, d: np.ndarray, K: np.ndarray, v: np.ndarray, z: np.ndarray, use_z: bool,
+    u: np.ndarray,
+) -> None:  # fmt: skip
+    """u = X v + (I − X K) z (9) with X = Σ_j d_j w_j q_jᵀ (K = Q diag(σ) (W/σ)ᵀ) applied in
+    factored form, X never formed; the residual v − K z is the estimator's
+    :func:`~filtered_ik.estimator.compiled.null_space_residual`."""
     n, m = W.shape
+    w = est_kernels.null_space_residual(K, v, z, use_z)
     c = np.empty(m)
-    if use_z:
-        kz = np.empty(m)
-        for i in range(m):
-            acc = 0.0
-            for k in range(n):
-                acc += J[i, k] * z[k]
-            kz[i] = v[i] - acc
-    else:
-        kz = v
     for j in range(m):
         acc = 0.0
         for i in range(m):
-            acc += Q[i, j] * kz[i]
+            acc += Q[i, j] * w[i]
         c[j] = d[j] * acc
     for i in range(n):
         acc = z[i] if use_z else 0.0
         for j in range(m):
             acc += W[i, j] * c[j]
-        out[i] = acc
+        u[i] = acc
+
+
+def _finite(u: np.ndarray, n: int) -> bool:
+    """u[:n] has no NaN or inf."""
+    for i in range(n):  # noqa: SIM110 - numba compiles loops, not generators
+        if not math.isfinite(u[i]):
+            return False
+    return True
 
 
 def _dls_tick(
@@ -331,12 +379,15 @@ def _dls_tick(
             w *= sv[j]
     alpha0, w0 = const[C_H], const[C_LAW]
     alpha = 0.0 if w >= w0 else alpha0 * (1.0 - w / w0) ** 2
-    state[0] = alpha
     d = np.empty(m)
     for j in range(m):
         den = s2[j] + alpha
         d[j] = 1.0 / den if den > 0.0 else 0.0  # σ = 0 and α = 0 only when w ≥ w₀ > 0: never
-    _apply_inverse(W, Q, d, v, z, const[C_USE_Z] != 0.0, J, out)
+    _factored_command(W, Q, d, J[:m], v, z, const[C_USE_Z] != 0.0, out)
+    if not _finite(out, n):
+        return NON_FINITE
+    state[0] = alpha
+    _commit(out, Q, m)
     return _finish(out, s2, m, n)
 
 
@@ -362,12 +413,14 @@ def _pinv_tick(
     smax2 = 0.0
     for j in range(m):
         smax2 = max(smax2, s2[j])
-    rcond = const[C_MOD]
-    cut = rcond * math.sqrt(smax2)
+    cut = const[C_MOD] * math.sqrt(smax2)
     d = np.empty(m)
     for j in range(m):
         d[j] = 1.0 / s2[j] if math.sqrt(s2[j]) > cut and s2[j] > 0.0 else 0.0
-    _apply_inverse(W, Q, d, v, z, const[C_USE_Z] != 0.0, J, out)
+    _factored_command(W, Q, d, J[:m], v, z, const[C_USE_Z] != 0.0, out)
+    if not _finite(out, n):
+        return NON_FINITE
+    _commit(out, Q, m)
     return _finish(out, s2, m, n)
 
 
@@ -382,9 +435,9 @@ def _filtered_tick(
     const: np.ndarray,
     out: np.ndarray,
 ) -> int:
-    """Filtered-inverse tick (m ≤ n): the exact step of Θ with K frozen (h = Γ dt), as
-    :func:`filtered_ik.estimator.compiled._exact_update_wide` with U = Q and B = W, then
-    u = Θ Θᵀ Kᵀ v (47) (or Θ v) + (I − Θ K) z (9)."""
+    """Filtered-inverse tick (m ≤ n): the estimator's exact step of Θ with K frozen (h = Γ dt),
+    :func:`filtered_ik.estimator.compiled.exact_step` with U = Q and B = W, then
+    u = Θ Θᵀ Kᵀ v (47) (or Θ v) + (I − Θ K) z (9). Θ is written only when u is finite."""
     n = J.shape[1]
     m = int(const[C_M])
     v = np.empty(m)
@@ -392,79 +445,15 @@ def _filtered_tick(
     if not _preamble(J, H, q, tp, T, v_des, const, out, v, z):
         return BAD_INPUT
     U, B, s2 = _factor(J, out, m)
-    h = const[C_H]
-    law = int(const[C_LAW])
-    cc = 2.0 if law == 0 else 1.0
-    pf = np.empty(m)
-    ff = np.empty(m)
-    g = np.empty(m)
-    for j in range(m):
-        pf[j] = est_kernels.phi1_scalar(-h * s2[j])
-        ff[j] = cc * h * est_kernels.phi1_scalar(-cc * h * s2[j])
-        g[j] = math.expm1(-h * s2[j])
-    Tm = theta.copy()
-    if law != 1:  # Tm = Θ (I + G), G = U diag(g) Uᵀ
-        TU = np.empty((n, m))
-        for i in range(n):
-            for k in range(m):
-                acc = 0.0
-                for j in range(m):
-                    acc += theta[i, j] * U[j, k]
-                TU[i, k] = acc * g[k]
-        for i in range(n):
-            for j in range(m):
-                acc = 0.0
-                for k in range(m):
-                    acc += TU[i, k] * U[j, k]
-                Tm[i, j] += acc
-    if law != 2:  # Tm ← (I + P) Tm, P = −h B diag(pf) Bᵀ
-        BtT = np.empty((m, m))
-        for k in range(m):
-            for j in range(m):
-                acc = 0.0
-                for i in range(n):
-                    acc += B[i, k] * Tm[i, j]
-                BtT[k, j] = acc * pf[k]
-        for i in range(n):
-            for j in range(m):
-                acc = 0.0
-                for k in range(m):
-                    acc += B[i, k] * BtT[k, j]
-                Tm[i, j] -= h * acc
-    for i in range(n):  # + forcing B diag(ff) Uᵀ
-        for j in range(m):
-            acc = 0.0
-            for k in range(m):
-                acc += B[i, k] * ff[k] * U[j, k]
-            theta[i, j] = Tm[i, j] + acc
-    use_z = const[C_USE_Z] != 0.0
-    y = np.empty(m)  # the vector Θ multiplies: Θᵀ Kᵀ v (47) or v, minus K z for (9)
-    if const[C_MOD] != 0.0:
-        ktv = np.empty(n)
-        for k in range(n):
-            acc = 0.0
-            for i in range(m):
-                acc += J[i, k] * v[i]
-            ktv[k] = acc
-        for j in range(m):
-            acc = 0.0
-            for k in range(n):
-                acc += theta[k, j] * ktv[k]
-            y[j] = acc
-    else:
-        for j in range(m):
-            y[j] = v[j]
-    if use_z:
-        for i in range(m):
-            acc = 0.0
-            for k in range(n):
-                acc += J[i, k] * z[k]
-            y[i] -= acc
-    for i in range(n):
-        acc = z[i] if use_z else 0.0
-        for j in range(m):
-            acc += theta[i, j] * y[j]
-        out[i] = acc
+    new = np.empty((n, m))
+    est_kernels.exact_step(U, B, s2, theta, const[C_H], int(const[C_LAW]), new)
+    K = J[:m]
+    y = est_kernels.task_vector(new, K, v, const[C_MOD] != 0.0)
+    est_kernels.null_space_command(new, K, y, z, const[C_USE_Z] != 0.0, out)
+    if not _finite(out, n):
+        return NON_FINITE
+    theta[:, :] = new
+    _commit(out, U, m)
     return _finish(out, s2, m, n)
 
 
@@ -473,9 +462,12 @@ if est_kernels.AVAILABLE:  # pragma: no cover - exercised where numba is install
     _log3_error = njit_cached(_log3_error)
     _preamble = njit_cached(_preamble)
     _jacobi_svd = njit_cached(_jacobi_svd)
+    _layout = njit_cached(layout)  # the kernels' copy; Python calls layout() itself
     _finish = njit_cached(_finish)
     _factor = njit_cached(_factor)
-    _apply_inverse = njit_cached(_apply_inverse)
+    _commit = njit_cached(_commit)
+    _factored_command = njit_cached(_factored_command)
+    _finite = njit_cached(_finite)
     dls_tick: Any = njit_cached(_dls_tick)
     pinv_tick: Any = njit_cached(_pinv_tick)
     filtered_tick: Any = njit_cached(_filtered_tick)

@@ -76,9 +76,8 @@ class FilteredInverseController(Controller):
             theta, gamma_scalar, law_code = fused
             h = gamma_scalar * self.dt
             if self._use_kernel(compiled.filtered_tick, theta, h, law_code, float(self.modified)):
-                r = min(self.m, self.n)
                 # σ of each tick's K: the compiled tick writes them here (a view, rewritten each tick)
-                self._sview = self._out[self.n + 3 + self.m : self.n + 3 + self.m + r]
+                self._sview = self._buf.sigma
                 self.estimator.singular_values = self._sview
         if self._kernel is None:
             self.estimator.warm_up()  # compile/load the estimator's tick now, not inside the first tick
@@ -109,6 +108,17 @@ class FilteredInverseController(Controller):
 
     def _reset_state(self) -> None:
         self.estimator.reset()
+
+    def _rebind(self) -> None:
+        super()._rebind()
+        self._sview = self._buf.sigma
+        self.estimator.singular_values = self._sview
+
+    def _save_state(self) -> Any:
+        return self.estimator.theta.copy()
+
+    def _restore_state(self, saved: Any) -> None:
+        self.estimator.restore(saved)
 
     def _command(self, K: np.ndarray, v: np.ndarray, z: np.ndarray | None) -> tuple[np.ndarray, float]:
         # the estimator advances Θ over dt (K frozen), then u = Θ Θᵀ Kᵀ v (47) + (I − ΘK) z (9)

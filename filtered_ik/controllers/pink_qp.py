@@ -106,6 +106,22 @@ class PinkController(Controller):
 
         self._task = velocity_task(Task, self.lm_damping, self.m, self.n)
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = super().__getstate__()
+        for transient in ("_pink", "_task", "_config"):  # a module, run-time classes: re-made
+            state.pop(transient, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        super().__setstate__(state)
+        import pink
+        from pink.tasks import Task
+
+        self._pink = pink
+        self._task = velocity_task(Task, self.lm_damping, self.m, self.n)
+        robot = self.robot
+        self._config = pink.Configuration(robot.model, robot.model.createData(), robot.to_pinocchio(self._q))
+
     def tick(
         self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray | None, v_des: np.ndarray
     ) -> StepReport:

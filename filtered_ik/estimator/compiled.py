@@ -131,18 +131,72 @@ def _sym_eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return w, Q
 
 
-def _exact_update_wide(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> np.ndarray:
-    """The exact step for m ≤ n, written without V and without any 1/σ.
+def exact_step(
+    U: np.ndarray, B: np.ndarray, s2: np.ndarray, theta: np.ndarray, h: float, law: int, out: np.ndarray
+) -> None:
+    """The exact (zero-order-hold) step of (29)/(32)/(34) for m ≤ n from a factorisation of K,
+    written without V and without any 1/σ; the new Θ goes into ``out`` (``theta`` is read only,
+    so a caller can refuse the tick and keep Θ as it was).
 
-    With K Kᵀ = U diag(σ²) Uᵀ and B = Kᵀ U (its columns are σ_j v_j), the zero-order-hold
-    solution of (29), (32), (34) is, with g_j = expm1(−hσ_j²):
+    K Kᵀ = U diag(s2) Uᵀ (U m×m orthogonal, s2 = σ²), B = Kᵀ U (n×m, its columns σ_j v_j).
+    With h = Γ dt and g_j = expm1(−hσ_j²):
       composite: Θ ← (I + P) Θ (I + G) + 2h B diag(φ₁(−2hσ²)) Uᵀ
       right:     Θ ← (I + P) Θ + h B diag(φ₁(−hσ²)) Uᵀ
       left:      Θ ← Θ (I + G) + h B diag(φ₁(−hσ²)) Uᵀ
     where G = U diag(g) Uᵀ and P = −h B diag(φ₁(−hσ²)) Bᵀ = V diag(expm1(−hσ²)) Vᵀ on the
-    row space. Every coefficient is a bounded function of σ²: small σ stays well conditioned
-    and K = 0 leaves Θ exactly unchanged (P1). Returns the singular values, descending."""
-    m, n = K.shape
+    row space (the modes ψ of Eq. 36 decay as Eqs. 43, 45). Every coefficient is a bounded
+    function of σ²: small σ stays well conditioned and K = 0 leaves Θ exactly unchanged (P1)."""
+    n, m = B.shape
+    c = 2.0 if law == 0 else 1.0
+    pf = np.empty(m)  # φ₁(−hσ²) for P, and the forcing weights
+    ff = np.empty(m)
+    g = np.empty(m)
+    for j in range(m):
+        pf[j] = phi1_scalar(-h * s2[j])
+        ff[j] = c * h * phi1_scalar(-c * h * s2[j])
+        g[j] = math.expm1(-h * s2[j])
+    for i in range(n):
+        for j in range(m):
+            out[i, j] = theta[i, j]
+    if law != 1:  # T = Θ (I + G) = Θ + (Θ U) diag(g) Uᵀ
+        TU = np.empty((n, m))
+        for i in range(n):
+            for k in range(m):
+                acc = 0.0
+                for j in range(m):
+                    acc += theta[i, j] * U[j, k]
+                TU[i, k] = acc * g[k]
+        for i in range(n):
+            for j in range(m):
+                acc = 0.0
+                for k in range(m):
+                    acc += TU[i, k] * U[j, k]
+                out[i, j] += acc
+    if law != 2:  # T ← (I + P) T,  P = −h B diag(pf) Bᵀ
+        BtT = np.empty((m, m))
+        for k in range(m):
+            for j in range(m):
+                acc = 0.0
+                for i in range(n):
+                    acc += B[i, k] * out[i, j]
+                BtT[k, j] = acc * pf[k]
+        for i in range(n):
+            for j in range(m):
+                acc = 0.0
+                for k in range(m):
+                    acc += B[i, k] * BtT[k, j]
+                out[i, j] -= h * acc
+    for i in range(n):  # + forcing B diag(ff) Uᵀ
+        for j in range(m):
+            acc = 0.0
+            for k in range(m):
+                acc += B[i, k] * ff[k] * U[j, k]
+            out[i, j] += acc
+
+
+def _factor_wide(K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(U, B, s2) of K (m ≤ n) for :func:`exact_step`: K Kᵀ = U diag(s2) Uᵀ, B = Kᵀ U."""
+    m = K.shape[0]
     A = _mm(K, K, False, True)
     if m <= 4:  # Jacobi beats LAPACK's call overhead on tiny matrices (1.4 vs 2.2 µs at 3×3)
         w, U = _sym_eig(A)
@@ -151,46 +205,64 @@ def _exact_update_wide(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> 
     s2 = np.zeros(m)
     for j in range(m):
         s2[j] = max(w[j], 0.0)
-    B = _mm(K, U, True, False)  # n×m
-    c = 2.0 if law == 0 else 1.0
-    pf = np.zeros(m)  # φ₁(−hσ²) for P, and the forcing weights
-    ff = np.zeros(m)
-    g = np.zeros(m)
-    for j in range(m):
-        pf[j] = phi1_scalar(-h * s2[j])
-        ff[j] = c * h * phi1_scalar(-c * h * s2[j])
-        g[j] = math.expm1(-h * s2[j])
-    T = theta.copy()
-    if law != 1:  # T = Θ (I + G) = Θ + (Θ U) diag(g) Uᵀ
-        TU = _mm(theta, U, False, False)
-        for i in range(n):
-            for j in range(m):
-                acc = 0.0
-                for k in range(m):
-                    acc += TU[i, k] * g[k] * U[j, k]
-                T[i, j] += acc
-    if law != 2:  # T ← (I + P) T,  P = −h B diag(pf) Bᵀ
-        BtT = _mm(B, T, True, False)  # m×m
-        for i in range(n):
-            for j in range(m):
-                acc = 0.0
-                for k in range(m):
-                    acc += B[i, k] * pf[k] * BtT[k, j]
-                T[i, j] -= h * acc
-    for i in range(n):  # + forcing
-        for j in range(m):
+    return U, _mm(K, U, True, False), s2
+
+
+def _exact_update_wide(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> np.ndarray:
+    """:func:`exact_step` on ``theta`` in place for m ≤ n; returns the singular values, descending."""
+    U, B, s2 = _factor_wide(K)
+    new = np.empty_like(theta)
+    exact_step(U, B, s2, theta, h, law, new)
+    theta[:, :] = new
+    return descending_sqrt(s2)[: min(K.shape[0], K.shape[1])]
+
+
+def task_vector(theta: np.ndarray, K: np.ndarray, v: np.ndarray, modified: bool) -> np.ndarray:
+    """What Θ multiplies in the command: Θᵀ Kᵀ v for the modified law (47), else v (the
+    paper's u = Θ v). The one compiled copy of Eq. (47)."""
+    if not modified:
+        return v.copy()
+    return _mv(theta, _mv(K, v, True), True)
+
+
+def null_space_residual(K: np.ndarray, y: np.ndarray, z: np.ndarray, use_z: bool) -> np.ndarray:
+    """y − K z: the task-space vector the inverse X multiplies in u = X y + (I − X K) z
+    (Eq. 9), z the posture velocity (``use_z``; else y itself). Every compiled command, the
+    filtered inverse's and the baselines', goes through this one copy of (9)."""
+    m, n = K.shape
+    w = y.copy()
+    if use_z:
+        for i in range(m):
             acc = 0.0
-            for k in range(m):
-                acc += B[i, k] * ff[k] * U[j, k]
-            theta[i, j] = T[i, j] + acc
-    return descending_sqrt(s2)[: min(m, n)]
+            for k in range(n):
+                acc += K[i, k] * z[k]
+            w[i] -= acc
+    return w
+
+
+def null_space_command(
+    X: np.ndarray, K: np.ndarray, y: np.ndarray, z: np.ndarray, use_z: bool, u: np.ndarray
+) -> None:
+    """u = X y + (I − X K) z (Eq. 9) into ``u`` (n,) for an explicit n×m inverse X (Θ)."""
+    n, m = X.shape
+    w = null_space_residual(K, y, z, use_z)
+    for i in range(n):
+        acc = z[i] if use_z else 0.0
+        for j in range(m):
+            acc += X[i, j] * w[j]
+        u[i] = acc
 
 
 if AVAILABLE:  # pragma: no cover
     phi1_scalar = njit_cached(phi1_scalar)
     descending_sqrt = njit_cached(descending_sqrt)
     _sym_eig = njit_cached(_sym_eig)
+    exact_step = njit_cached(exact_step)
+    _factor_wide = njit_cached(_factor_wide)
     _exact_update_wide = njit_cached(_exact_update_wide)
+    task_vector = njit_cached(task_vector)
+    null_space_residual = njit_cached(null_space_residual)
+    null_space_command = njit_cached(null_space_command)
 
 
 def _exact_update(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> np.ndarray:
@@ -207,11 +279,6 @@ def _exact_update(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> np.nd
     return s
 
 
-def _modified_command(theta: np.ndarray, K: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """u = Θ (Θᵀ (Kᵀ v)) (Eq. 47)."""
-    return _mv(theta, _mv(theta, _mv(K, v, True), True), False)
-
-
 def _update_and_command(
     K: np.ndarray,
     theta: np.ndarray,
@@ -226,19 +293,16 @@ def _update_and_command(
     u = Θ Θᵀ Kᵀ v (47) (``modified``) or u = Θ v, plus (I − Θ K) z (9) when ``use_z``.
     Returns (u, singular values of K)."""
     s = exact_update(K, theta, h, law)
-    u = modified_command(theta, K, v) if modified else _mv(theta, v, False)
-    if use_z:
-        u += z - _mv(theta, _mv(K, z, False), False)
+    u = np.empty(theta.shape[0])
+    null_space_command(theta, K, task_vector(theta, K, v, modified), z, use_z, u)
     return u, s
 
 
 if AVAILABLE:  # pragma: no cover - exercised where numba is installed
     exact_update: Any = njit_cached(_exact_update)
-    modified_command: Any = njit_cached(_modified_command)
     update_and_command: Any = njit_cached(_update_and_command)
 else:  # pragma: no cover
     exact_update = None
-    modified_command = None
     update_and_command = None
 
 

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InvalidParameterError, ShapeError, UnstableStepError
-from ..linalg import singular_values, svd_full
+from ..linalg import add_null_space, singular_values, svd_full
 from ..validation import as_finite_matrix, choice, positive
 from . import compiled as kernels
 
@@ -147,6 +147,11 @@ class FilteredInverse:
             self._theta0 = as_finite_matrix(theta0, (self.n, self.m), "theta0").copy()
         self._theta[...] = self._theta0
 
+    def restore(self, theta: np.ndarray) -> None:
+        """Set Θ to ``theta`` (n×m), e.g. a copy of :attr:`theta` taken before a refused tick;
+        the initial value used by :meth:`reset` is kept."""
+        self._theta[...] = as_finite_matrix(theta, (self.n, self.m), "theta")
+
     def derivative(self, K: np.ndarray) -> np.ndarray:
         """Θ̇ of the chosen law at the current Θ and this K (Eqs. 29, 32, 34)."""
         theta = self._theta
@@ -230,7 +235,7 @@ class FilteredInverse:
         theta = self._theta
         u = theta @ (theta.T @ (K.T @ v)) if modified else theta @ v
         if z is not None:
-            u += z - theta @ (K @ z)
+            add_null_space(u, theta, K, z)
         return u
 
     def _exact_scalar(self, K: np.ndarray, dt: float) -> None:
