@@ -29,14 +29,28 @@ from .validation import as_finite_vector, as_pose_target
 
 
 class Task(ABC):
-    """A task space of dimension :attr:`m`: which Jacobian rows, which target, which error."""
+    """A task space of dimension :attr:`m`: which Jacobian rows, which target, which error.
+
+    To write your own, subclass :class:`Task` (or a built-in one) with a ``name``, ``m`` and
+    the methods below; controllers, :func:`~filtered_ik.simulate` and the CLI take the object.
+    A task that overrides any of :meth:`rows`, :meth:`target` or :meth:`error` runs on the
+    Python path (see :func:`builtin_kernel_applies`).
+    """
 
     name: ClassVar[str]
     m: ClassVar[int]
+    uses_rotation: ClassVar[bool] = False
+    """Whether targets carry an orientation (the tip rotation is measured and a trajectory's
+    orientation is sampled), as for :class:`PoseTask`."""
 
     def rows(self, J: np.ndarray) -> np.ndarray:
         """The task Jacobian K (m×n) from the 6×n world-aligned frame Jacobian J."""
         return J[: self.m]
+
+    def feed_forward(self, twist: np.ndarray) -> np.ndarray:
+        """The task's feed-forward velocity (k, m) from k stacked world twists [ṗ_d; ω_d]
+        (k, 6) [m/s, rad/s]: the same row map as :meth:`rows`, since ẋ_task = K q̇ = rows(J q̇)."""
+        return np.ascontiguousarray(self.rows(twist.T).T)
 
     @abstractmethod
     def target(self, p_des: object) -> tuple[np.ndarray, np.ndarray | None]:
@@ -75,6 +89,7 @@ class PoseTask(Task):
 
     name = "pose"
     m = 6
+    uses_rotation = True
 
     def target(self, p_des: object) -> tuple[np.ndarray, np.ndarray | None]:
         """A ``pinocchio.SE3`` or a 4×4 homogeneous matrix (bottom row [0, 0, 0, 1], rotation
@@ -95,9 +110,29 @@ class PoseTask(Task):
 TASKS: dict[str, type[Task]] = {"position": PositionTask, "pose": PoseTask}
 
 
+def builtin_kernel_applies(task: Task) -> bool:
+    """Whether the compiled controller ticks (:mod:`filtered_ik.controllers.compiled`, which
+    hard-code the rows, target check and error of :class:`PositionTask` and :class:`PoseTask`)
+    compute exactly what ``task`` does: True only when ``task`` keeps all three methods of the
+    built-in task of its dimension. A subclass that overrides any of them (its own rows,
+    error or target) runs on the Python path, whatever its name: a result never depends on
+    whether numba is installed."""
+    base = {3: PositionTask, 6: PoseTask}.get(task.m)
+    if base is None or not isinstance(task, base):
+        return False
+    cls = type(task)
+    return all(getattr(cls, name) is getattr(base, name) for name in ("rows", "target", "error"))
+
+
 def as_task(task: str | Task) -> Task:
-    """A :class:`Task` from a task object or its name (``"position"`` or ``"pose"``)."""
+    """A :class:`Task` from a task object (any subclass, any name) or the name of a built-in
+    one (``"position"`` or ``"pose"``)."""
     if isinstance(task, Task):
+        m = getattr(task, "m", None)
+        if not isinstance(m, int) or isinstance(m, bool) or not 1 <= m <= 6:
+            raise InvalidParameterError(
+                f"task {task!r} must declare m, its number of rows of the 6×n frame Jacobian (1…6), got {m!r}"
+            )
         return task
     cls = TASKS.get(task) if isinstance(task, str) else None
     if cls is None:

@@ -24,7 +24,7 @@ from ..limits import Limit, LimitStatus, PositionLimit, VelocityLimit, combine_b
 from ..limits.compiled import OTHER_VIOLATED, POSITION_VIOLATED, fused_box
 from ..linalg import add_null_space
 from ..robot.model import Robot
-from ..tasks import Task, as_task
+from ..tasks import Task, as_task, builtin_kernel_applies
 from ..validation import non_negative, positive
 
 _frame_jacobian = pin.computeFrameJacobian
@@ -115,7 +115,7 @@ class Controller(ABC):
         self.task = self.task_space.name
         self.m = self.task_space.m
         self.n = robot.dof
-        robot.check_task(self.task, stacklevel=3)  # warns when m > n (e.g. a pose task on < 6 joints)
+        robot.check_task(self.task_space, stacklevel=3)  # warns when m > n (e.g. a pose task on < 6 joints)
         self.lam = positive(lam, "lam (Cartesian gain λ)", "1/s")
         self.posture_gain = non_negative(posture_gain, "posture_gain (k₀)", "1/s")
         self.rest = robot.default_q0.copy() if rest is None else robot.check_configuration(rest, what="rest")
@@ -152,6 +152,8 @@ class Controller(ABC):
         False (the Python path stays) where that fails."""
         from . import compiled
 
+        if not builtin_kernel_applies(self.task_space):  # a user's task: its own rows and error
+            return False
         n, m = self.n, self.m
         const = np.zeros(compiled.C_REST + 2 * n)
         const[: compiled.C_REST] = (self.lam, self.posture_gain, h, law, float(self._use_null_space), modified, m)

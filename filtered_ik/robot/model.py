@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import (
+    InvalidParameterError,
     JointLimitError,
     RobotModelError,
     ShapeError,
@@ -311,22 +312,23 @@ class Robot:
         pin.framesForwardKinematics(self.model, self._data, self.to_pinocchio(qa))
         return pin.SE3(self._data.oMf[self.tip_frame_id])
 
-    def jacobian(self, q: object, task: str = "position") -> np.ndarray:
-        """Tip Jacobian at ``q``: 3×n position rows (Eq. 2) or 6×n for ``task="pose"``.
+    def jacobian(self, q: object, task: object = "position") -> np.ndarray:
+        """Tip Jacobian at ``q``: 3×n position rows (Eq. 2), 6×n for ``task="pose"``, or the
+        rows of a :class:`~filtered_ik.tasks.Task` object (``task.rows(J)``).
 
         World-aligned: linear rows give ṗ [m/s], angular rows ω [rad/s], both in world axes.
         """
-        from ..tasks import task_dimension
-
-        m = task_dimension(task)
+        m = task_rows(task)
         qa = self.check_configuration(q, check_limits=False)
-        return self.frame_jacobian(self._data, qa)[:m].copy()
+        J = self.frame_jacobian(self._data, qa)
+        rows = getattr(task, "rows", None)
+        return np.array(rows(J) if callable(rows) else J[:m])
 
-    def manipulability(self, q: object, task: str = "position") -> float:
+    def manipulability(self, q: object, task: object = "position") -> float:
         """w = sqrt(det(J Jᵀ)) of the task Jacobian (Eq. 11) [m³ for the position task]."""
         return manipulability_of(self.jacobian(q, task))
 
-    def sigma_min(self, q: object, task: str | None = None) -> float:
+    def sigma_min(self, q: object, task: object = None) -> float:
         """Smallest singular value of the task Jacobian at ``q`` [SI, m/rad for position rows].
 
         ``task`` defaults to :func:`conditioning_task` (pose for n ≥ 6, else position); with
@@ -335,15 +337,14 @@ class Robot:
         J = self.jacobian(q, task or conditioning_task(self.dof))
         return float(np.linalg.svd(np.reshape(J, (-1, self.dof)), compute_uv=False).min())
 
-    def check_task(self, task: str, *, stacklevel: int = 2) -> None:
+    def check_task(self, task: object, *, stacklevel: int = 2) -> None:
         """Warn (:class:`~filtered_ik.errors.TaskDimensionWarning`) when ``task`` has more
         dimensions than the chain has joints (pose with n < 6, position with n < 3): the arm
         cannot follow arbitrary targets of that task; controllers then track in the least-
         squares sense and miss whatever the joints cannot reach. Warned rather than refused:
         a target the arm can reach (e.g. recorded from its own motion) is still tracked."""
-        from ..tasks import task_dimension
-
-        m = task_dimension(task)
+        m = task_rows(task)
+        task = _task_name(task)
         if self.dof < m:
             what = "pose (position + orientation, 6-D)" if m == 6 else "3-D position"
             warnings.warn(
@@ -356,11 +357,12 @@ class Robot:
                 stacklevel=stacklevel,
             )
 
-    def check_start(self, q0: object, task: str, *, stacklevel: int = 2) -> float:
+    def check_start(self, q0: object, task: object, *, stacklevel: int = 2) -> float:
         """Warn (:class:`~filtered_ik.errors.SingularStartWarning`) when ``q0`` is at or near a
         singular pose of ``task``: σ_min of the task Jacobian below
         :data:`SINGULAR_START_THRESHOLD`. Returns σ_min."""
         s = self.sigma_min(q0, task)
+        task = _task_name(task)
         if s < SINGULAR_START_THRESHOLD:
             warnings.warn(
                 f"{self.name}: the start pose is at or near a singularity of the {task} task "
@@ -371,6 +373,25 @@ class Robot:
                 stacklevel=stacklevel,
             )
         return s
+
+
+def task_rows(task: object) -> int:
+    """Rows m of the tip's 6×n frame Jacobian [linear; angular] a task uses: a task object's
+    ``m`` (:class:`filtered_ik.tasks.Task`, any subclass), or 3 for ``"position"`` and 6 for
+    ``"pose"``."""
+    m = getattr(task, "m", None)
+    if isinstance(m, int) and not isinstance(m, bool) and 1 <= m <= 6:
+        return m
+    rows = {"position": 3, "pose": 6}.get(task) if isinstance(task, str) else None
+    if rows is None:
+        raise InvalidParameterError(
+            f"unknown task {task!r}: give 'position', 'pose' or a filtered_ik.tasks.Task object (with m ≤ 6)"
+        )
+    return rows
+
+
+def _task_name(task: object) -> str:
+    return str(getattr(task, "name", task))
 
 
 SINGULAR_START_THRESHOLD = 1e-3

@@ -13,6 +13,7 @@ import numpy as np
 from ..controllers.base import Controller
 from ..errors import InvalidParameterError, NonFiniteError, ResourceLimitError
 from ..robot.model import Robot
+from ..tasks import Task
 from ..trajectories.base import Trajectory, WithOrientation
 from ..validation import as_rotations, positive
 
@@ -111,7 +112,7 @@ def _run(
     every = _positive_int(log_every, "log_every")
     rows = _logged_rows(steps, every)
     _check_log_memory(rows, robot.dof, max_log_bytes)
-    pose = controller.m == 6
+    pose = controller.task_space.uses_rotation
     if pose and not trajectory.has_orientation:
         trajectory = WithOrientation(trajectory, robot.pose(q0a).rotation.copy())
 
@@ -136,14 +137,14 @@ def _run(
             **(meta or {}),
         }
     )
-    robot.check_start(q0a, controller.task, stacklevel=3)  # warns at/near a singular start
+    robot.check_start(q0a, controller.task_space, stacklevel=3)  # warns at/near a singular start
     controller.reset(q0a)
     if plant is not None:  # a physics plant records its own full-rate trace: no chunking
         from ..plant.loop import run_on_plant
 
         if every != 1:
             raise InvalidParameterError("log_every must be 1 on a physics plant (its trace is kept at every tick)")
-        P, V, Rd, first_bad = _evaluate_chunk(trajectory, 0, steps, dt, controller.m)
+        P, V, Rd, first_bad = _evaluate_chunk(trajectory, 0, steps, dt, controller.task_space)
         log.p_des[:] = P
         log.t[:] = np.arange(steps) * dt
         return run_on_plant(log, controller, plant, q0a, V, Rd if pose else None, first_bad)
@@ -157,7 +158,7 @@ def _run(
         for c0 in range(0, steps, CHUNK_STEPS):
             k = 0
             c1 = min(steps, c0 + CHUNK_STEPS)
-            P, V, Rd, first_bad = _evaluate_chunk(trajectory, c0, c1, dt, controller.m)
+            P, V, Rd, first_bad = _evaluate_chunk(trajectory, c0, c1, dt, controller.task_space)
             buf.p_des[: c1 - c0] = P
             end = min(c1 - c0, first_bad)
             pending = True
@@ -294,22 +295,29 @@ def _allocate_log(rows: int, n: int) -> SimulationLog:
 
 
 def _evaluate_chunk(
-    trajectory: Trajectory, c0: int, c1: int, dt: float, m: int
+    trajectory: Trajectory, c0: int, c1: int, dt: float, task: Task
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """Targets of ticks c0…c1−1: P (k, 3) [m], V (k, m) [m/s, rad/s], Rd (k, 3, 3) (empty for
-    position tasks), and
-    the chunk-local index of the first non-finite target (k when all are finite)."""
+    """Targets of ticks c0…c1−1: P (k, 3) [m], the task's feed-forward V (k, m) [m/s, rad/s]
+    (:meth:`~filtered_ik.tasks.Task.feed_forward` of the trajectory's twist), Rd (k, 3, 3)
+    (empty unless the task uses rotations), and the chunk-local index of the first
+    non-finite target (k when all are finite)."""
     t = np.arange(c0, c1) * dt
     count = c1 - c0
     with np.errstate(all="ignore"):
         P = np.ascontiguousarray(trajectory.position(t), dtype=float)
-        V = np.asarray(trajectory.velocity(t), dtype=float)
+        Vp = np.asarray(trajectory.velocity(t), dtype=float)
         Rd = None
-        if m == 6:
+        twist = np.zeros((count, 6))
+        if task.uses_rotation:
             Rd = np.ascontiguousarray(trajectory.orientation(t), dtype=float)
-            V = np.hstack([V, np.asarray(trajectory.angular_velocity(t), dtype=float)])
-    V = np.ascontiguousarray(V)
-    for name, arr, shape in (("position", P, (count, 3)), ("velocity", V, (count, m))):
+            twist[:, 3:] = np.asarray(trajectory.angular_velocity(t), dtype=float)
+    if Vp.shape != (count, 3):
+        raise InvalidParameterError(
+            f"trajectory velocity(t) returned shape {Vp.shape} for {count} times, expected {(count, 3)}"
+        )
+    twist[:, :3] = Vp
+    V = np.ascontiguousarray(task.feed_forward(twist), dtype=float)
+    for name, arr, shape in (("position", P, (count, 3)), ("feed-forward", V, (count, task.m))):
         if arr.shape != shape:
             raise InvalidParameterError(
                 f"trajectory {name}(t) returned shape {arr.shape} for {count} times, expected {shape}"
