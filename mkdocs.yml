@@ -31,9 +31,19 @@ plugins:
             show_signature_annotations: true
 nav:
   - Overview: index.md
+  - Quick start and usage: quickstart.md
+  - Browser viewer: viewer.md
+  - Physics plant: physics.md
+  - Real arms: real-arms.md
+  - Results:
+      - Reproducing the paper: reproduction.md
+      - The singularity benchmark: benchmark.md
+      - Performance: performance.md
   - Architecture: architecture.md
   - Adding a controller: adding-a-controller.md
   - Bad input: bad_input.md
+  - Hardening: hardening.md
+  - Testing: testing.md
   - API:
       - Robots: api/robot.md
       - Tasks: api/tasks.md

@@ -1,16 +1,21 @@
 #!/usr/bin/env python3
-"""The singularity benchmark on the MuJoCo physics plant: the README's "On the physics plant" table.
+"""The singularity benchmark on the MuJoCo physics plant: the "On the physics plant" tables of docs/benchmark.md.
 
-    python scripts/benchmark_physics.py [--out docs/benchmark_physics] [--jobs 2]
+    python scripts/benchmark_physics.py [--out docs/benchmark_physics] [--jobs 2] [--page docs/benchmark.md]
+                                        [--no-page]
 
 Runs filtered, DLS, pinv, SDLS and Pink on the stretch and wrist scenarios, clean (q̇ = u)
 and on the physics plant (``--variants clean,physics``, what ``filtered-ik benchmark`` runs),
 through ``filtered_ik.experiments.benchmark.suite.run_benchmark``, writes the results folder,
-and prints the RMS-error and peak-speed tables with the machine and the code path.
+prints the RMS-error and peak-speed tables with the machine and the code path, and puts them
+between the page's ``benchmark-physics`` markers (``--no-page``: print only).
 """
 
 import argparse
+import sys
 from pathlib import Path
+
+from doc_blocks import DOCS, MissingBlockError, replace_block
 
 from filtered_ik.experiments.benchmark.suite import run_benchmark
 
@@ -21,6 +26,8 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs" / "benchmark_physics"))
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--page", type=Path, default=DOCS / "benchmark.md", help="docs page with the markers")
+    ap.add_argument("--no-page", action="store_true", help="print the tables only")
     a = ap.parse_args()
     paths = run_benchmark(a.out, METHODS, SCENARIOS, jobs=a.jobs, variants=("clean", "physics"), with_map=False)
     text = paths["table"].read_text(encoding="utf-8")
@@ -29,3 +36,10 @@ if __name__ == "__main__":
         block = text[text.index(title) :].split("\n\n")
         keep.append("#### " + title[3:] + "\n\n" + block[1])
     print("\n\n".join(keep))
+    if not a.no_page:
+        try:
+            replace_block(a.page, "benchmark-physics", "\n\n".join(keep))
+        except MissingBlockError as exc:
+            print(f"benchmark_physics: {exc}", file=sys.stderr)
+            sys.exit(1)
+        print(f"updated {a.page}")

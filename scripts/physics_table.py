@@ -2,11 +2,13 @@
 
 For each arm, trajectory and controller: the ideal plant q̇ = u, the MuJoCo plant (feed-forward
 servo, gravity, torque limits from the URDF effort, default armature) with exact sensors, and
-with 1e-4 rad of sensor noise. Prints a Markdown table (the README's "Physics plant" section),
-the code path (numba-compiled estimator or numpy), the machine, and the plant loop's overhead
-beyond the physics and controller steps.
+with 1e-4 rad of sensor noise. Prints a Markdown table (docs/physics.md, between its
+``physics-table`` markers, which a full run updates), the code path (numba-compiled estimator or
+numpy), the machine, and the plant loop's overhead beyond the physics and controller steps.
 
-    python scripts/physics_table.py [--quick] [--out table.md]
+    python scripts/physics_table.py [--quick] [--out table.md] [--page docs/physics.md] [--no-page]
+
+A ``--quick`` run leaves the page alone unless ``--page`` is given.
 
 Torque for ideal rows is what the logged motion would need (Pinocchio RNEA), ×limit.
 Everything goes through the public API (load_robot, simulate, MujocoPlant).
@@ -17,11 +19,13 @@ from __future__ import annotations
 import argparse
 import math
 import platform
+import sys
 import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
+from doc_blocks import DOCS, MissingBlockError, replace_block
 
 from filtered_ik.controllers import CONTROLLERS
 from filtered_ik.estimator import compiled
@@ -166,6 +170,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="5 s per run instead of the trajectories' own length")
     ap.add_argument("--out", type=Path, help="also write the Markdown here")
+    ap.add_argument("--page", type=Path, help="docs page to update (default: docs/physics.md; none with --quick)")
+    ap.add_argument("--no-page", action="store_true", help="leave the docs page alone")
     args = ap.parse_args(argv)
     duration = 5.0 if args.quick else None
     path = "numba-compiled" if compiled.AVAILABLE else "numpy (numba not installed)"
@@ -216,6 +222,14 @@ def main(argv: list[str] | None = None) -> int:
     print(text)
     if args.out:
         args.out.write_text(text, encoding="utf-8")
+    page = args.page or (None if args.quick else DOCS / "physics.md")
+    if page is not None and not args.no_page:
+        try:
+            replace_block(page, "physics-table", text)
+        except MissingBlockError as exc:
+            print(f"physics_table: {exc}", file=sys.stderr)
+            return 1
+        print(f"updated {page}")
     return 0
 
 

@@ -22,7 +22,10 @@ validated public call, FK + Jacobian included) vs Pink's ``set_target`` + ``solv
 ``integrate_inplace`` (its FK + Jacobian), medians over the run's steps, same process; and
 ``step_unchecked`` (the same tick without input validation) at the start pose, for reference.
 
-Run:  PYTHONPATH=. python scripts/real_arms.py [--duration 10] [--out real_arms.md]
+Run:  PYTHONPATH=. python scripts/real_arms.py [--duration 10] [--out real_arms.md] [--page docs/real-arms.md]
+      [--no-page]
+
+The table goes to ``--out`` and between the ``real-arms-table`` markers of the docs page.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from doc_blocks import DOCS, MissingBlockError, replace_block
 
 import filtered_ik as fi
 from filtered_ik.robot.bundled import example_robot_data_share
@@ -220,6 +224,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--out", default="real_arms.md")
+    ap.add_argument("--page", type=Path, default=DOCS / "real-arms.md", help="docs page with the markers")
+    ap.add_argument("--no-page", action="store_true", help="write --out only")
     args = ap.parse_args()
     warnings.simplefilter("ignore", fi.errors.FilteredIKWarning)
     steps = round(args.duration / DT) + 1
@@ -289,6 +295,12 @@ def main() -> None:
     lines += stretch_table()
     Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {args.out}")
+    if not args.no_page:
+        try:
+            replace_block(args.page, "real-arms-table", "\n".join(lines))
+        except MissingBlockError as exc:
+            raise SystemExit(f"real_arms: {exc}") from None
+        print(f"updated {args.page}")
 
 
 if __name__ == "__main__":

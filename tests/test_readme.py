@@ -1,19 +1,20 @@
-"""The README's Python examples run as written (in a temporary folder)."""
+"""The README's Python examples run as written (in a temporary folder); see tests/doc_examples.py
+for which blocks run and how to mark one that does not."""
 
-import re
 from pathlib import Path
 
 import pytest
+from doc_examples import python_examples, run
 
 README = Path(__file__).resolve().parents[1] / "README.md"
-BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(encoding="utf-8"), re.S)
+EXAMPLES = python_examples(README)
 
 
-def test_readme_has_python_examples():
-    assert len(BLOCKS) >= 3
+def test_readme_has_a_python_example():
+    assert len(EXAMPLES) >= 1
 
 
-@pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_readme_python_block_runs(index, tmp_path, monkeypatch):
+@pytest.mark.parametrize("example", EXAMPLES, ids=lambda e: e.name)
+def test_readme_python_block_runs(example, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    exec(compile(BLOCKS[index], f"README block {index}", "exec"), {})
+    run(example)
