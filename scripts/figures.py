@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""Regenerate the README's figures: the paper's trajectories II and III, filtered inverse vs
-DLS (docs/trajectory_2.png, docs/trajectory_3.png), with filtered_ik.viz.plotting.plot_logs.
+"""Regenerate the paper figures of docs/reproduction.md (trajectory II is also the README's):
+the paper's trajectories II and III, filtered inverse vs DLS (docs/trajectory_2.png,
+docs/trajectory_3.png), with filtered_ik.viz.plotting.plot_logs.
 
     python scripts/figures.py [--out-dir docs]
 

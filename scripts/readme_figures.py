@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
-"""The README's reproduction figures and the compiled-vs-numpy comparison, through the public API.
+"""The numbers of docs/reproduction.md and docs/quickstart.md ("any arm"), through the public API.
 
 python scripts/readme_figures.py
+
+(The name is historical: these figures used to live in the README.)
 
 Prints, for the paper's trajectory III (Zebra-ZERO, dt = 1 ms, 30 s): each method's peak joint
 speed and when it happens; and, for the filtered inverse, the figures of the compiled (numba)
@@ -54,7 +56,7 @@ def paths(robot: fi.Robot, traj: fi.Trajectory, q0: np.ndarray, task: str, what:
 
 
 def any_arm_table() -> None:
-    """The README's "Any arm" table: the unconstrained laws (limits=[], Γ = 1.5e5) on a 10 s
+    """The "any arm" table of docs/quickstart.md: the unconstrained laws (limits=[], Γ = 1.5e5) on a 10 s
     circle of radius 0.1 m (peak ‖e‖ after 2 s) and on each arm's singular trajectory (peak
     joint speed), filtered / DLS / pinv."""
     from filtered_ik.trajectories.scenarios import resolve_trajectory

@@ -7,7 +7,7 @@ plane normal to world x through the tip; pose tasks hold the start orientation) 
 dt = 1 ms. Every controller runs the same closed loop q ← q + dt·u:
 
 * ``filtered`` — :class:`FilteredInverseController` with the real-arm defaults (URDF position +
-  velocity limits by the task-keeping QP, Γ = 3/dt), posture pull off (k₀ = 0);
+  velocity limits by the task-keeping QP, Γ = 10/dt), posture pull off (k₀ = 0);
 * ``filtered (no limits)`` — the same with ``limits=[]``;
 * ``DLS`` — :class:`DLSController` with its defaults (limits on), k₀ = 0;
 * ``Pink`` — ``pink.FrameTask`` (position cost 1, orientation cost 1 for pose / 0 for position,
@@ -83,6 +83,7 @@ CASES: list[tuple[str, str | Path, str | None, str]] = [
 ]
 
 DT = 1e-3
+SETTLE = 2.0  # errors count from this time on [s]
 PINK_GAINS = (0.1, 0.3, 1.0)
 
 
@@ -173,7 +174,7 @@ def run_pink(robot, q0, P, R0, task, gain):
 
 
 def row(robot, Q, U, E, T):
-    after = np.arange(len(E)) * DT >= 2.0
+    after = np.arange(len(E)) * DT >= SETTLE
     viol = (robot.lower - 1e-9 > Q) | (robot.upper + 1e-9 < Q) | (np.abs(U) > robot.velocity_limit + 1e-9)
     return {
         "rms": float(np.sqrt(np.mean(E[after] ** 2))),
@@ -227,6 +228,8 @@ def main() -> None:
     ap.add_argument("--page", type=Path, default=DOCS / "real-arms.md", help="docs page with the markers")
     ap.add_argument("--no-page", action="store_true", help="write --out only")
     args = ap.parse_args()
+    if not args.duration > SETTLE:
+        ap.error(f"--duration must exceed the {SETTLE:g} s the errors are measured after (got {args.duration:g})")
     warnings.simplefilter("ignore", fi.errors.FilteredIKWarning)
     steps = round(args.duration / DT) + 1
 

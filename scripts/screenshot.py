@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Regenerate the README's viewer screenshots (HTML replays shot in headless Chromium).
+"""Regenerate the viewer screenshots of docs/viewer.md (HTML replays shot in headless Chromium).
 
 * ``docs/viewer.png``: the paper's trajectory II (Zebra Zero), filtered inverse vs DLS, at the
   first shoulder singularity (t = 8 s): the overlay names the runs, shows the clock, each run's
