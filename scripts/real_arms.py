@@ -7,7 +7,7 @@ plane normal to world x through the tip; pose tasks hold the start orientation) 
 dt = 1 ms. Every controller runs the same closed loop q ← q + dt·u:
 
 * ``filtered`` — :class:`FilteredInverseController` with the real-arm defaults (URDF position +
-  velocity limits by the task-keeping QP, Γ = 3/dt), posture pull off (k₀ = 0);
+  velocity limits by the task-keeping QP, Γ = 10/dt), posture pull off (k₀ = 0);
 * ``filtered (no limits)`` — the same with ``limits=[]``;
 * ``DLS`` — :class:`DLSController` with its defaults (limits on), k₀ = 0;
 * ``Pink`` — ``pink.FrameTask`` (position cost 1, orientation cost 1 for pose / 0 for position,
@@ -22,7 +22,10 @@ validated public call, FK + Jacobian included) vs Pink's ``set_target`` + ``solv
 ``integrate_inplace`` (its FK + Jacobian), medians over the run's steps, same process; and
 ``step_unchecked`` (the same tick without input validation) at the start pose, for reference.
 
-Run:  PYTHONPATH=. python scripts/real_arms.py [--duration 10] [--out real_arms.md]
+Run:  PYTHONPATH=. python scripts/real_arms.py [--duration 10] [--out real_arms.md] [--page docs/real-arms.md]
+      [--no-page]
+
+The table goes to ``--out`` and between the ``real-arms-table`` markers of the docs page.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from doc_blocks import DOCS, MissingBlockError, replace_block
 
 import filtered_ik as fi
 from filtered_ik.robot.bundled import example_robot_data_share
@@ -79,6 +83,7 @@ CASES: list[tuple[str, str | Path, str | None, str]] = [
 ]
 
 DT = 1e-3
+SETTLE = 2.0  # errors count from this time on [s]
 PINK_GAINS = (0.1, 0.3, 1.0)
 
 
@@ -169,7 +174,7 @@ def run_pink(robot, q0, P, R0, task, gain):
 
 
 def row(robot, Q, U, E, T):
-    after = np.arange(len(E)) * DT >= 2.0
+    after = np.arange(len(E)) * DT >= SETTLE
     viol = (robot.lower - 1e-9 > Q) | (robot.upper + 1e-9 < Q) | (np.abs(U) > robot.velocity_limit + 1e-9)
     return {
         "rms": float(np.sqrt(np.mean(E[after] ** 2))),
@@ -220,7 +225,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--out", default="real_arms.md")
+    ap.add_argument("--page", type=Path, default=DOCS / "real-arms.md", help="docs page with the markers")
+    ap.add_argument("--no-page", action="store_true", help="write --out only")
     args = ap.parse_args()
+    if not args.duration > SETTLE:
+        ap.error(f"--duration must exceed the {SETTLE:g} s the errors are measured after (got {args.duration:g})")
     warnings.simplefilter("ignore", fi.errors.FilteredIKWarning)
     steps = round(args.duration / DT) + 1
 
@@ -289,6 +298,12 @@ def main() -> None:
     lines += stretch_table()
     Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {args.out}")
+    if not args.no_page:
+        try:
+            replace_block(args.page, "real-arms-table", "\n".join(lines))
+        except MissingBlockError as exc:
+            raise SystemExit(f"real_arms: {exc}") from None
+        print(f"updated {args.page}")
 
 
 if __name__ == "__main__":
