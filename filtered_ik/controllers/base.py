@@ -232,21 +232,32 @@ class Controller(ABC):
         return report
 
     # -- public API ------------------------------------------------------------------------------
+    #: Constructor options whose value lives under another attribute name (option → attribute).
+    config_attributes: ClassVar[dict[str, str]] = {}
+
     def config(self) -> dict[str, Any]:
         """The settings that determine this controller's commands, JSON-safe (stored in every
-        log's ``meta["config"]``); subclasses add their gains. Units: dt [s], lam and
-        posture_gain [1/s]."""
-        return {
+        log's ``meta["config"]``): the common ones (dt [s], lam and posture_gain [1/s], task,
+        limits, μ, which code path runs the tick) and every keyword option of the subclass's
+        constructor, read from the attribute of the same name (or :attr:`config_attributes`).
+        A subclass adds nothing by hand: a new gain is recorded by being an attribute."""
+        out: dict[str, Any] = {
             "controller": self.name,
             "task": self.task,
             "dt": self.dt,
             "lam": self.lam,
             "posture_gain": self.posture_gain,
+            "rest": self.rest.tolist(),
             "position_limits": self.position_limits,
             "velocity_limits": self.velocity_limits,
             "limits": [repr(lim) for lim in self.limits],
             "limit_damping": self.limit_damping,
+            "path": self.backend,  # "compiled" (numba) or "numpy": recorded, decided in one place
         }
+        for option in controller_options(type(self)):
+            value = getattr(self, self.config_attributes.get(option, option))
+            out[option] = _json_value(value)
+        return out
 
     def reset(self, q0: np.ndarray | None = None) -> None:
         """Reset internal state (e.g. Θ) before a new run starting at ``q0`` [rad or m]."""
@@ -484,3 +495,30 @@ def _resolve_limits(
 def _wrap(a: np.ndarray) -> np.ndarray:
     """Angles wrapped to (−π, π] [rad]."""
     return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def controller_options(cls: type[Controller]) -> tuple[str, ...]:
+    """The keyword options a controller class adds to :class:`Controller`'s (its gains),
+    from its constructor's signature (every class in the MRO up to :class:`Controller`)."""
+    import inspect
+
+    common = set(inspect.signature(Controller.__init__).parameters)
+    names: list[str] = []
+    for klass in cls.__mro__:
+        if klass is Controller or not issubclass(klass, Controller) or "__init__" not in vars(klass):
+            continue
+        for p in inspect.signature(klass.__init__).parameters.values():
+            if p.kind is p.KEYWORD_ONLY and p.name not in common and p.name not in names:
+                names.append(p.name)
+    return tuple(names)
+
+
+def _json_value(value: Any) -> Any:
+    """``value`` as JSON-safe data (arrays as lists, numpy scalars as numbers)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return [_json_value(v) for v in value]
+    return value

@@ -51,10 +51,6 @@ class DLSController(Controller):
         """α of the last tick (Eq. 11) [m²]."""
         return float(self._alpha[0])
 
-    def config(self) -> dict[str, Any]:
-        """:meth:`Controller.config` plus α₀ [m²] and w₀ [m³]."""
-        return {**super().config(), "alpha0": self.alpha0, "w0": self.w0, "path": self.backend}
-
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         U, s, V = svd_thin(K)
         w = self._manipulability_from(s)  # logged: sqrt(det(K Kᵀ)) (Eq. 11), 0 when m > n

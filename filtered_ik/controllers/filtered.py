@@ -68,6 +68,7 @@ class FilteredInverseController(Controller):
         if gamma is None:
             gamma = REAL_ARM_GAMMA_DT / self.dt if robot.real_arm else PAPER_GAMMA
         self.modified = bool(modified)
+        self.jit = bool(jit)
         self.estimator = FilteredInverse(
             self.m, self.n, gamma, law=law, integrator=integrator, theta0=theta0, jit=jit
         )
@@ -92,19 +93,26 @@ class FilteredInverseController(Controller):
         """Current estimate Θ of K⁺ (n×m), read-only."""
         return self.estimator.theta
 
-    def config(self) -> dict[str, Any]:
-        """:meth:`Controller.config` plus Γ [1/(m²·s)], the law, the integrator, ``modified``
-        and which code path runs the tick (``compiled`` numba kernel or ``numpy``)."""
+    @property
+    def gamma(self) -> float | list[list[float]]:
+        """Γ [1/(m²·s)]: the scalar, or the SPD matrix as nested lists."""
         est = self.estimator
-        gamma = est.gamma_scalar if est.gamma_scalar is not None else np.asarray(est.gamma).tolist()
-        return {
-            **super().config(),
-            "gamma": gamma,
-            "law": est.law,
-            "integrator": est.integrator,
-            "modified": self.modified,
-            "path": self.backend,  # "compiled" (numba) or "numpy"
-        }
+        return est.gamma_scalar if est.gamma_scalar is not None else np.asarray(est.gamma).tolist()
+
+    @property
+    def law(self) -> str:
+        """The update law: ``"composite"`` (34), ``"right"`` (29) or ``"left"`` (32)."""
+        return self.estimator.law
+
+    @property
+    def integrator(self) -> str:
+        """``"exact"`` (zero-order hold) or ``"euler"``."""
+        return self.estimator.integrator
+
+    @property
+    def theta0(self) -> np.ndarray:
+        """Θ(0), the value :meth:`reset` restores (n×m)."""
+        return self.estimator.theta0
 
     def _reset_state(self) -> None:
         self.estimator.reset()

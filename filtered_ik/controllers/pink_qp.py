@@ -52,7 +52,7 @@ class PinkController(Controller):
       Pink's task directly and only ``configuration.q`` is refreshed, so Pink does not
       repeat the forward kinematics each tick;
     * ``quadprog`` (dense active set, the fastest of Pink's solvers on n ≤ 7);
-    * Pink's own configuration and velocity limits are on (``limits=True``), which is what
+    * Pink's own configuration and velocity limits are on (``pink_limits=True``), which is what
       a Pink user gets; the measured q is clipped into the limits first so noise cannot make
       the QP infeasible;
     * Tikhonov damping μ = ``damping`` on Δq = u·dt (Pink's default 1e-12) plus the
@@ -65,7 +65,9 @@ class PinkController(Controller):
         dt: Control period [s].
         damping: Pink's Tikhonov weight on Δq [1] (default 1e-12, Pink's).
         lm_damping: Pink's Levenberg–Marquardt scale [1] (default 0).
-        limits: Enforce Pink's configuration and velocity limits in the QP (default True).
+        pink_limits: Enforce Pink's configuration and velocity limits in its QP (default True;
+            ``limits=True/False``, the 0.2 spelling, still means this). Our limit objects
+            (``limits=[...]``) are enforced on Pink's command like on every controller's.
         **kwargs: Task, λ (Cartesian gain), posture and limit options of :class:`Controller`.
     """
 
@@ -78,13 +80,18 @@ class PinkController(Controller):
         *,
         damping: float = 1e-12,
         lm_damping: float = 0.0,
-        limits: bool = True,
+        pink_limits: bool = True,
         **kwargs: Any,
     ) -> None:
+        limits = kwargs.get("limits")
+        if isinstance(limits, bool):  # the 0.2 spelling: limits=True/False meant Pink's own limits
+            pink_limits = kwargs.pop("limits")
         # Pink enforces its own limits in its QP: ours (on by default on real arms) stay off
-        # unless asked for, so the baseline is Pink as a Pink user gets it
-        kwargs.setdefault("position_limits", False)
-        kwargs.setdefault("velocity_limits", False)
+        # unless asked for (limits=[...] objects, or position_limits/velocity_limits), so the
+        # baseline is Pink as a Pink user gets it; objects given are enforced after its QP
+        if kwargs.get("limits") is None:
+            kwargs.setdefault("position_limits", False)
+            kwargs.setdefault("velocity_limits", False)
         super().__init__(robot, dt, **kwargs)
         try:
             import pink
@@ -95,7 +102,7 @@ class PinkController(Controller):
             ) from None
         self.damping = non_negative(damping, "damping (Pink Tikhonov)")
         self.lm_damping = non_negative(lm_damping, "lm_damping (Pink Levenberg–Marquardt)")
-        self.pink_limits = bool(limits)
+        self.pink_limits = bool(pink_limits)
         """Whether Pink's own configuration and velocity limits are in its QP."""
         self._pink = pink
         self._config = pink.Configuration(

@@ -35,10 +35,6 @@ class PseudoInverseController(Controller):
         self.rcond = positive(rcond, "rcond")
         self._use_kernel(compiled.pinv_tick, np.zeros(1), 0.0, 0.0, self.rcond)
 
-    def config(self) -> dict[str, Any]:
-        """:meth:`Controller.config` plus the singular-value cut-off ``rcond``."""
-        return {**super().config(), "rcond": self.rcond, "path": self.backend}
-
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         U, s, V = svd_thin(K)
         cutoff = self.rcond * (s[0] if s.size else 0.0)

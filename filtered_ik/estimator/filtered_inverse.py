@@ -141,6 +141,11 @@ class FilteredInverse:
         v.flags.writeable = False
         return v
 
+    @property
+    def theta0(self) -> np.ndarray:
+        """Θ(0), what :meth:`reset` restores (n×m), a copy."""
+        return self._theta0.copy()
+
     def reset(self, theta0: np.ndarray | None = None) -> None:
         """Set Θ back to its initial value (or to ``theta0``, n×m)."""
         if theta0 is not None:
