@@ -74,7 +74,9 @@ REGISTRY: dict[str, ControllerSpec] = {
             "svf", SingularValueFilterController, "SV filter (Colomé–Torras)", "#8c564b", "-.", ("nu", "sigma0")
         ),
         ControllerSpec("jt", JacobianTransposeController, "Jacobian transpose", "#7f7f7f", ":", ("alpha",)),
-        ControllerSpec("pink", PinkController, "Pink QP", "#e377c2", "--", ("damping", "lm_damping", "pink_limits")),
+        ControllerSpec(
+            "pink", PinkController, "Pink QP", "#e377c2", "--", ("damping", "lm_damping", "pink_limits")
+        ),
         ControllerSpec("jparse", JParseController, "J-PARSE", "#17becf", "-.", ("gamma", "singular_gain")),
     )
 }
