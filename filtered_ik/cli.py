@@ -165,9 +165,9 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
         default=None,
         help="filter gain Γ [1/(m² s)] [zebra_zero: the paper's 1.5e5; real arms: 10/dt, 1e4 at 1 kHz]",
     )
-    p.add_argument("--lam", type=_GAIN, default=5.0, help="Cartesian gain λ [1/s] [5]")
-    p.add_argument("--alpha0", type=_GAIN, default=0.03, help="DLS damping scale α₀ [m²] [0.03]")
-    p.add_argument("--w0", type=_GAIN, default=1e-3, help="DLS neighbourhood w₀ [m³] [1e-3]")
+    p.add_argument("--lam", type=_GAIN, default=None, help="Cartesian gain λ [1/s] [the profile's: 5]")
+    p.add_argument("--alpha0", type=_GAIN, default=None, help="DLS damping scale α₀ [m²] [the profile's: 0.03]")
+    p.add_argument("--w0", type=_GAIN, default=None, help="DLS neighbourhood w₀ [m³] [the profile's: 1e-3]")
     p.add_argument("--law", default="composite", help="filter law: composite, right, left [composite]")
     p.add_argument("--integrator", default="exact", help="filter integrator: exact or euler [exact]")
     p.add_argument(

@@ -24,6 +24,7 @@ from ..limits import Limit, LimitStatus, PositionLimit, VelocityLimit, combine_b
 from ..limits.compiled import OTHER_VIOLATED, POSITION_VIOLATED, fused_box
 from ..linalg import add_null_space
 from ..robot.model import Robot
+from ..settings import profile_for
 from ..tasks import Task, as_task, builtin_kernel_applies
 from ..validation import non_negative, positive
 
@@ -66,12 +67,14 @@ class Controller(ABC):
         dt: Control period [s].
         task: ``"position"`` (m = 3, the paper's), ``"pose"`` (m = 6), or a
             :class:`~filtered_ik.tasks.Task`.
-        lam: Cartesian gain λ of Eq. (8) [1/s].
+        lam: Cartesian gain λ of Eq. (8) [1/s]; default the robot's profile
+            (:mod:`filtered_ik.settings`: 5).
         posture_gain: Gain k₀ of the null-space posture pull q̇₀ = k₀ (q_rest − q) used for
-            redundant arms (n > m) in Eq. (9) [1/s]; 0 disables it.
+            redundant arms (n > m) in Eq. (9) [1/s]; 0 disables it; default the profile's (1).
         rest: Rest configuration of the posture pull [rad or m]; default ``robot.default_q0``.
         position_limits: Enforce the URDF position limits (:class:`~filtered_ik.limits.PositionLimit`);
-            ``None`` (default): on when ``robot.real_arm`` (every arm but the paper's Zebra).
+            ``None`` (default): the robot's profile (:func:`~filtered_ik.settings.profile_for`:
+            on for every arm but the paper's Zebra).
         velocity_limits: Enforce the URDF velocity limits (:class:`~filtered_ik.limits.VelocityLimit`);
             ``None``: as ``position_limits``.
         limits: The limit objects to enforce (:mod:`filtered_ik.limits`), instead of the two
@@ -101,15 +104,20 @@ class Controller(ABC):
         dt: float = 1e-3,
         *,
         task: str | Task = "position",
-        lam: float = 5.0,
-        posture_gain: float = 1.0,
+        lam: float | None = None,
+        posture_gain: float | None = None,
         rest: np.ndarray | None = None,
         position_limits: bool | None = None,
         velocity_limits: bool | None = None,
         limits: Sequence[Limit] | None = None,
-        limit_damping: float = 1e-5,
+        limit_damping: float | None = None,
     ) -> None:
         self.robot = robot
+        self.profile = profile = profile_for(robot)
+        """The default settings this controller started from (:mod:`filtered_ik.settings`)."""
+        lam = profile.lam if lam is None else lam
+        posture_gain = profile.posture_gain if posture_gain is None else posture_gain
+        limit_damping = profile.limit_damping if limit_damping is None else limit_damping
         self.dt = positive(dt, "dt (control period)", "s")
         self.task_space = as_task(task)
         self.task = self.task_space.name
@@ -119,7 +127,7 @@ class Controller(ABC):
         self.lam = positive(lam, "lam (Cartesian gain λ)", "1/s")
         self.posture_gain = non_negative(posture_gain, "posture_gain (k₀)", "1/s")
         self.rest = robot.default_q0.copy() if rest is None else robot.check_configuration(rest, what="rest")
-        self.limits = _resolve_limits(robot, limits, position_limits, velocity_limits)
+        self.limits = _resolve_limits(robot, limits, position_limits, velocity_limits, profile.limits)
         """The :class:`~filtered_ik.limits.Limit` objects enforced on every command."""
         self.position_limits = any(isinstance(lim, PositionLimit) for lim in self.limits)
         self.velocity_limits = any(isinstance(lim, VelocityLimit) for lim in self.limits)
@@ -467,7 +475,7 @@ class Controller(ABC):
 
 
 def _resolve_limits(
-    robot: Robot, limits: Sequence[Limit] | None, position: bool | None, velocity: bool | None
+    robot: Robot, limits: Sequence[Limit] | None, position: bool | None, velocity: bool | None, default: bool
 ) -> list[Limit]:
     """The limit objects a controller enforces, from ``limits`` or the two booleans."""
     if limits is not None:
@@ -483,7 +491,6 @@ def _resolve_limits(
                 f"AccelerationLimit, ...), got {bad[0]!r}"
             )
         return out
-    default = robot.real_arm
     out = []
     if default if position is None else position:
         out.append(PositionLimit(robot))

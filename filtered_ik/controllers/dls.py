@@ -28,9 +28,11 @@ class DLSController(Controller):
     Args:
         robot: The arm.
         dt: Control period [s].
-        alpha0: Damping scale α₀ [m²] (paper: 300 cm² = 0.03 m²).
+        alpha0: Damping scale α₀ [m²]; default the profile's (:mod:`filtered_ik.settings`:
+            the paper's 300 cm² = 0.03 m²).
         w0: Singular-neighbourhood bound w₀ on w = sqrt(det(J Jᵀ)) [m³ for position tasks]
-            (paper: 10³ cm³ = 1e-3 m³). For pose tasks w mixes units; pick w₀ for your arm.
+            (default the profile's: the paper's 10³ cm³ = 1e-3 m³). For pose tasks w mixes
+            units; pick w₀ for your arm.
             With more task rows than joints (m > n) w is the product of the n singular values.
         **kwargs: Task, λ, posture and limit options of :class:`Controller`.
     """
@@ -38,9 +40,17 @@ class DLSController(Controller):
     name: ClassVar[str] = "dls"
 
     def __init__(
-        self, robot: Robot, dt: float = 1e-3, *, alpha0: float = 0.03, w0: float = 1e-3, **kwargs: Any
+        self,
+        robot: Robot,
+        dt: float = 1e-3,
+        *,
+        alpha0: float | None = None,
+        w0: float | None = None,
+        **kwargs: Any,
     ) -> None:
         super().__init__(robot, dt, **kwargs)
+        alpha0 = self.profile.dls_alpha0 if alpha0 is None else alpha0
+        w0 = self.profile.dls_w0 if w0 is None else w0
         self.alpha0 = positive(alpha0, "alpha0 (α₀)", "m²")
         self.w0 = positive(w0, "w0 (w₀)", "m³")
         self._alpha = np.zeros(1)  # α of the last tick, written by either path

@@ -8,14 +8,15 @@ import numpy as np
 
 from ..estimator.filtered_inverse import FilteredInverse
 from ..robot.model import Robot
+from ..settings import PAPER, REAL_ARM
 from . import compiled
 from .base import Controller
 
-PAPER_GAMMA = 1.5e5
-"""The paper's Γ = 15 cm⁻²s⁻¹ in SI [1/(m²·s)] (Section V)."""
+PAPER_GAMMA = PAPER.filter_gain(1.0)
+"""The paper's Γ = 15 cm⁻²s⁻¹ in SI [1/(m²·s)] (Section V); :data:`filtered_ik.settings.PAPER`."""
 
-REAL_ARM_GAMMA_DT = 10.0
-"""Γ·dt of the default Γ on real arms [1/m²]: Γ = 10/dt, i.e. 1e4 at dt = 1 ms."""
+REAL_ARM_GAMMA_DT = REAL_ARM.gamma_dt
+"""Γ·dt of the default Γ on real arms [1/m²] (:data:`filtered_ik.settings.REAL_ARM`)."""
 
 
 class FilteredInverseController(Controller):
@@ -66,7 +67,7 @@ class FilteredInverseController(Controller):
     ) -> None:
         super().__init__(robot, dt, **kwargs)
         if gamma is None:
-            gamma = REAL_ARM_GAMMA_DT / self.dt if robot.real_arm else PAPER_GAMMA
+            gamma = self.profile.filter_gain(self.dt)
         self.modified = bool(modified)
         self.jit = bool(jit)
         self.estimator = FilteredInverse(

@@ -44,6 +44,7 @@ from ..errors import FilteredIKError, InvalidParameterError
 from ..estimator import compiled as kernels
 from ..robot.bundled import load_robot
 from ..robot.model import Robot
+from ..settings import PAPER
 
 ROWS: tuple[tuple[str, str], ...] = (
     ("zebra_zero", "position"),
@@ -118,7 +119,9 @@ def bench_inputs(robot: Robot, task: str) -> tuple[np.ndarray, Any, np.ndarray |
     return q, p.copy(), None, p, np.full(3, 0.01)
 
 
-def numpy_dls_tick(robot: Robot, task: str, lam: float = 5.0, alpha0: float = 0.03, w0: float = 1e-3) -> Any:
+def numpy_dls_tick(
+    robot: Robot, task: str, lam: float = PAPER.lam, alpha0: float = PAPER.dls_alpha0, w0: float = PAPER.dls_w0
+) -> Any:
     """A plain numpy DLS tick on the same Pinocchio call as the controllers: e and v (8),
     w = sqrt(det(K Kᵀ)) (11), α(w) (11), u = Kᵀ (K Kᵀ + α I)⁻¹ v (10); no null-space term.
     Returns ``tick(q, target, v_des) -> u`` [rad/s]."""

@@ -28,6 +28,7 @@ import numpy as np
 from ...controllers.base import Controller
 from ...controllers.registry import REGISTRY
 from ...errors import InvalidParameterError
+from ...settings import REAL_ARM
 from . import metrics, scenarios
 from .loop import run_loop
 
@@ -68,7 +69,7 @@ class RunSpec:
     scenario: str
     variant: str = "clean"
     dt: float = 1e-3
-    lam: float = 5.0
+    lam: float = REAL_ARM.lam  # the same λ for every method (filtered_ik.settings)
     params: tuple[tuple[str, float], ...] = ()
     scenario_params: tuple[tuple[str, float], ...] = ()
     group: str = "suite"

@@ -1,0 +1,61 @@
+"""One home for the default settings: a :class:`Profile` per kind of arm, read by every
+controller, the CLI, the benchmark and the timing code.
+
+* :data:`PAPER` — the paper's Zebra-ZERO case study (Section V): λ = 5 s⁻¹, Γ = 15 cm⁻²s⁻¹
+  = 1.5e5 in SI, DLS α₀ = 300 cm² = 0.03 m² and w₀ = 10³ cm³ = 1e-3 m³, no joint limits.
+* :data:`REAL_ARM` — every other arm (``robot.real_arm``): the same λ and DLS gains, the URDF
+  position and velocity limits on, and the filtered inverse's Γ tied to the control period,
+  Γ = ``gamma_dt`` / dt (why: see :class:`~filtered_ik.controllers.FilteredInverseController`
+  and the docs' "Real arms" page).
+
+:func:`profile_for` picks the profile of a robot. A controller argument left at ``None`` takes
+the profile's value; every value used is recorded in the controller's ``config()``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Default settings of one kind of arm (SI units).
+
+    Attributes:
+        name: ``"paper"`` or ``"real-arm"``.
+        lam: Cartesian gain λ of Eq. (8) [1/s].
+        posture_gain: Null-space posture gain k₀ of Eq. (9) [1/s].
+        limits: Enforce the URDF position and velocity limits.
+        limit_damping: μ of the limits QP [σ² units].
+        gamma: The filtered inverse's Γ [1/(m²·s)], or ``None`` to use ``gamma_dt`` / dt.
+        gamma_dt: Γ·dt [1/m²] when ``gamma`` is ``None``.
+        dls_alpha0: DLS damping scale α₀ of Eq. (11) [m²].
+        dls_w0: DLS singular-neighbourhood bound w₀ of Eq. (11) [m³].
+    """
+
+    name: str
+    lam: float = 5.0
+    posture_gain: float = 1.0
+    limits: bool = True
+    limit_damping: float = 1e-5
+    gamma: float | None = None
+    gamma_dt: float = 10.0
+    dls_alpha0: float = 0.03
+    dls_w0: float = 1e-3
+
+    def filter_gain(self, dt: float) -> float:
+        """Γ [1/(m²·s)] at control period ``dt`` [s]."""
+        return self.gamma if self.gamma is not None else self.gamma_dt / dt
+
+
+PAPER = Profile("paper", limits=False, gamma=1.5e5)
+"""The paper's settings (Zebra-ZERO, Section V, converted to SI)."""
+
+REAL_ARM = Profile("real-arm", limits=True, gamma=None, gamma_dt=10.0)
+"""The defaults on every real arm (URDF limits on, Γ = 10/dt)."""
+
+
+def profile_for(robot: object) -> Profile:
+    """:data:`REAL_ARM` for a robot with ``real_arm`` true (every arm but the paper's Zebra
+    model), else :data:`PAPER`."""
+    return REAL_ARM if getattr(robot, "real_arm", True) else PAPER
