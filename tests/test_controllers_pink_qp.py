@@ -6,6 +6,8 @@ import pytest
 pytest.importorskip("pink")
 pytest.importorskip("quadprog")
 
+from numeric import assert_close
+
 from filtered_ik.controllers.pink_qp import PinkController
 from filtered_ik.errors import InvalidParameterError
 
@@ -17,7 +19,7 @@ def test_without_limits_it_is_the_least_squares_solution(zebra):
     target = zebra.fk(q) + np.array([0.01, -0.005, 0.002])
     u = ctrl.step(q, target, np.zeros(3))
     K = zebra.jacobian(q)
-    np.testing.assert_allclose(u, np.linalg.solve(K, 5.0 * (target - zebra.fk(q))), rtol=1e-6, atol=1e-9)
+    assert_close(u, np.linalg.solve(K, 5.0 * (target - zebra.fk(q))), rtol=1e-6)  # QP solver tolerance
 
 
 def test_limits_keep_the_next_configuration_inside(zebra):
@@ -27,7 +29,7 @@ def test_limits_keep_the_next_configuration_inside(zebra):
     K = zebra.jacobian(q)
     push = K @ np.array([0.0, 0.0, 1.0])  # a task motion that needs joint 3 to go up
     u = ctrl.step(q, zebra.fk(q) + 0.05 * push, np.zeros(3))
-    assert q[2] + 1e-2 * u[2] <= zebra.upper[2] + 1e-9
+    assert q[2] + 1e-2 * u[2] <= zebra.upper[2] + 1e-9 * abs(zebra.upper[2])
     free = PinkController(zebra, dt=1e-2, limits=False)
     free.reset(q)
     assert q[2] + 1e-2 * free.step(q, zebra.fk(q) + 0.05 * push, np.zeros(3))[2] > zebra.upper[2]

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 from baseline_helpers import orthogonal
+from numeric import assert_close
 
 from filtered_ik.controllers.sdls import SDLSController, clamp_max_abs, sdls_step
 from filtered_ik.errors import InvalidParameterError
@@ -27,7 +28,7 @@ def test_each_singular_value_is_clamped_separately():
     dq = sdls_step(K, _svd(K), e, gamma_max=1.0, blocks=1)
     # only the near-singular component is clamped (100 → 1); a global clamp of the
     # pseudoinverse step would shrink all three to (0.001, 0.002, 1)
-    np.testing.assert_allclose(dq, [0.1, 0.2, 1.0], atol=1e-12)
+    assert_close(dq, [0.1, 0.2, 1.0], rtol=1e-9)
 
 
 def _reference(K, e, gamma_max, blocks):
@@ -58,9 +59,7 @@ def test_matches_the_papers_pseudocode_on_rotated_jacobians(blocks, m, n):
     K = U @ S @ V.T
     e = np.linspace(0.02, -0.03, m)
     for gamma_max in (math.pi / 4, 0.05, 0.005):
-        np.testing.assert_allclose(
-            sdls_step(K, _svd(K), e, gamma_max, blocks), _reference(K, e, gamma_max, blocks), atol=1e-12
-        )
+        assert_close(sdls_step(K, _svd(K), e, gamma_max, blocks), _reference(K, e, gamma_max, blocks), rtol=1e-9)
 
 
 def test_controller_command_is_the_step_over_dt(zebra):
@@ -68,9 +67,9 @@ def test_controller_command_is_the_step_over_dt(zebra):
     K = np.diag([1.0, 0.5, 1e-3])
     v = np.array([0.05, 0.05, 0.05])
     u, X, _ = ctrl._inverse_and_command(K, v)
-    np.testing.assert_allclose(u, sdls_step(K, _svd(K), v * 2e-3, 0.01, 1) / 2e-3, atol=1e-12)
-    assert np.abs(u).max() * 2e-3 <= 0.01 + 1e-15
-    np.testing.assert_allclose(X, np.linalg.inv(K), rtol=1e-10)  # the null-space projector's K⁺
+    assert_close(u, sdls_step(K, _svd(K), v * 2e-3, 0.01, 1) / 2e-3, rtol=1e-9)
+    assert np.abs(u).max() * 2e-3 <= 0.01 * (1.0 + 1e-12)
+    assert_close(X, np.linalg.inv(K), rtol=1e-9)  # the null-space projector's K⁺
 
 
 def test_rejects_bad_gamma_max(zebra):

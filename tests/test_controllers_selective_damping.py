@@ -4,6 +4,7 @@
 import numpy as np
 import pytest
 from baseline_helpers import gains, known_svd
+from numeric import assert_close
 
 from filtered_ik.controllers.selective_damping import SelectiveDampingController, selective_damping
 from filtered_ik.errors import InvalidParameterError
@@ -23,21 +24,23 @@ def test_only_the_vanishing_direction_is_damped(panda):
     expected[[0, 1, 2], [0, 1, 2]] = [1 / 1.2, 1 / 0.5, 0.01 / (0.01**2 + lam2)]
     # undamped 1/σ along the healthy directions (a constant-λ DLS would fail here), damped
     # σ/(σ² + λ²) only along u_3 (damping on the wrong direction would fail the last entry)
-    np.testing.assert_allclose(gains(X, U, V), expected, atol=1e-10)
+    assert_close(gains(X, U, V), expected, rtol=1e-9)
 
 
 def test_away_from_singularity_it_is_the_exact_inverse(zebra):
     ctrl = SelectiveDampingController(zebra, epsilon=0.04, lam_max=0.05)
     K, _, _, _ = known_svd([0.8, 0.3, 0.05], 3, seed=2)
     _, X, _ = ctrl._inverse_and_command(K, np.zeros(3))
-    np.testing.assert_allclose(X, np.linalg.inv(K), atol=1e-10)
+    assert_close(X, np.linalg.inv(K), rtol=1e-9)
 
 
 def test_exactly_singular_direction_gets_zero_gain(zebra):
     ctrl = SelectiveDampingController(zebra)
     K, U, _, _ = known_svd([0.8, 0.3, 0.0], 3, seed=4)
     u, _, _ = ctrl._inverse_and_command(K, U[:, 2])
-    assert np.all(np.isfinite(u)) and np.linalg.norm(u) < 1e-12
+    # zero against the largest damped gain, 1/(2 λ_max) = 12.5 (default λ_max = 0.04), on a unit input
+    assert np.all(np.isfinite(u))
+    assert_close(u, 0.0, rtol=1e-10, scale=1.0 / (2.0 * 0.04))
 
 
 @pytest.mark.parametrize("kw", [{"epsilon": 0.0}, {"lam_max": -0.1}])

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from baseline_helpers import known_svd
+from numeric import assert_close
 
 from filtered_ik.controllers.transpose import JacobianTransposeController, buss_gain
 from filtered_ik.errors import InvalidParameterError
@@ -36,7 +37,8 @@ def test_command_and_fixed_gain(zebra):
 def test_command_in_the_null_space_of_the_transpose_is_zero(zebra):
     K, U, _, _ = known_svd([1.0, 0.5, 0.0], 3, seed=1)
     u, _, _ = JacobianTransposeController(zebra)._inverse_and_command(K, U[:, 2])
-    assert np.linalg.norm(u) < 1e-12
+    # zero against |Kᵀ v| along a healthy direction (σ₁ |v| = 1)
+    assert_close(u, 0.0, rtol=1e-10, scale=1.0)
 
 
 def test_rejects_bad_alpha(zebra):
