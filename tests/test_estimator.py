@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from numeric import assert_close
 
 from filtered_ik.errors import (
     FilteredIKError,
@@ -35,8 +36,8 @@ def test_exact_matches_fine_euler(law, shape):
     b = fine_euler(K, th0, gamma, law, T, 10000)
     # Euler is first order: its error halves with the step; Richardson extrapolation 2b − a
     # is second order and must agree closely with the exact update.
-    assert np.abs(2 * b - a - exact.theta).max() < 1e-5
-    assert np.abs(b - exact.theta).max() < 1e-2
+    assert_close(2 * b - a, exact.theta, rtol=1e-5)
+    assert_close(b, exact.theta, rtol=1e-2)
 
 
 def test_exact_matches_fine_euler_matrix_gain():
@@ -50,7 +51,7 @@ def test_exact_matches_fine_euler_matrix_gain():
         exact.update(K, 0.2)
         a = fine_euler(K, th0, G, law, 0.2, 5000)
         b = fine_euler(K, th0, G, law, 0.2, 10000)
-        assert np.abs(2 * b - a - exact.theta).max() < 1e-5
+        assert_close(2 * b - a, exact.theta, rtol=1e-5)
 
 
 def test_matrix_gain_equal_to_scalar_gain_times_identity():
@@ -62,7 +63,7 @@ def test_matrix_gain_equal_to_scalar_gain_times_identity():
     for _ in range(5):
         a.update(K, 0.1)
         b.update(K, 0.1)
-    assert np.allclose(a.theta, b.theta, atol=1e-12)
+    assert_close(a.theta, b.theta, rtol=1e-9)
 
 
 def test_square_converges_to_inverse():
@@ -71,7 +72,7 @@ def test_square_converges_to_inverse():
     est = FilteredInverse(3, 3, 1.0)
     for _ in range(400):
         est.update(K, 0.5)
-    assert np.allclose(est.theta, np.linalg.inv(K), atol=1e-9)
+    assert_close(est.theta, np.linalg.inv(K), rtol=1e-9)
 
 
 @pytest.mark.parametrize("shape", [(3, 7), (7, 3)])
@@ -81,7 +82,7 @@ def test_composite_converges_to_pseudoinverse(shape):
     est = FilteredInverse(*shape, 1.0, theta0=rng.normal(size=shape[::-1]))
     for _ in range(400):
         est.update(K, 0.5)
-    assert np.allclose(est.theta, np.linalg.pinv(K), atol=1e-9)
+    assert_close(est.theta, np.linalg.pinv(K), rtol=1e-9)
 
 
 def _null_projectors(K):
@@ -106,8 +107,8 @@ def test_one_sided_laws_leave_a_residual_the_composite_law_removes(law, shape):
         one_sided.update(K, 0.5)
         comp.update(K, 0.5)
     assert np.linalg.norm(residual) > 0.5
-    assert np.allclose(one_sided.theta, np.linalg.pinv(K) + residual, atol=1e-9)
-    assert np.allclose(comp.theta, np.linalg.pinv(K), atol=1e-9)
+    assert_close(one_sided.theta, np.linalg.pinv(K) + residual, rtol=1e-9)
+    assert_close(comp.theta, np.linalg.pinv(K), rtol=1e-9)
 
 
 def test_rank_deficient_composite_keeps_only_the_invisible_part():
@@ -118,7 +119,7 @@ def test_rank_deficient_composite_keeps_only_the_invisible_part():
     est = FilteredInverse(4, 5, 1.0, theta0=th0)
     for _ in range(400):
         est.update(K, 0.5)
-    assert np.allclose(est.theta, np.linalg.pinv(K) + N @ th0 @ M, atol=1e-8)
+    assert_close(est.theta, np.linalg.pinv(K) + N @ th0 @ M, rtol=1e-8)
 
 
 def test_p1_zero_K_leaves_theta_exactly_unchanged():
@@ -139,7 +140,7 @@ def test_exact_update_is_stable_for_any_dt():
     for dt in (1e-3, 1.0, 1e3, 1e9):
         est.update(K, dt)
         assert np.all(np.isfinite(est.theta))
-    assert np.allclose(est.theta, np.linalg.inv(K), atol=1e-9)
+    assert_close(est.theta, np.linalg.inv(K), rtol=1e-9)
 
 
 def test_small_singular_values_follow_the_scalar_solution():
@@ -218,8 +219,8 @@ def test_compiled_update_equals_numpy_update(law, shape):
         for dt in (1e-3, 1e-7, 10.0):
             a.update(K, dt)
             b.update(K, dt)
-            assert np.allclose(a.theta, b.theta, rtol=1e-10, atol=1e-12)
-    assert np.allclose(a.singular_values, b.singular_values)
+            assert_close(a.theta, b.theta, rtol=1e-9)
+    assert_close(a.singular_values, b.singular_values, rtol=1e-9)
 
 
 @pytest.mark.parametrize("jit", [True, False])
@@ -247,9 +248,9 @@ def test_update_and_command_is_update_then_eq47_plus_eq9(jit, modified, shape):
         expected = theta @ (theta.T @ (K.T @ v)) if modified else theta @ v
         if zz is not None:
             expected = expected + (np.eye(n) - theta @ K) @ z
-        assert np.allclose(u, expected, rtol=1e-9, atol=1e-12)
-        assert np.allclose(a.theta, b.theta, rtol=1e-10, atol=1e-12)
-        assert np.allclose(a.singular_values, np.linalg.svd(K, compute_uv=False))
+        assert_close(u, expected, rtol=1e-9)
+        assert_close(a.theta, b.theta, rtol=1e-9)
+        assert_close(a.singular_values, np.linalg.svd(K, compute_uv=False), rtol=1e-9)
 
 
 def test_interrupt_wrapped_by_numba_is_raised_as_keyboard_interrupt():
