@@ -8,6 +8,7 @@ over an orthonormal null-space basis N of K, inequality-only).
 import numpy as np
 import pytest
 import quadprog
+from numeric import assert_close, close
 from scipy.linalg import null_space
 from scipy.optimize import linprog
 
@@ -43,6 +44,12 @@ def _max_scale_lp(K, u_ref, lo, hi):
     return -res.fun
 
 
+def _inside(u, lo, hi, rtol=1e-9):
+    """u within [lo, hi] up to rounding relative to the size of the bounds."""
+    slack = rtol * np.abs(np.r_[lo, hi]).max()
+    return bool(np.all(u >= lo - slack) and np.all(u <= hi + slack))
+
+
 def _task_kept_qp_quadprog(K, u_ref, lo, hi):
     """min ‖u − u_ref‖² s.t. K u = K u_ref, box, as u = u_ref + N y (quadprog)."""
     N = null_space(K)
@@ -64,20 +71,21 @@ def test_enforce_always_in_bounds_and_keeps_the_task_when_feasible(seed):
         m = min(m, n - 1)  # redundant: n > m
         K, u_ref, lo, hi = _random_problem(rng, n, m)
         u, s, status = enforce(K, u_ref, lo, hi)
-        assert np.all(u >= lo - 1e-9) and np.all(u <= hi + 1e-9)  # always inside the box
+        assert _inside(u, lo, hi)  # always inside the box
         b = K @ u_ref
+        task_scale = np.linalg.norm(K, 2) * np.linalg.norm(u_ref)  # the size K u can have
         s_star = _max_scale_lp(K, u_ref, lo, hi)
         if s_star > 1 - 1e-9:  # feasible: the task must be kept exactly, as close as the oracle
             assert status in (LimitStatus.FREE, LimitStatus.TASK_KEPT)
-            assert np.allclose(K @ u, b, atol=1e-7 * (1 + np.linalg.norm(b)))
+            assert_close(K @ u, b, rtol=1e-7, scale=task_scale)  # the solvers' tolerances
             if status is LimitStatus.TASK_KEPT:
                 u_qp = _task_kept_qp_quadprog(K, u_ref, lo, hi)
-                assert np.allclose(u, u_qp, atol=1e-6 * (1 + np.linalg.norm(u_ref)))
+                assert_close(u, u_qp, rtol=1e-6, scale=np.linalg.norm(u_ref))
                 kept += 1
         else:  # infeasible: the task direction is kept and scaled by the largest feasible s
             assert status is LimitStatus.TASK_SCALED
-            assert s == pytest.approx(s_star, abs=1e-5)
-            assert np.allclose(K @ u, s * b, atol=1e-7 * (1 + np.linalg.norm(b)))
+            assert close(s, s_star, 1e-5, scale=1.0)  # s is a fraction in [0, 1]
+            assert_close(K @ u, s * b, rtol=1e-7, scale=task_scale)
             scaled += 1
     assert kept > 0 and scaled > 0  # both branches exercised
 
@@ -102,7 +110,7 @@ def test_enforce_uses_the_redundancy_where_a_clamp_loses_the_task():
     assert np.linalg.norm(K @ clamp - K @ u_ref) > 1e-2  # the per-joint clamp breaks the task
     u, _, status = enforce(K, u_ref, lo, hi)
     assert status is LimitStatus.TASK_KEPT
-    assert np.allclose(K @ u, K @ u_ref, atol=1e-9)
+    assert_close(K @ u, K @ u_ref, rtol=1e-9)
 
 
 def test_enforce_on_a_rank_deficient_jacobian():
@@ -113,7 +121,8 @@ def test_enforce_on_a_rank_deficient_jacobian():
     u_ref[0] = 1.4
     u, _, status = enforce(K, u_ref, -np.ones(7), np.ones(7))
     assert status is LimitStatus.TASK_KEPT
-    assert np.all(np.abs(u) <= 1 + 1e-9) and np.allclose(K @ u, K @ u_ref, atol=1e-9)
+    assert np.all(np.abs(u) <= 1 + 1e-9)  # the bound is 1: this slack is relative
+    assert_close(K @ u, K @ u_ref, rtol=1e-9)
 
 
 def test_enforce_clamps_only_when_standstill_is_outside_the_box():
@@ -219,13 +228,13 @@ def test_damped_enforcement_is_the_bounded_least_squares_solution(seed):
         K, u_ref, lo, hi = _random_problem(rng, n, m)
         mu = 1e-4
         u, _, status = enforce(K, u_ref, lo, hi, damping=mu)
-        assert np.all(u >= lo - 1e-9) and np.all(u <= hi + 1e-9)
+        assert _inside(u, lo, hi)
         if status is LimitStatus.FREE:
             continue
         A = np.vstack([K, np.sqrt(mu) * np.eye(n)])
         ref = lsq_linear(A, A @ u_ref, bounds=(lo, hi), tol=1e-13, lsmr_tol="auto").x
         cost, cost_ref = np.sum((A @ (u - u_ref)) ** 2), np.sum((A @ (ref - u_ref)) ** 2)
-        assert cost <= cost_ref * (1 + 1e-6) + 1e-12
+        assert cost <= cost_ref * (1 + 1e-6) + 1e-12 * float(np.sum((A @ u_ref) ** 2))
         if _max_scale_lp(K, u_ref, lo, hi) > 1 - 1e-9:  # feasible: the task is kept up to O(μ)
             b = K @ u_ref
             assert np.linalg.norm(K @ u - b) <= 1e-2 * (1 + np.linalg.norm(b))
@@ -250,9 +259,10 @@ def test_compiled_box_matches_combine_bounds(panda):
         code, lo, hi = box(q, u_prev, 1e-3, u)
         lo_ref, hi_ref = combine_bounds(limits, q, u_prev, 1e-3)
         assert np.array_equal(lo, lo_ref) and np.array_equal(hi, hi_ref)
-        assert (code == 0) == bool(np.all((u >= lo_ref - 1e-12) & (u <= hi_ref + 1e-12)))
+        slack = 1e-12 * np.abs(np.r_[lo_ref, hi_ref]).max()  # a strict violation, not rounding
+        assert (code == 0) == bool(np.all((u >= lo_ref - slack) & (u <= hi_ref + slack)))
         own = [
-            np.any((u < b[0] - 1e-12) | (u > b[1] + 1e-12))
+            np.any((u < b[0] - slack) | (u > b[1] + slack))
             for b in (lim.bounds(q, u_prev, 1e-3) for lim in limits)
         ]
         assert bool(code & 2) == own[0] and bool(code & 4) == (own[1] or own[2])
@@ -279,4 +289,4 @@ def test_compiled_active_set_agrees_with_daqp(monkeypatch):
             mp.setattr(enforcement, "_compiled_qp", None)
             u_daqp, _, status_daqp = enforce(K, u_ref, lo, hi, damping=1e-4)
         assert status == status_daqp
-        assert np.allclose(u_fast, u_daqp, atol=1e-6)
+        assert_close(u_fast, u_daqp, rtol=1e-6)  # both solvers' tolerances, relative to |u|
