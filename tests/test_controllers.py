@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from conftest import PAPER_Q0, eq49_jacobian
+from numeric import assert_close, close
 
 import filtered_ik as fi
 from filtered_ik.controllers.dls import damping
@@ -29,7 +30,7 @@ def test_dls_command_eq10(zebra):
     alpha = damping(w, 0.03, 1e-3)
     v = v_des + 5.0 * (p - zebra.fk(q))
     expected = J.T @ np.linalg.solve(J @ J.T + alpha * np.eye(3), v)
-    assert np.allclose(u, expected, atol=1e-12)
+    assert_close(u, expected, rtol=1e-9)
     assert ctrl.manipulability == pytest.approx(w, rel=1e-9)
 
 
@@ -50,12 +51,12 @@ def test_filtered_modified_law_eq47_after_convergence(zebra):
     for _ in range(50):
         u = ctrl.step(q, p, np.zeros(3))
     J = eq49_jacobian(q)
-    assert np.allclose(ctrl.theta, np.linalg.inv(J), atol=1e-9)
-    assert np.allclose(u, np.linalg.solve(J, 0.05 * np.ones(3)), atol=1e-9)
+    assert_close(ctrl.theta, np.linalg.inv(J), rtol=1e-9)
+    assert_close(u, np.linalg.solve(J, 0.05 * np.ones(3)), rtol=1e-9)
     unmod = fi.FilteredInverseController(zebra, modified=False)
     for _ in range(50):
         u_unmod = unmod.step(q, p, np.zeros(3))
-    assert np.allclose(u_unmod, u, atol=1e-9)
+    assert_close(u_unmod, u, rtol=1e-9)
 
 
 def test_filtered_theta_lags_and_stays_bounded_at_singularity(zebra):
@@ -70,7 +71,8 @@ def test_filtered_theta_lags_and_stays_bounded_at_singularity(zebra):
 @pytest.mark.parametrize("cls", CONTROLLERS)
 def test_exactly_singular_jacobian_gives_finite_command(zebra, cls):
     q = np.array([0.0, np.pi / 2, -np.pi / 2])  # arm straight up: tip on the z axis, w = 0
-    assert zebra.manipulability(q) < 1e-12
+    # w = 0 to rounding against w at a regular pose
+    assert close(zebra.manipulability(q), 0.0, 1e-10, scale=zebra.manipulability(np.array([0.3, 1.0, -2.0])))
     ctrl = cls(zebra)
     ctrl.reset(q)
     u = ctrl.step(q, zebra.fk(q) + np.array([0.01, 0.0, -0.01]), np.zeros(3))
@@ -153,9 +155,9 @@ def test_compiled_and_numpy_filtered_steps_agree(panda, task):
     for _ in range(20):
         ua = a.step(q, target, np.zeros(a.m))
         ub = b.step(q, target, np.zeros(b.m))
-        assert np.allclose(ua, ub, rtol=1e-10, atol=1e-12)
+        assert_close(ua, ub, rtol=1e-9)
         q = q + 1e-3 * ua
-    assert np.allclose(a.theta, b.theta, rtol=1e-10, atol=1e-12)
+    assert_close(a.theta, b.theta, rtol=1e-9)
 
 
 def pin_target(T):

@@ -5,6 +5,7 @@ validated path's specific errors."""
 import numpy as np
 import pinocchio as pin
 import pytest
+from numeric import assert_close, close
 from oracles import reference_command
 
 from filtered_ik import CONTROLLERS, FilteredIKError, FilteredInverseController, load_robot
@@ -37,15 +38,19 @@ def test_filtered_compiled_follows_the_numpy_path_over_a_run(task):
         target = pin.SE3(pin.exp3(np.array([0.0, 0.0, 0.001 * k])) @ T0.rotation, p) if task == "pose" else p
         v = np.zeros(fast.m)
         a, b = fast.step(q, target, v), slow.step(q, target, v)
-        np.testing.assert_allclose(a, b, rtol=1e-7, atol=1e-10)
+        # scale: the command's size, at least |Θ| × the target's speed (0.05 m × 20 rad/s = 1 m/s),
+        # since the first command is ~0 (the target starts at the tip and v = 0)
+        scale = max(np.abs(a).max(), np.abs(b).max(), np.abs(slow.theta).max() * 1.0)
+        assert_close(a, b, rtol=1e-7, scale=scale, err_msg=f"tick {k}")
         q = q + 1e-3 * a
-    np.testing.assert_allclose(fast.theta, slow.theta, rtol=1e-7, atol=1e-9)
+    assert_close(fast.theta, slow.theta, rtol=1e-7)
     r_fast, r_slow = fast.report, slow.report
-    assert r_fast.position_error == pytest.approx(r_slow.position_error, rel=1e-9, abs=1e-15)
-    assert r_fast.rotation_error == pytest.approx(r_slow.rotation_error, rel=1e-7, abs=1e-12)
+    assert close(r_fast.position_error, r_slow.position_error, 1e-9)
+    # an angle: rounding is relative to its range, π [rad] (the error can be ~0 on a position task)
+    assert close(r_fast.rotation_error, r_slow.rotation_error, 1e-7, scale=np.pi)
     assert r_fast.manipulability == pytest.approx(r_slow.manipulability, rel=1e-9)
     np.testing.assert_allclose(fast.estimator.singular_values, slow.estimator.singular_values, rtol=1e-9)
-    np.testing.assert_allclose(r_fast.position, r_slow.position, rtol=0, atol=1e-15)
+    assert_close(r_fast.position, r_slow.position, rtol=1e-12)
 
 
 @pytest.mark.parametrize("name", ["dls", "pinv"])
@@ -61,7 +66,7 @@ def test_baselines_match_the_oracle_near_the_zebra_singularity(name, offset):
     v = np.array([0.001, 0.0, 0.0])
     u = ctrl.step(q, p, v)
     ref = reference_command(ctrl, q, p, None, v, None)
-    np.testing.assert_allclose(u, ref, rtol=1e-6, atol=1e-9 * max(1.0, np.abs(ref).max()))
+    assert_close(u, ref, rtol=1e-6)
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS))
@@ -88,7 +93,7 @@ def test_every_input_form_gives_the_same_command(name):
     ctrl.reset(q)
     results["strided q"] = ctrl.step(qs[:, 0], target, list(v))
     for label, u in results.items():
-        np.testing.assert_allclose(u, results["SE3"], rtol=1e-12, atol=1e-15, err_msg=label)
+        assert_close(u, results["SE3"], rtol=1e-12, err_msg=label)
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS))
