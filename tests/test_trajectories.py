@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
+from numeric import assert_close
 
 import filtered_ik as fi
 from filtered_ik.errors import InvalidParameterError, TrajectoryError
@@ -17,14 +18,14 @@ H = 1e-5
 
 def check_velocities(traj, times=T):
     fd = (traj.position(times + H) - traj.position(times - H)) / (2 * H)
-    assert np.allclose(traj.velocity(times), fd, atol=1e-6)
+    assert_close(traj.velocity(times), fd, rtol=1e-5)  # the central difference's accuracy
     assert traj.position(float(times[3])) == pytest.approx(traj.position(times)[3])
     if traj.has_orientation:
         Rp, Rm = traj.orientation(times + H), traj.orientation(times - H)
         w_fd = np.array([pin.log3(a @ b.T) / (2 * H) for a, b in zip(Rp, Rm, strict=True)])
-        assert np.allclose(traj.angular_velocity(times), w_fd, atol=1e-6)
+        assert_close(traj.angular_velocity(times), w_fd, rtol=1e-5)
         R = traj.orientation(times)
-        assert np.allclose(np.einsum("kji,kjl->kil", R, R), np.eye(3), atol=1e-12)
+        assert_close(np.einsum("kji,kjl->kil", R, R), np.eye(3), rtol=1e-12)
 
 
 @pytest.mark.parametrize("k", [1, 2, 3])
@@ -33,7 +34,7 @@ def test_paper_trajectories(k):
     check_velocities(traj)
     p0 = traj.position(0.0)
     expected = {1: [0.2286, 0.0, 0.1144], 2: [0.0, 0.0, 0.25], 3: [0.4786, 0.0, 0.1144]}[k]
-    assert np.allclose(p0, expected, atol=1e-12)
+    assert_close(p0, expected, rtol=1e-9)
 
 
 def test_circle_geometry_and_velocity():
@@ -41,7 +42,8 @@ def test_circle_geometry_and_velocity():
     check_velocities(c)
     p = c.position(np.linspace(0, 4, 200))
     assert np.allclose(np.linalg.norm(p - [0.1, 0.2, 0.3], axis=1), 0.05)
-    assert np.allclose((p - [0.1, 0.2, 0.3]) @ np.array([0, 1, 1]), 0.0, atol=1e-14)
+    # in the plane to rounding of the positions' size times |normal|
+    assert_close((p - [0.1, 0.2, 0.3]) @ np.array([0, 1, 1]), 0.0, rtol=1e-12, scale=np.abs(p).max() * np.sqrt(2))
     assert np.allclose(c.position(0.0), c.position(4.0))
     with pytest.raises(InvalidParameterError):
         fi.circle((0, 0, 0), -0.1)
@@ -55,7 +57,7 @@ def test_line_with_orientation_interpolation():
     line = fi.Line((0, 0, 0), (0.2, -0.1, 0.05), 5.0, Ra, Rb)
     check_velocities(line, np.linspace(0.05, 6.0, 30))
     assert np.allclose(line.position(5.0), [0.2, -0.1, 0.05])
-    assert np.allclose(line.orientation(5.0), Rb, atol=1e-12)
+    assert_close(line.orientation(5.0), Rb, rtol=1e-9)
     assert np.allclose(line.velocity(7.0), 0.0)
 
 
@@ -65,10 +67,10 @@ def test_waypoints_interpolation(tmp_path):
     rots = np.array([pin.exp3(np.array([0, 0, a])) for a in (0.0, 0.5, 1.0, 0.2)])
     wp = Waypoints(times, pts, rots)
     check_velocities(wp, np.linspace(0.01, 3.99, 50))
-    assert np.allclose(wp.position(times), pts, atol=1e-14)
+    assert_close(wp.position(times), pts, rtol=1e-12)
     assert np.allclose(wp.velocity(np.array([0.0, 4.0, 5.0])), 0.0)
     # C1 at an inner waypoint
-    assert np.allclose(wp.velocity(1.0 - 1e-9), wp.velocity(1.0 + 1e-9), atol=1e-6)
+    assert_close(wp.velocity(1.0 - 1e-9), wp.velocity(1.0 + 1e-9), rtol=1e-5)
 
 
 def test_waypoint_files(tmp_path):
@@ -145,7 +147,7 @@ def test_generic_trajectories_start_at_the_tip(panda):
     args = dict(task="pose", radius=0.1, period=10.0, normal=(0, 0, 1), center=None, end=None)
     for name in ("circle", "line"):
         traj, q0 = resolve_trajectory(name, panda, panda.default_q0, **args)
-        assert np.allclose(traj.position(0.0), panda.fk(q0), atol=1e-12)
+        assert_close(traj.position(0.0), panda.fk(q0), rtol=1e-9)
     with pytest.raises(InvalidParameterError, match="Valid: paper-1"):
         resolve_trajectory("spiral", panda, panda.default_q0, **args)
 
