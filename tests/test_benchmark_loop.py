@@ -1,6 +1,7 @@
 """The benchmark loop: delay shifts the command, noise is seeded, errors at the true q."""
 
 import numpy as np
+from numeric import assert_close
 
 from filtered_ik.controllers.pinv import PseudoInverseController
 from filtered_ik.experiments.benchmark import scenarios
@@ -20,8 +21,9 @@ def test_clean_run_matches_simulate():
     log = simulate(
         sc.robot, PseudoInverseController(sc.robot, 1e-3, task="pose"), sc.trajectory, sc.q0, sc.duration
     )
-    np.testing.assert_allclose(trace.q, log.q, atol=1e-12)
-    np.testing.assert_allclose(trace.error, log.error, atol=1e-12)
+    assert_close(trace.q, log.q, rtol=1e-9)
+    # the error is a difference of positions: its rounding scales with the tip's distance
+    assert_close(trace.error, log.error, rtol=1e-9, scale=np.linalg.norm(sc.robot.fk(sc.q0)))
     assert trace.stop_reason == ""
 
 
@@ -31,7 +33,7 @@ def test_delay_applies_the_command_late():
     late = run_loop(PseudoInverseController(sc.robot, 1e-3, task="pose"), sc, delay=3)
     assert np.all(late.u[:3] == 0.0)
     # the first command (computed at q0, same in both runs) arrives 3 ticks later
-    np.testing.assert_allclose(late.u[3], ref.u[0], atol=1e-15)
+    assert_close(late.u[3], ref.u[0], rtol=1e-12)
     assert not np.allclose(late.q[10:], ref.q[10:])
 
 
@@ -58,7 +60,7 @@ def test_physics_variant_runs_on_the_mujoco_plant():
     plant = MujocoPlant(sc.robot, 1e-3)
     phys = run_loop(PseudoInverseController(sc.robot, 1e-3, task="pose"), sc, plant=plant)
     assert phys.stop_reason == "" and phys.q.shape == ideal.q.shape
-    np.testing.assert_allclose(phys.q[0], sc.q0, atol=1e-12)
+    assert_close(phys.q[0], sc.q0, rtol=1e-12)
     # a servo does not integrate u exactly: the trajectories differ, but stay close on a sweep
     assert 0.0 < np.abs(phys.q - ideal.q).max() < 0.05
     row = run_one(RunSpec("pinv", "ur5:wrist-pass", "physics", scenario_params=PARAMS)).row

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from numeric import assert_close
 
 from filtered_ik.errors import InvalidParameterError
 from filtered_ik.experiments.benchmark import scenarios as bs
@@ -19,10 +20,10 @@ def test_pass_goes_through_the_singular_pose_at_a_quarter_period():
     sc = bs.build("ur5:wrist-pass", None, (("period", 2.0), ("cycles", 0.5)))
     q_s = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, 0.0, 0.0])
     T_s = sc.robot.pose(q_s)
-    np.testing.assert_allclose(sc.trajectory.position(0.5), T_s.translation, atol=1e-12)
-    np.testing.assert_allclose(sc.trajectory.orientation(0.5), T_s.rotation, atol=1e-12)
+    assert_close(sc.trajectory.position(0.5), T_s.translation, rtol=1e-9)
+    assert_close(sc.trajectory.orientation(0.5), T_s.rotation, rtol=1e-9)
     # starts where the arm is: no start-up transient
-    np.testing.assert_allclose(sc.robot.pose(sc.q0).translation, sc.trajectory.position(0.0), atol=1e-6)
+    assert_close(sc.robot.pose(sc.q0).translation, sc.trajectory.position(0.0), rtol=1e-6)
     assert sc.duration == 1.0 and sc.oracle_reachable.all()
 
 
@@ -32,9 +33,10 @@ def test_there_and_back_velocity_is_the_derivative_of_position():
     tr = bs.ThereAndBack(np.zeros(3), R, np.array([0.1, 0.0, 0.2]), Rb, 0.2, 0.5, 0.3)
     t = np.linspace(0.0, tr.duration, 401)
     h = 1e-6
-    np.testing.assert_allclose(tr.velocity(t), (tr.position(t + h) - tr.position(t - h)) / (2 * h), atol=1e-6)
-    np.testing.assert_allclose(tr.orientation(0.2 + 0.5 + 0.1), Rb, atol=1e-12)
-    np.testing.assert_allclose(tr.position(tr.duration), np.zeros(3), atol=1e-15)
+    assert_close(tr.velocity(t), (tr.position(t + h) - tr.position(t - h)) / (2 * h), rtol=1e-6)
+    assert_close(tr.orientation(0.2 + 0.5 + 0.1), Rb, rtol=1e-9)
+    # back at the start to rounding of the excursion's size, 0.2 m
+    assert_close(tr.position(tr.duration), np.zeros(3), rtol=1e-12, scale=0.2)
 
 
 def test_out_of_reach_has_an_unreachable_window_and_is_reachable_at_both_ends():

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from numeric import assert_close
 
 import filtered_ik as fi
 from filtered_ik.cli import main
@@ -49,7 +50,8 @@ def test_summary_cli_csv_and_npz_carry_them(tmp_path, zebra, capsys):
     table = np.loadtxt(csv, delimiter=",", skiprows=1)
     loaded = fi.load_npz(npz)
     for i in range(3):
-        assert np.allclose(table[:, header.index(f"ddq{i + 1}")], loaded.acceleration[:, i], rtol=1e-8, atol=1e-6)
-    assert np.allclose(table[:, header.index("position_margin")], loaded.position_margin, atol=1e-9)
+        # the CSV prints %.10g: 5e-10 relative per entry
+        assert_close(table[:, header.index(f"ddq{i + 1}")], loaded.acceleration[:, i], rtol=1e-9)
+    assert_close(table[:, header.index("position_margin")], loaded.position_margin, rtol=1e-9)
     with np.load(npz) as raw:
         assert np.allclose(raw["velocity_margin"], loaded.velocity_margin)

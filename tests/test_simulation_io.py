@@ -5,6 +5,7 @@ import csv
 import numpy as np
 import pytest
 from conftest import PAPER_Q0
+from numeric import assert_close
 
 import filtered_ik as fi
 from filtered_ik.errors import InvalidParameterError, JointLimitError, OutputError, ShapeError
@@ -23,10 +24,10 @@ def test_log_shapes_and_consistency(zebra, short_log):
     assert len(log) == 2001 and log.q.shape == (2001, 3) and log.dq.shape == (2001, 3)
     assert np.allclose(np.diff(log.t), 1e-3)
     # the plant is q_{k+1} = q_k + dt u_k
-    assert np.allclose(log.q[1:], log.q[:-1] + 1e-3 * log.dq[:-1], atol=1e-15)
+    assert_close(log.q[1:], log.q[:-1] + 1e-3 * log.dq[:-1], rtol=1e-12)
     # logged p is the FK of the logged q, and error is ‖p_d − p‖
     k = 1234
-    assert np.allclose(log.p[k], zebra.fk(log.q[k]), atol=1e-14)
+    assert_close(log.p[k], zebra.fk(log.q[k]), rtol=1e-9)
     assert log.error[k] == pytest.approx(np.linalg.norm(log.p_des[k] - log.p[k]), rel=1e-12)
     assert log.manipulability[k] == pytest.approx(zebra.manipulability(log.q[k]), rel=1e-9)
 
@@ -118,7 +119,7 @@ def test_chunked_run_equals_one_chunk_and_decimation_keeps_every_kth_tick(zebra,
     thin = run(13, 3)
     kept = np.r_[np.arange(0, 1001, 3), 1000]  # every 3rd tick and the last one
     assert len(thin) == kept.size == 335
-    np.testing.assert_allclose(thin.t, kept * 1e-3, rtol=0, atol=1e-12)
+    assert_close(thin.t, kept * 1e-3, rtol=1e-12)
     np.testing.assert_array_equal(thin.q, whole.q[kept])
     np.testing.assert_array_equal(thin.error, whole.error[kept])
     assert thin.meta["log_every"] == 3
