@@ -27,10 +27,16 @@ try:
 except ImportError:
     HAVE_SELENIUM = False
 
-browser = pytest.mark.skipif(
+_needs_chromium = pytest.mark.skipif(
     not (HAVE_CHROMIUM and HAVE_SELENIUM) and os.environ.get("CI") != "true",
     reason="apt-get install chromium chromium-driver; pip install selenium (required when CI=true)",
 )
+
+
+def browser(test: Any) -> Any:
+    """Mark a test as driving Chromium: skipped without it (unless CI=true), and slow."""
+    return pytest.mark.slow(_needs_chromium(test))
+
 
 FLAGS = list(CHROMIUM_FLAGS)  # the same headless set-up as the package's screenshot capture
 

@@ -15,6 +15,8 @@ import pytest
 import filtered_ik as fi
 from filtered_ik.trajectories.scenarios import resolve_trajectory
 
+pytestmark = pytest.mark.slow  # full tracking runs on every arm
+
 CIRCLE = dict(radius=0.1, period=10.0, normal=(0, 0, 1), center=None, end=None)
 
 

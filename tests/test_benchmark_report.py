@@ -3,6 +3,7 @@
 import math
 
 import pandas as pd
+import pytest
 
 from filtered_ik.cli import main
 from filtered_ik.experiments.benchmark import report
@@ -30,6 +31,7 @@ def test_best_is_bold_failures_marked_and_text_escaped():
     assert lines[2] == "| a\\|b:paper-2 | clean | **1** | 2 | fail |"
 
 
+@pytest.mark.slow
 def test_cli_end_to_end(tmp_path, capsys):
     out = tmp_path / "bench"
     code = main(

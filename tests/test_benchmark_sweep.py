@@ -34,6 +34,7 @@ def _same(a, b):
             assert x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y)), k
 
 
+@pytest.mark.slow
 def test_process_pool_and_dask_cluster_match_exactly():
     distributed = pytest.importorskip("distributed")
     specs = _specs()

@@ -17,6 +17,7 @@ def run_cli(*args, cwd=None):
     return subprocess.run([*cmd, *args], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
+@pytest.mark.slow
 def test_run_paper_setup_writes_csv_and_plot(tmp_path):
     r = run_cli(
         "run",
@@ -59,6 +60,7 @@ def test_run_paper_setup_writes_csv_and_plot(tmp_path):
         (["--dt", "abc"], "invalid float"),
     ],
 )
+@pytest.mark.slow
 def test_bad_arguments_give_one_line_and_nonzero_exit(args, needle, tmp_path):
     code = None
     try:
@@ -73,6 +75,7 @@ def test_bad_arguments_give_one_line_and_nonzero_exit(args, needle, tmp_path):
     assert needle in lines[0] and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_paper_command_writes_everything(tmp_path):
     out = tmp_path / "res"
     r = run_cli("paper", "--out", str(out), "--no-html")
@@ -84,6 +87,7 @@ def test_paper_command_writes_everything(tmp_path):
     assert table.count("| filtered inverse |") == 3 and table.count("| DLS |") == 3
 
 
+@pytest.mark.slow
 def test_run_panda_pose_circle_columns(tmp_path):
     out = tmp_path / "p.csv"
     r = run_cli(
@@ -126,6 +130,7 @@ def test_run_panda_pose_circle_columns(tmp_path):
     assert "final rot. error" in r.stdout
 
 
+@pytest.mark.slow
 def test_run_urdf_with_tip_q0_and_limits(tmp_path):
     from filtered_ik.robot.bundled import BUNDLED_ARMS, bundled_urdf_path
 
@@ -149,6 +154,7 @@ def test_run_urdf_with_tip_q0_and_limits(tmp_path):
     assert "panda / filtered / line" in r.stdout
 
 
+@pytest.mark.slow
 def test_out_of_workspace_run_reports_where_tracking_was_lost():
     r = run_cli("run", "--trajectory", "paper-3", "--duration", "20")
     assert r.returncode == 0, r.stderr
@@ -178,6 +184,7 @@ def test_robots_lists_bundled_arms():
         (["--csv", "/nonexistent/dir/x.csv"], "does not exist"),
     ],
 )
+@pytest.mark.slow
 def test_any_arm_bad_input(args, needle):
     r = run_cli("run", "--duration", "0.01", *args)
     assert r.returncode != 0
@@ -185,6 +192,7 @@ def test_any_arm_bad_input(args, needle):
     assert len(lines) == 1 and needle in lines[0], r.stderr
 
 
+@pytest.mark.slow
 def test_ctrl_c_saves_partial_log_and_exits_130(tmp_path):
     import signal
     import time
@@ -242,6 +250,7 @@ def test_negative_option_values_parse_with_a_space_or_an_equals_sign():
     assert join_negative_values(["run", "--gamma", "-1e3"], opts) == ["run", "--gamma=-1e3"]
 
 
+@pytest.mark.slow
 def test_run_with_negative_q0_end_to_end(tmp_path):
     r = run_cli("run", "--q0", "-0.2,1.5,-3", "--duration", "0.05", "--csv", str(tmp_path / "n.csv"))
     assert r.returncode == 0, r.stderr
@@ -263,6 +272,7 @@ def test_version_and_help_have_no_raw_rst_and_show_examples_and_defaults(capsys)
     assert "[composite]" in flat and "[exact]" in flat and "[the arm's default q0" in flat
 
 
+@pytest.mark.slow
 def test_compare_same_controller_twice_with_per_run_gains(tmp_path):
     from filtered_ik.sim.io import load_npz  # noqa: F401 (labels are checked on the printed summary)
 
@@ -291,6 +301,7 @@ def test_compare_labels_and_config_reach_meta():
     assert logs[0].meta["config"]["alpha0"] == 0.01 and logs[1].meta["config"]["law"] == "right"
 
 
+@pytest.mark.slow
 def test_log_every_decimates_the_csv(tmp_path):
     r = run_cli("run", "--duration", "1", "--log-every", "10", "--csv", str(tmp_path / "d.csv"))
     assert r.returncode == 0, r.stderr
@@ -326,12 +337,14 @@ def test_broken_pipe_ends_quietly(capsys, monkeypatch):
     assert capsys.readouterr().err == ""
 
 
+@pytest.mark.slow
 def test_broken_pipe_through_a_real_pipe():
     cmd = " ".join([EXE] if EXE else [sys.executable, "-m", "filtered_ik.cli"])
     r = subprocess.run(f"{cmd} robots | head -1", shell=True, capture_output=True, text=True, timeout=120)
     assert r.stdout.startswith("name") and "Traceback" not in r.stderr and r.stderr == ""
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_paper_is_one_line_and_130(tmp_path):
     import signal
     import time

@@ -51,6 +51,7 @@ def test_step_rejects_bad_input(zebra, name):
         _cls(name)(zebra, dt=0.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", BASELINES)
 @pytest.mark.parametrize("arm,task", [("zebra", "position"), ("ur5", "pose"), ("panda", "position")])
 def test_tracks_a_reachable_line(request, name, arm, task):

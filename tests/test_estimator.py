@@ -22,6 +22,7 @@ def fine_euler(K, theta0, gamma, law, T, substeps):
     return est.theta.copy()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("law", ["composite", "right", "left"])
 @pytest.mark.parametrize("shape", [(3, 3), (3, 7), (7, 3), (6, 7), (2, 5)])
 def test_exact_matches_fine_euler(law, shape):
@@ -40,6 +41,7 @@ def test_exact_matches_fine_euler(law, shape):
     assert_close(b, exact.theta, rtol=1e-2)
 
 
+@pytest.mark.slow
 def test_exact_matches_fine_euler_matrix_gain():
     rng = np.random.default_rng(5)
     K = rng.normal(size=(3, 5))

@@ -88,6 +88,7 @@ _CHILD = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_a_corrupted_cache_does_not_crash_a_fresh_process(tmp_path):
     robot = load_robot("zebra_zero")
     ctrl = DLSController(robot, task="position")  # this environment's cache now holds the kernels

@@ -12,6 +12,8 @@ from filtered_ik.cli import main
 from filtered_ik.sim.io import load_npz
 
 pytest.importorskip("mujoco")
+
+pytestmark = pytest.mark.slow  # MuJoCo runs through the CLI
 ARM = str(Path(__file__).parent / "data" / "three_link_arm.urdf")
 
 

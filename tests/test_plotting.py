@@ -50,6 +50,7 @@ def test_intervals():
     assert intervals(t, np.zeros(6, bool)) == []
 
 
+@pytest.mark.slow
 def test_figure_written_atomically_in_its_format(logs, tmp_path):
     out = tmp_path / "fig.svg"
     plot_logs(logs, out)

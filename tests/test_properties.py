@@ -135,6 +135,7 @@ def test_composite_converges_to_pinv_plus_invisible_part(K_rng):
     assert np.abs(est.theta - expected).max() < tol
 
 
+@pytest.mark.slow
 @settings(max_examples=max(30, EXAMPLES // 2), deadline=None)
 @given(st.integers(1, 4), st.integers(1, 4), st.integers(0, 2**32 - 1), st.sampled_from(LAWS))
 def test_exact_matches_fine_euler(m, n, seed, law):

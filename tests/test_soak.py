@@ -3,10 +3,13 @@
 import math
 
 import numpy as np
+import pytest
 
 import filtered_ik as fi
 from filtered_ik.experiments.soak import soak, zebra_oscillation
 from filtered_ik.trajectories.scenarios import singular
+
+pytestmark = pytest.mark.slow  # the soak runs long closed loops
 
 
 def test_short_soak():

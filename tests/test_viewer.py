@@ -274,6 +274,7 @@ def _listening_addresses(port):
     return found
 
 
+@pytest.mark.slow
 def test_live_server_listens_on_loopback_only():
     server = MeshcatServer("127.0.0.1")
     server.start()
@@ -301,6 +302,7 @@ def _alive(pid):
         return fh.read().split(")")[1].split()[0] != "Z"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGHUP])
 def test_server_dies_with_its_parent(sig):
     script = textwrap.dedent(
@@ -330,6 +332,7 @@ def test_server_dies_with_its_parent(sig):
             parent.wait()
 
 
+@pytest.mark.slow
 def test_live_view_stops_server_on_ctrl_c_with_exit_130(paper2_logs, tmp_path):
     log_path = save_npz(paper2_logs[0], tmp_path / "run.npz")
     proc = subprocess.Popen(
@@ -451,6 +454,7 @@ def test_run_refuses_an_undrawable_replay_before_running(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["outside", "robot"]  # nothing written
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("geometry", ["visual", "collision"])
 def test_visual_and_collision_geometry_both_drawn(geometry):
     robot = fi.load_robot("ur5")

@@ -14,6 +14,8 @@ from filtered_ik.viz.export import export_html
 from filtered_ik.viz.geometry import drawn_geometry
 from filtered_ik.viz.scene import frame_indices, run_offsets
 
+pytestmark = pytest.mark.slow  # drives Chromium
+
 ARMS = [
     "zebra_zero",
     "panda",
