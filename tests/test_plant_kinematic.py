@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from numeric import assert_close
 
 from filtered_ik.controllers import DLSController, FilteredInverseController
 from filtered_ik.errors import InvalidParameterError
@@ -31,7 +32,7 @@ def test_kinematic_plant_is_bit_identical_to_simulate(zebra, cls, number):
     assert np.array_equal(tr.q, log.q)  # no noise: the controller saw the true q
     assert np.array_equal(tr.u, log.dq)  # no latency: the command acts at once
     # the plant's own tip is Pinocchio FK of the true q: the same error the controller saw
-    np.testing.assert_allclose(tr.error, log.error, atol=1e-15)
+    assert_close(tr.error, log.error, rtol=1e-12, scale=np.abs(log.p).max())  # a difference of positions
     assert ref.summary().physics is None and log.summary().physics is not None
 
 
@@ -79,7 +80,8 @@ def test_latency_delays_commands_by_exactly_n_ticks(zebra, latency):
     assert np.array_equal(tr.u[:latency], np.zeros((latency, n)))
     assert np.array_equal(tr.u[latency:], given[: ticks - latency])
     # and the true q integrates the delayed commands
-    np.testing.assert_allclose(plant.true_q(), PAPER_Q0 + 1e-3 * given[: ticks - latency].sum(axis=0), rtol=1e-14)
+    # summed in another order than the plant's running sum: relative to |q|
+    assert_close(plant.true_q(), PAPER_Q0 + 1e-3 * given[: ticks - latency].sum(axis=0), rtol=1e-12)
 
 
 def test_latency_in_closed_loop(zebra):

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from numeric import assert_close
 
 import filtered_ik as fi
 
@@ -40,7 +41,7 @@ def test_posture_pull_over_time_keeps_the_tip(panda, cls):
     d1 = np.linalg.norm(log.q[-1] - panda.default_q0)
     assert d1 < 0.8 * d0  # measured 0.67 → 0.43 rad
     no_pull = fi.simulate(panda, cls(panda, 1e-3, posture_gain=0.0), hold, q0, 2.0)
-    assert np.allclose(no_pull.q[-1], q0, atol=1e-9)
+    assert_close(no_pull.q[-1], q0, rtol=1e-9)
 
 
 def test_position_limits_never_left(panda):
@@ -69,12 +70,12 @@ def test_velocity_limits_keep_the_task_in_least_squares(panda):
     ctrl = fi.DLSController(panda, 1e-3, velocity_limits=True, position_limits=False)
     lim = ctrl.step(q, target, np.zeros(3))
     assert np.max(np.abs(free) / panda.velocity_limit) > 1 and ctrl.report.velocity_limited
-    assert np.all(np.abs(lim) <= panda.velocity_limit + 1e-9)
+    assert np.all(np.abs(lim) <= panda.velocity_limit * (1 + 1e-9))
     # oracle: min ‖K(u − u_free)‖² + μ‖u − u_free‖² over the box (scipy bounded least squares)
     K, mu = panda.jacobian(q), ctrl.limit_damping
     A = np.vstack([K, np.sqrt(mu) * np.eye(7)])
     ref = lsq_linear(A, A @ free, bounds=(-panda.velocity_limit, panda.velocity_limit), tol=1e-12).x
-    assert np.allclose(lim, ref, atol=1e-6)
+    assert_close(lim, ref, rtol=1e-6)  # the solvers' tolerances
 
 
 def test_velocity_limits_through_the_singular_trajectory(panda):

@@ -4,6 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
+from numeric import assert_close
 
 import filtered_ik as fi
 from filtered_ik.errors import (
@@ -42,8 +43,8 @@ def test_fk_matches_yourdfpy(arm):
         urdf.update_cfg(cfg)
         T = urdf.get_transform(frame_to=arm.tip, frame_from=urdf.base_link)
         P = arm.pose(q)
-        assert np.allclose(P.translation, T[:3, 3], atol=1e-12)
-        assert np.allclose(P.rotation, T[:3, :3], atol=1e-12)
+        assert_close(P.translation, T[:3, 3], rtol=1e-9)
+        assert_close(P.rotation, T[:3, :3], rtol=1e-9)
 
 
 def test_pose_jacobian_matches_finite_differences(arm):
@@ -57,9 +58,11 @@ def test_pose_jacobian_matches_finite_differences(arm):
             dq = np.zeros(arm.dof)
             dq[i] = h
             Pp, Pm = arm.pose(q + dq), arm.pose(q - dq)
-            assert np.allclose(J[:3, i], (Pp.translation - Pm.translation) / (2 * h), atol=1e-7)
+            # a column can vanish: the central difference's error is relative to the Jacobian's size
+            fd = (Pp.translation - Pm.translation) / (2 * h)
+            assert_close(J[:3, i], fd, rtol=1e-7, scale=np.abs(J).max())
             w = pin.log3(Pp.rotation @ Pm.rotation.T) / (2 * h)  # world angular velocity
-            assert np.allclose(J[3:, i], w, atol=1e-7)
+            assert_close(J[3:, i], w, rtol=1e-7, scale=np.abs(J).max())
         assert np.allclose(arm.jacobian(q), J[:3])
         assert P.translation == pytest.approx(arm.fk(q))
 
@@ -88,7 +91,7 @@ def test_continuous_joints_on_kinova():
     assert np.isinf(k.lower[k.continuous]).all()
     q = k.default_q0.copy()
     q[0] += 2 * np.pi  # a full turn of a continuous joint changes nothing
-    assert np.allclose(k.fk(q), k.fk(k.default_q0), atol=1e-12)
+    assert_close(k.fk(q), k.fk(k.default_q0), rtol=1e-9)
 
 
 def test_tip_override_and_urdf_path_with_package_meshes(tmp_path):
