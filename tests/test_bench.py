@@ -4,6 +4,7 @@ scripts/benchmark.py, never asserted."""
 
 import numpy as np
 import pytest
+from numeric import assert_close
 from oracles import reference_command
 
 from filtered_ik import DLSController, FilteredIKError, load_robot
@@ -58,9 +59,7 @@ def test_numpy_dls_anchor_is_the_dls_law(robot_name, task):
     q, target, _, _, v = bench_inputs(robot, task)
     ctrl = DLSController(robot, task=task, posture_gain=0.0)
     ctrl.reset(q)
-    np.testing.assert_allclose(
-        numpy_dls_tick(robot, task)(q, target, v), ctrl.step(q, target, v), rtol=1e-9, atol=1e-12
-    )
+    assert_close(numpy_dls_tick(robot, task)(q, target, v), ctrl.step(q, target, v), rtol=1e-9)
 
 
 @pytest.mark.parametrize("name", TIMED)
@@ -72,7 +71,7 @@ def test_controllers_match_the_numpy_oracle_on_the_bench_input(name, robot_name,
     ctrl.reset(q)
     theta_prev = ctrl.theta.copy() if name == "filtered" else None
     u = ctrl.step(q, target, v)
-    np.testing.assert_allclose(u, reference_command(ctrl, q, p, R, v, theta_prev), rtol=1e-7, atol=1e-9)
+    assert_close(u, reference_command(ctrl, q, p, R, v, theta_prev), rtol=1e-7)
 
 
 @pytest.mark.parametrize("text", ["panda", "panda:orientation", ":pose", "panda:"])

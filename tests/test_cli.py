@@ -1,6 +1,7 @@
 """End-to-end runs of the `filtered-ik` console script and its error paths."""
 
 import csv
+import math
 import shutil
 import subprocess
 import sys
@@ -38,7 +39,7 @@ def test_run_paper_setup_writes_csv_and_plot(tmp_path):
         rows = list(csv.reader(fh))
     assert rows[0][:9] == ["t", "q1", "q2", "q3", "dq1", "dq2", "dq3", "error", "manipulability"]
     assert len(rows) == 30002  # header + 30 s at 1 ms, both ends
-    assert float(rows[1][2]) == pytest.approx(1.5707963, abs=1e-6)  # q(0) = [0, π/2, −π]
+    assert float(rows[1][2]) == pytest.approx(math.pi / 2, rel=1e-9)  # q(0) = [0, π/2, −π]; %.10g
     assert float(rows[-1][7]) < 1e-4
     assert (tmp_path / "o.png").stat().st_size > 10_000
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numeric import assert_close
 
 import filtered_ik as fi
 from filtered_ik.cli import main
@@ -37,7 +38,7 @@ def test_example_matches_its_formula(example_controller, panda):
     v = np.array([0.01, -0.02, 0.03])
     expected = J.T @ np.linalg.solve(J @ J.T + 0.05**2 * np.eye(3), v)
     target = panda.fk(q) + v / ctrl.lam  # v_des = 0: v = λ e
-    assert np.allclose(ctrl.step(q, target, np.zeros(3)), expected, rtol=1e-9, atol=1e-12)
+    assert_close(ctrl.step(q, target, np.zeros(3)), expected, rtol=1e-9)
     assert ctrl.config()["damping"] == 0.05
 
 

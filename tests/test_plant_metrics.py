@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numeric import assert_close
 
 from filtered_ik.plant.metrics import RequiredTorque, chatter, flail_mask, required_torque
 from filtered_ik.robot.bundled import load_robot
@@ -34,7 +35,7 @@ def test_required_torque_of_a_held_pose_is_the_gravity_torque():
     # axis the URDF tilts by roll 0.1 rad
     shoulder = G * (1.0 * 0.15 + 0.6 * 0.425 + 0.05 * 0.5)
     elbow = G * (0.6 * 0.125 + 0.05 * 0.2) * math.cos(0.1)
-    np.testing.assert_allclose(rt.peak, [0.0, shoulder, elbow], atol=1e-9)
+    assert_close(rt.peak, [0.0, shoulder, elbow], rtol=1e-9)
     assert rt.effort == (10.0, 8.0, 3.0)
     assert rt.ratio == pytest.approx(max(shoulder / 8.0, elbow / 3.0))
     assert RequiredTorque.from_meta(rt.to_meta()) == rt

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numeric import assert_close
 
 from filtered_ik.controllers import FilteredInverseController
 from filtered_ik.errors import InvalidParameterError, NonFiniteError, PlantError, ShapeError, UnstableServoError
@@ -65,15 +66,15 @@ def test_kinematics_agree_with_pinocchio(arm, name):
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
         pose = robot.pose(q)
-        np.testing.assert_allclose(d.xpos[tip], pose.translation, atol=1e-9)
-        np.testing.assert_allclose(d.xmat[tip].reshape(3, 3), pose.rotation, atol=1e-9)
+        assert_close(d.xpos[tip], pose.translation, rtol=1e-9)
+        assert_close(d.xmat[tip].reshape(3, 3), pose.rotation, rtol=1e-9)
     if name == "three_link":  # the locked finger sits where the reduced model puts it
         fid = robot.model.getFrameId("finger")
         data = robot.create_data()
         import pinocchio as pin
 
         pin.framesForwardKinematics(robot.model, data, q)
-        np.testing.assert_allclose(d.xpos[m.body("finger").id], data.oMf[fid].translation, atol=1e-9)
+        assert_close(d.xpos[m.body("finger").id], data.oMf[fid].translation, rtol=1e-9)
 
 
 def test_gravity_feedforward_holds_the_arm(arm):
@@ -82,7 +83,7 @@ def test_gravity_feedforward_holds_the_arm(arm):
     sag = _hold(MujocoPlant(arm, 1e-3, feedforward=False), Q1, 500)
     assert np.abs(sag.q[-1] - Q1).max() > 1e-3
     free = _hold(MujocoPlant(arm, 1e-3, feedforward=False, gravity=False), Q1, 500)
-    assert np.abs(free.q[-1] - Q1).max() < 1e-9
+    assert_close(free.q[-1], Q1, rtol=1e-9)  # nothing acts: q stays to rounding
 
 
 def test_torque_limit_is_honoured(tmp_path):
@@ -90,7 +91,7 @@ def test_torque_limit_is_honoured(tmp_path):
     weak = _effort_urdf(tmp_path, "shoulder", 2)
     tr = _hold(MujocoPlant(weak, 1e-3), np.zeros(3), 300)
     assert tr.effort[1] == 2.0
-    assert np.abs(tr.tau[:, 1]).max() <= 2.0 + 1e-12
+    assert np.abs(tr.tau[:, 1]).max() <= 2.0 * (1 + 1e-12)
     assert np.abs(tr.tau[:, 1]).max() == pytest.approx(2.0)
     assert tr.saturated.mean() > 0.9
     assert tr.q[-1, 1] < -0.05  # the arm sags (q2 about −y lifts it)

@@ -19,6 +19,7 @@ import msgpack
 import numpy as np
 import pytest
 from browser import Browser, assert_rendered, browser, diff_pixels
+from numeric import assert_close, close
 
 import filtered_ik as fi
 from filtered_ik.cli import main
@@ -113,7 +114,8 @@ def test_animation_keyframes_match_pinocchio_fk(paper2_logs):
         pos = np.frombuffer(clip["tracks"][0]["values"].data, dtype="<f4").reshape(-1, 3)
         joint = robot.model.getJointId(drawn.model.names[obj.parentJoint])  # placement is joint-relative
         expected = (data.oMi[joint] * obj.placement).translation
-        assert np.allclose(pos[j], expected, atol=1e-6)
+        # stored as float32 (6e-8 relative): relative to the scene's size, the tip's distance
+        assert_close(pos[j], expected, rtol=1e-6, scale=np.linalg.norm(log.p[idx[j]]))
 
 
 def test_export_is_self_contained_small_and_escaped(paper2_logs, tmp_path):
@@ -381,7 +383,7 @@ def test_html_replay_renders_moves_and_escapes(paper2_logs, tmp_path):
         shots = []
         for t in (1.5, 8.0):
             state = b.seek(t)
-            assert abs(state["time"] - t) < 1e-6 and not state["playing"]
+            assert close(state["time"], t, 1e-6) and not state["playing"]
             assert f"t = {t:.2f} s" in b.text("#fik-overlay .fik-clock")
             b.driver.execute_script("document.getElementById('fik-banner').style.visibility = 'hidden'")
             shots.append(b.screenshot(tmp_path / f"at{t}.png"))  # (banner hidden: it is red)
@@ -431,7 +433,7 @@ def test_overlay_controls_loop_and_speed(paper2_logs, tmp_path):
         b.driver.execute_script("window.filteredIK.seek(1.5); window.filteredIK.play();")
         state = _wait_state(b, lambda st: not st["playing"])
         assert (
-            not state["playing"] and not state["loop"] and abs(state["time"] - 59 / 30) < 1e-9
+            not state["playing"] and not state["loop"] and close(state["time"], 59 / 30, 1e-9)
         )  # at the last frame
 
 

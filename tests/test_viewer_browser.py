@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from browser import Y_UP, Browser, browser
+from numeric import close
 
 import filtered_ik as fi
 from filtered_ik.viz.export import export_html
@@ -75,7 +76,7 @@ def test_every_link_where_pinocchio_puts_it(arm, chromium, tmp_path):
     for load in range(LOADS):
         chromium.load(html)
         state = chromium.seek(PROBE_T)
-        assert abs(state["time"] - PROBE_T) < 1e-9
+        assert close(state["time"], PROBE_T, 1e-9)
         seen = chromium.node_poses()
         assert set(seen) == set(expected), f"load {load}: nodes differ"
         worst = 0.0
