@@ -39,7 +39,7 @@ def test_panda_pose_stretch_is_bounded_and_smooth_by_default(panda):
         warnings.simplefilter("error", fi.errors.FilteredIKWarning)
         log = fi.simulate(panda, fi.FilteredInverseController(panda, 1e-3, task="pose"), sc.trajectory, sc.q0)
     s = log.summary()
-    assert np.all(np.abs(log.dq) <= panda.velocity_limit + 1e-9)  # measured peak 2.175 = the limit
+    assert np.all(np.abs(log.dq) <= panda.velocity_limit * (1 + 1e-9))  # measured peak 2.175 = the limit
     assert s.sign_flip_rate < 5.0  # measured 0.6 /s (was ~230 /s over the run)
     assert s.peak_joint_acceleration < 300.0  # measured 102 rad/s² (was 3.5e5)
     assert s.min_position_margin > 0.0
@@ -72,8 +72,9 @@ def test_redundant_arm_on_a_lift_keeps_the_task_within_its_limits():
     up = fi.Line(T0.translation, T0.translation + np.array([0.0, 0.0, 0.1]), duration=1.5)  # needs the lift
     ctrl = fi.FilteredInverseController(arm, 1e-3, task="pose")
     log = fi.simulate(arm, ctrl, up, q0, 2.5)
-    assert np.all(log.q >= arm.lower - 1e-12) and np.all(log.q <= arm.upper + 1e-12)
-    assert np.all(np.abs(log.dq) <= arm.velocity_limit + 1e-9)
+    slack = 1e-12 * np.maximum(np.abs(arm.lower), np.abs(arm.upper))  # rounding of q's size
+    assert np.all(log.q >= arm.lower - slack) and np.all(log.q <= arm.upper + slack)
+    assert np.all(np.abs(log.dq) <= arm.velocity_limit * (1 + 1e-9))
     assert log.position_limited.any()  # the lift did hit its limit ...
     assert log.error.max() < 1e-4 and log.error[-1] < 5e-5  # ... and the arm kept the tip on the line
     free = fi.simulate(arm, fi.FilteredInverseController(arm, 1e-3, task="pose", limits=[]), up, q0, 2.5)
@@ -87,5 +88,5 @@ def test_acceleration_limit_bounds_the_change_of_the_command(panda):
     ctrl = fi.FilteredInverseController(panda, 1e-3, task="pose", limits=limits)
     sc = singular(panda, "pose")
     log = fi.simulate(panda, ctrl, sc.trajectory, sc.q0, 4.0)
-    assert np.abs(np.diff(log.dq, axis=0)).max() / 1e-3 <= 20.0 + 1e-6
-    assert np.abs(log.dq[0]).max() <= 20.0 * 1e-3 + 1e-12  # from rest
+    assert np.abs(np.diff(log.dq, axis=0)).max() / 1e-3 <= 20.0 * (1 + 1e-7)
+    assert np.abs(log.dq[0]).max() <= 20.0 * 1e-3 * (1 + 1e-9)  # from rest

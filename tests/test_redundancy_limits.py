@@ -51,7 +51,8 @@ def test_position_limits_never_left(panda):
     far = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ panda.fk(q0)
     ctrl = fi.FilteredInverseController(panda, 1e-3, position_limits=True, posture_gain=0.0)
     log = fi.simulate(panda, ctrl, fi.Harmonic(far), q0, 3.0)
-    assert np.all(log.q <= panda.upper + 1e-12) and np.all(log.q >= panda.lower - 1e-12)
+    slack = 1e-12 * np.maximum(np.abs(panda.lower), np.abs(panda.upper))  # rounding of q's size
+    assert np.all(log.q <= panda.upper + slack) and np.all(log.q >= panda.lower - slack)
     assert log.position_limited.any()
     assert log.summary().position_limited_steps > 0
     assert log.error[-1] < 1e-4  # the other joints take over
@@ -83,7 +84,7 @@ def test_velocity_limits_through_the_singular_trajectory(panda):
 
     sc = singular(panda, "position")
     log = fi.simulate(panda, fi.PseudoInverseController(panda, 1e-3, velocity_limits=True), sc.trajectory, sc.q0)
-    assert np.all(np.abs(log.dq) <= panda.velocity_limit + 1e-9)
+    assert np.all(np.abs(log.dq) <= panda.velocity_limit * (1 + 1e-9))
     assert log.velocity_limited.sum() > 0
 
 

@@ -74,7 +74,7 @@ def test_urdf_default_start_is_inside_limits_and_well_conditioned(urdf, tip):
     robot.check_configuration(q0)
     span = np.where(np.isfinite(robot.upper - robot.lower), robot.upper - robot.lower, np.inf)
     finite = np.isfinite(span)
-    assert np.all(np.minimum(q0 - robot.lower, robot.upper - q0)[finite] >= 0.25 * span[finite] - 1e-9)
+    assert np.all(np.minimum(q0 - robot.lower, robot.upper - q0)[finite] >= 0.25 * span[finite] * (1 - 1e-9))
     assert _sigma_min_fd(robot, q0, 6) >= 1e-2
     again = fi.load_robot(ERD / urdf, tip=tip)
     assert np.array_equal(again.default_q0, q0)  # deterministic
