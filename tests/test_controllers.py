@@ -39,7 +39,7 @@ def test_pinv_command_eq6(zebra):
     ctrl = fi.PseudoInverseController(zebra)
     p = zebra.fk(q) + 0.01
     u = ctrl.step(q, p, np.zeros(3))
-    assert np.allclose(u, np.linalg.solve(eq49_jacobian(q), 5.0 * 0.01 * np.ones(3)))
+    assert close(u, np.linalg.solve(eq49_jacobian(q), 5.0 * 0.01 * np.ones(3)), 1e-9)
 
 
 def test_filtered_modified_law_eq47_after_convergence(zebra):
@@ -134,8 +134,8 @@ def test_reported_tip_is_a_snapshot(zebra):
     p1, R1 = ctrl.position.copy(), ctrl.rotation.copy()
     seen_p, seen_R = ctrl.position, ctrl.rotation
     ctrl.step(q2, T, np.zeros(6))
-    assert np.allclose(p1, zebra.fk(q1)) and np.allclose(ctrl.position, zebra.fk(q2))
-    assert np.allclose(R1, zebra.pose(q1).rotation)
+    assert close(p1, zebra.fk(q1), 1e-9) and close(ctrl.position, zebra.fk(q2), 1e-9)
+    assert close(R1, zebra.pose(q1).rotation, 1e-9)
     # each tick's report is its own snapshot: the earlier one is not overwritten
     assert np.array_equal(seen_p, p1) and np.array_equal(seen_R, R1) and seen_p is not ctrl.position
 

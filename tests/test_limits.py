@@ -143,7 +143,7 @@ def test_position_limit_box(panda):
     lim = PositionLimit(panda, gain=1.0)
     lo, hi = lim.bounds(q, np.zeros(7), 1e-3)
     assert hi[0] == pytest.approx(0.01 / 1e-3)
-    assert np.allclose(lo, (panda.lower - q) / 1e-3)
+    assert close(lo, (panda.lower - q) / 1e-3, 1e-9)
     half = PositionLimit(panda, gain=0.5, margin=0.005).bounds(q, np.zeros(7), 1e-3)[1]
     assert half[0] == pytest.approx(0.5 * 0.005 / 1e-3)
     q[0] = panda.upper[0] + 0.1  # outside: may stop, never pushed
@@ -162,11 +162,11 @@ def test_position_limit_continuous_joints_are_unbounded():
 def test_velocity_and_acceleration_boxes(panda):
     v = VelocityLimit(panda, scale=0.5)
     lo, hi = v.bounds(panda.default_q0, np.zeros(7), 1e-3)
-    assert np.allclose(hi, 0.5 * panda.velocity_limit) and np.allclose(lo, -hi)
+    assert close(hi, 0.5 * panda.velocity_limit, 1e-9) and close(lo, -hi, 1e-9)
     a = AccelerationLimit(panda, 10.0)
     u_prev = np.full(7, 0.3)
     lo, hi = a.bounds(panda.default_q0, u_prev, 1e-3)
-    assert np.allclose(lo, 0.29) and np.allclose(hi, 0.31)
+    assert close(lo, 0.29, 1e-9) and close(hi, 0.31, 1e-9)
     u = np.array([[0.0] * 7, [0.02] * 7])  # 0 → 0.02 rad/s in 1 ms is 20 rad/s²
     assert a.margin(np.zeros((2, 7)), u, 1e-3)[1] == pytest.approx(-10.0)
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from numeric import assert_close
+from numeric import assert_close, close
 
 import filtered_ik as fi
 from filtered_ik.cli import main
@@ -15,7 +15,7 @@ def test_acceleration_flips_and_change_on_a_known_signal():
     dq = np.column_stack([np.where(np.arange(1000) % 2, 1.0, -1.0), 0.5 * t, np.zeros(1000)])
     acc = metrics.joint_acceleration(dq, dt)
     assert np.all(acc[0] == 0.0)
-    assert np.allclose(np.abs(acc[1:, 0]), 2.0 / dt) and np.allclose(acc[1:, 1], 0.5)
+    assert close(np.abs(acc[1:, 0]), 2.0 / dt, 1e-9) and close(acc[1:, 1], 0.5, 1e-9)
     assert list(metrics.sign_flips(dq)) == [999, 0, 0]
     assert metrics.sign_flip_rate(dq, dt) == pytest.approx(999 / 1.0)
     assert metrics.mean_command_change(dq) == pytest.approx(2.0)
@@ -29,9 +29,9 @@ def test_flips_ignore_a_joint_idling_near_zero():
 def test_margins():
     q = np.array([[0.0, 0.5], [0.9, -1.2]])
     lower, upper = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
-    assert np.allclose(metrics.position_margin(q, lower, upper), [0.5, -0.2])
+    assert close(metrics.position_margin(q, lower, upper), [0.5, -0.2], 1e-9)
     dq = np.array([[0.5, -2.5], [0.1, 0.1]])
-    assert np.allclose(metrics.velocity_margin(dq, np.array([2.0, 2.0])), [-0.5, 1.9])
+    assert close(metrics.velocity_margin(dq, np.array([2.0, 2.0])), [-0.5, 1.9], 1e-9)
 
 
 def test_summary_cli_csv_and_npz_carry_them(tmp_path, zebra, capsys):
@@ -54,4 +54,4 @@ def test_summary_cli_csv_and_npz_carry_them(tmp_path, zebra, capsys):
         assert_close(table[:, header.index(f"ddq{i + 1}")], loaded.acceleration[:, i], rtol=1e-9)
     assert_close(table[:, header.index("position_margin")], loaded.position_margin, rtol=1e-9)
     with np.load(npz) as raw:
-        assert np.allclose(raw["velocity_margin"], loaded.velocity_margin)
+        assert close(raw["velocity_margin"], loaded.velocity_margin, 1e-9)

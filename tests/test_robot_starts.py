@@ -4,6 +4,7 @@ import warnings
 
 import numpy as np
 import pytest
+from numeric import close
 
 import filtered_ik as fi
 from filtered_ik.cli import main
@@ -61,7 +62,7 @@ def test_bundled_default_poses_are_well_conditioned(name):
 
 def test_zebra_keeps_the_papers_start():
     zebra = fi.load_robot("zebra_zero")
-    assert np.allclose(zebra.default_q0, [0.0, np.pi / 2, -np.pi])
+    assert close(zebra.default_q0, [0.0, np.pi / 2, -np.pi], 1e-9)
     assert zebra.sigma_min(zebra.default_q0, "position") == pytest.approx(0.1849, rel=5e-4)  # a 4-digit figure
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yourdfpy
-from numeric import assert_close
+from numeric import assert_close, close
 
 import filtered_ik as fi
 from filtered_ik.errors import (
@@ -63,7 +63,7 @@ def test_pose_jacobian_matches_finite_differences(arm):
             assert_close(J[:3, i], fd, rtol=1e-7, scale=np.abs(J).max())
             w = pin.log3(Pp.rotation @ Pm.rotation.T) / (2 * h)  # world angular velocity
             assert_close(J[3:, i], w, rtol=1e-7, scale=np.abs(J).max())
-        assert np.allclose(arm.jacobian(q), J[:3])
+        assert close(arm.jacobian(q), J[:3], 1e-9)
         assert P.translation == pytest.approx(arm.fk(q))
 
 

@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 from conftest import PAPER_Q0
-from numeric import assert_close
+from numeric import assert_close, close
 
 import filtered_ik as fi
 from filtered_ik.errors import InvalidParameterError, JointLimitError, OutputError, ShapeError
@@ -22,7 +22,7 @@ def short_log(zebra):
 def test_log_shapes_and_consistency(zebra, short_log):
     log = short_log
     assert len(log) == 2001 and log.q.shape == (2001, 3) and log.dq.shape == (2001, 3)
-    assert np.allclose(np.diff(log.t), 1e-3)
+    assert close(np.diff(log.t), 1e-3, 1e-9)
     # the plant is q_{k+1} = q_k + dt u_k
     assert_close(log.q[1:], log.q[:-1] + 1e-3 * log.dq[:-1], rtol=1e-12)
     # logged p is the FK of the logged q, and error is ‖p_d − p‖

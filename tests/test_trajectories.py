@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
-from numeric import assert_close
+from numeric import assert_close, close
 
 import filtered_ik as fi
 from filtered_ik.errors import InvalidParameterError, TrajectoryError
@@ -41,10 +41,10 @@ def test_circle_geometry_and_velocity():
     c = fi.circle((0.1, 0.2, 0.3), 0.05, normal=(0, 1, 1), period=4.0)
     check_velocities(c)
     p = c.position(np.linspace(0, 4, 200))
-    assert np.allclose(np.linalg.norm(p - [0.1, 0.2, 0.3], axis=1), 0.05)
+    assert close(np.linalg.norm(p - [0.1, 0.2, 0.3], axis=1), 0.05, 1e-9)
     # in the plane to rounding of the positions' size times |normal|
     assert_close((p - [0.1, 0.2, 0.3]) @ np.array([0, 1, 1]), 0.0, rtol=1e-12, scale=np.abs(p).max() * np.sqrt(2))
-    assert np.allclose(c.position(0.0), c.position(4.0))
+    assert close(c.position(0.0), c.position(4.0), 1e-9)
     with pytest.raises(InvalidParameterError):
         fi.circle((0, 0, 0), -0.1)
     with pytest.raises(InvalidParameterError):
@@ -56,7 +56,7 @@ def test_line_with_orientation_interpolation():
     Rb = pin.exp3(np.array([0.3, -0.5, 0.9]))
     line = fi.Line((0, 0, 0), (0.2, -0.1, 0.05), 5.0, Ra, Rb)
     check_velocities(line, np.linspace(0.05, 6.0, 30))
-    assert np.allclose(line.position(5.0), [0.2, -0.1, 0.05])
+    assert close(line.position(5.0), [0.2, -0.1, 0.05], 1e-9)
     assert_close(line.orientation(5.0), Rb, rtol=1e-9)
     assert np.allclose(line.velocity(7.0), 0.0)
 
@@ -158,5 +158,5 @@ def test_singular_scenario_follows_the_arm_not_its_name(ur5):
     assert by_path.name != "ur5"
     a, b = singular(ur5, "pose"), singular(by_path, "pose")
     assert "wrist" in a.description and a.description == b.description
-    assert np.allclose(a.q0, b.q0)
-    assert np.allclose(a.trajectory.position(np.linspace(0, 8, 9)), b.trajectory.position(np.linspace(0, 8, 9)))
+    assert close(a.q0, b.q0, 1e-9)
+    assert close(a.trajectory.position(np.linspace(0, 8, 9)), b.trajectory.position(np.linspace(0, 8, 9)), 1e-9)
