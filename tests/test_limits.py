@@ -149,8 +149,6 @@ def test_position_limit_box(panda):
     q[0] = panda.upper[0] + 0.1  # outside: may stop, never pushed
     lo, hi = lim.bounds(q, np.zeros(7), 1e-3)
     assert hi[0] == 0.0 and lo[0] < 0.0
-    m = lim.margin(np.array([q]), np.zeros((1, 7)), 1e-3)
-    assert m[0] == pytest.approx(-0.1)
 
 
 def test_position_limit_continuous_joints_are_unbounded():
@@ -167,8 +165,6 @@ def test_velocity_and_acceleration_boxes(panda):
     u_prev = np.full(7, 0.3)
     lo, hi = a.bounds(panda.default_q0, u_prev, 1e-3)
     assert close(lo, 0.29, 1e-9) and close(hi, 0.31, 1e-9)
-    u = np.array([[0.0] * 7, [0.02] * 7])  # 0 → 0.02 rad/s in 1 ms is 20 rad/s²
-    assert a.margin(np.zeros((2, 7)), u, 1e-3)[1] == pytest.approx(-10.0)
 
 
 def test_combine_bounds_earlier_limits_take_priority(panda):
@@ -241,7 +237,7 @@ def test_damped_enforcement_is_the_bounded_least_squares_solution(seed):
 
 
 def test_compiled_box_matches_combine_bounds(panda):
-    from filtered_ik.limits.compiled import fused_box
+    from filtered_ik.limits.compiled import fused_box, limit_bit
 
     limits = [
         PositionLimit(panda, gain=0.7, margin=0.01),
@@ -265,7 +261,7 @@ def test_compiled_box_matches_combine_bounds(panda):
             np.any((u < b[0] - slack) | (u > b[1] + slack))
             for b in (lim.bounds(q, u_prev, 1e-3) for lim in limits)
         ]
-        assert bool(code & 2) == own[0] and bool(code & 4) == (own[1] or own[2])
+        assert [bool(code & limit_bit(k)) for k in range(len(limits))] == [bool(o) for o in own]
 
     class Custom(VelocityLimit):  # a user kind (even a subclass) takes the generic path
         pass

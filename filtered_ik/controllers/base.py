@@ -20,8 +20,16 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConcurrentUseError, InvalidParameterError, NonFiniteError, ShapeError
-from ..limits import Limit, LimitStatus, PositionLimit, VelocityLimit, combine_bounds, enforce
-from ..limits.compiled import OTHER_VIOLATED, POSITION_VIOLATED, fused_box
+from ..limits import (
+    Limit,
+    LimitStatus,
+    PositionLimit,
+    VelocityLimit,
+    combine_bounds,
+    combine_constraints,
+    enforce,
+)
+from ..limits.compiled import fused_box, limit_bit
 from ..linalg import add_null_space
 from ..robot.model import Robot
 from ..settings import profile_for
@@ -135,6 +143,8 @@ class Controller(ABC):
         """How the limits treated the last command (:class:`~filtered_ik.limits.LimitStatus`)."""
         self.task_scale = 1.0
         """Task scale s of the last command (< 1 where the limits could not keep the task)."""
+        self.limited_by: tuple[str, ...] = ()
+        """Names (:attr:`Limit.name`) of the limits that changed the last command."""
         self._u_prev = np.zeros(self.n)
         self._box = fused_box(self.limits, self.n)  # compiled box of built-in limits, or None
         # the previous command matters to acceleration limits and to user-defined kinds
@@ -434,7 +444,7 @@ class Controller(ABC):
             if code:
                 u, pl, vl = self._enforce(self.task_space.rows(J), u, lo, hi, code)
             else:
-                self.limit_status, self.task_scale = LimitStatus.FREE, 1.0
+                self.limit_status, self.task_scale, self.limited_by = LimitStatus.FREE, 1.0, ()
                 pl = vl = False
         else:
             u, pl, vl = self._apply_limits(q, u, self.task_space.rows(J))
@@ -451,27 +461,47 @@ class Controller(ABC):
             K, u, lo, hi, damping=self.limit_damping, known_outside=True
         )
         if self.limit_status is LimitStatus.FREE:
+            self.limited_by = ()
             return u, False, False
-        return u_new, bool(code & POSITION_VIOLATED), bool(code & OTHER_VIOLATED)
+        hit = [lim for k, lim in enumerate(self.limits) if code & limit_bit(k)]
+        self.limited_by = tuple(lim.name for lim in hit)
+        return (
+            u_new,
+            any(isinstance(lim, PositionLimit) for lim in hit),
+            any(isinstance(lim, VelocityLimit) for lim in hit),
+        )
 
     def _apply_limits(self, q: np.ndarray, u: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, bool, bool]:
-        """The command inside the box of :attr:`limits` that keeps the task K u where it can
-        (:func:`~filtered_ik.limits.enforce`), for limit kinds without a compiled box; returns
-        (u, position limited, other limits limited): which limits' own boxes the unconstrained
-        command left."""
+        """The command inside the constraints of :attr:`limits` (boxes and G u ≤ h rows) that
+        keeps the task K u where it can (:func:`~filtered_ik.limits.enforce`), for limit kinds
+        without a compiled box; returns (u, a position limit was hit, a velocity limit was
+        hit) and sets :attr:`limited_by` (the names of the limits whose own constraint the
+        unconstrained command left)."""
         lo, hi = combine_bounds(self.limits, q, self._u_prev, self.dt)
-        position_limited = other_limited = False
+        rows = combine_constraints(self.limits, q, self._u_prev, self.dt)
+        hit: list[Limit] = []
         for lim in self.limits:
             l_k, h_k = lim.bounds(q, self._u_prev, self.dt)
-            if (u < l_k - 1e-12).any() or (u > h_k + 1e-12).any():
-                if isinstance(lim, PositionLimit):
-                    position_limited = True
-                else:
-                    other_limited = True
-        u_new, self.task_scale, self.limit_status = enforce(K, u, lo, hi, damping=self.limit_damping)
+            out = bool((u < l_k - 1e-12).any() or (u > h_k + 1e-12).any())
+            c = lim.constraint(q, self._u_prev, self.dt) if rows is not None else None
+            if c is not None:
+                G, h = c
+                out = out or bool((np.asarray(G) @ u > np.asarray(h) + 1e-12 * (1.0 + np.abs(h))).any())
+            if out:
+                hit.append(lim)
+        G_all, h_all = rows if rows is not None else (None, None)
+        u_new, self.task_scale, self.limit_status = enforce(
+            K, u, lo, hi, damping=self.limit_damping, G=G_all, h=h_all
+        )
         if self.limit_status is LimitStatus.FREE:
+            self.limited_by = ()
             return u, False, False
-        return u_new, position_limited, other_limited
+        self.limited_by = tuple(lim.name for lim in hit)
+        return (
+            u_new,
+            any(isinstance(lim, PositionLimit) for lim in hit),
+            any(isinstance(lim, VelocityLimit) for lim in hit),
+        )
 
 
 def _resolve_limits(

@@ -8,9 +8,9 @@
 * :mod:`filtered_ik.limits.compiled` — the box of the built-in kinds and the damped QP, compiled.
 """
 
-from .base import Limit, combine_bounds
+from .base import Limit, combine_bounds, combine_constraints
 from .enforcement import LimitStatus, enforce
-from .joint import AccelerationLimit, PositionLimit, VelocityLimit, default_limits
+from .joint import AccelerationLimit, PositionLimit, VelocityLimit
 
 __all__ = [
     "AccelerationLimit",
@@ -19,6 +19,6 @@ __all__ = [
     "PositionLimit",
     "VelocityLimit",
     "combine_bounds",
-    "default_limits",
+    "combine_constraints",
     "enforce",
 ]

@@ -17,12 +17,18 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..errors import InvalidParameterError
+
 
 class Limit(ABC):
-    """A joint limit, seen by the controller as box bounds on the next command u.
+    """A joint limit, seen by the controller as a constraint on the next command u: a box
+    lo ≤ u ≤ hi (:meth:`bounds`) and, for kinds that need it, linear rows G u ≤ h
+    (:meth:`constraint`, e.g. a limit on a sum of joint speeds or on the tip's speed).
 
-    Subclasses implement :meth:`bounds` (and :meth:`margin` for logging). Bounds may be
-    ``±inf`` where a joint is unlimited.
+    Subclasses implement :meth:`bounds` (return ±inf where a joint is unlimited) and, where
+    needed, :meth:`constraint`. Every controller, the CLI (``--limit``) and the benchmark take
+    a list of them; the controller enforces them with the task-keeping QP
+    (:func:`~filtered_ik.limits.enforce`).
     """
 
     name: ClassVar[str] = "limit"
@@ -37,11 +43,11 @@ class Limit(ABC):
             dt: Control period [s].
         """
 
-    @abstractmethod
-    def margin(self, q: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-        """Distance to the limit at each logged step, (N,) for states q (N, n) and commands
-        u (N, n) at period dt [s]: the smallest over joints, in the limit's own unit
-        (negative = violated)."""
+    def constraint(self, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Linear rows (G, h) with G u ≤ h on the next command, G (k, n), h (k,) [units of
+        G·u]; ``None`` (the default) for a limit that is only a box. Same arguments as
+        :meth:`bounds`."""
+        return None
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
@@ -74,3 +80,27 @@ def combine_bounds(
             new_hi = np.where(empty, point, new_hi)
         lo, hi = new_lo, new_hi
     return lo, hi
+
+
+def combine_constraints(
+    limits: Sequence[Limit], q: np.ndarray, u_prev: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The stacked linear rows (G, h), G u ≤ h, of every limit that has some
+    (:meth:`Limit.constraint`), or ``None`` when none has."""
+    rows = [c for c in (lim.constraint(q, u_prev, dt) for lim in limits) if c is not None]
+    if not rows:
+        return None
+    n = q.shape[0]
+    Gs, hs = [], []
+    for g, hh in rows:
+        G = np.atleast_2d(np.asarray(g, dtype=float))
+        h = np.atleast_1d(np.asarray(hh, dtype=float))
+        if G.ndim != 2 or G.shape[1] != n or h.shape != (G.shape[0],):
+            raise InvalidParameterError(
+                f"a limit's constraint() must give G (k, {n}) and h (k,) for G u ≤ h; got G {G.shape}, h {h.shape}"
+            )
+        if not np.isfinite(G).all() or np.isnan(h).any():
+            raise InvalidParameterError("a limit's constraint() gave a non-finite G or a NaN h")
+        Gs.append(G)
+        hs.append(h)
+    return np.vstack(Gs), np.concatenate(hs)

@@ -24,10 +24,15 @@ _POSITION, _VELOCITY, _ACCELERATION = 0, 1, 2
 
 BoxFunction = Callable[[np.ndarray, np.ndarray, float, np.ndarray], tuple[int, np.ndarray, np.ndarray]]
 """``box(q, u_prev, dt, u) -> (code, lo, hi)``: code 0 when u is inside the box, else
-:data:`OUTSIDE` | :data:`POSITION_VIOLATED` and/or :data:`OTHER_VIOLATED` (which limits'
-own boxes u leaves)."""
+:data:`OUTSIDE` | the bits :func:`limit_bit` (k) of every limit k (its index in the list) whose
+own box u leaves."""
 
-OUTSIDE, POSITION_VIOLATED, OTHER_VIOLATED = 1, 2, 4
+OUTSIDE = 1
+
+
+def limit_bit(k: int) -> int:
+    """The bit of limit number ``k`` (its index in the controller's list) in a box code."""
+    return 1 << (k + 1)
 
 
 def _box(
@@ -42,8 +47,8 @@ def _box(
     hi: np.ndarray,
 ) -> int:
     """Fill (lo, hi) as combine_bounds does for the limits (codes, params, gains), in order;
-    return 0 when u lies inside (1e-12 slack), else 1 | 2 (u leaves a position limit's own
-    box) | 4 (u leaves another limit's own box)."""
+    return 0 when u lies inside (1e-12 slack), else 1 | 2^(k+1) for every limit k whose own
+    box u leaves."""
     code = 0
     for i in range(q.shape[0]):
         low = -np.inf
@@ -62,7 +67,7 @@ def _box(
                 lk = u_prev[i] - step
                 hk = u_prev[i] + step
             if u[i] < lk - 1e-12 or u[i] > hk + 1e-12:
-                code |= 2 if c == 0 else 4
+                code |= 1 << (k + 1)
             new_lo = max(low, lk)
             new_hi = min(high, hk)
             if new_lo > new_hi:  # disjoint: the earlier box's point nearest to the later one
@@ -83,7 +88,7 @@ _kernel = njit_cached(_box) if _jit.AVAILABLE else None  # cached per environmen
 
 def fused_box(limits: Sequence[Limit], n: int) -> BoxFunction | None:
     """The compiled :data:`BoxFunction` of built-in ``limits`` on n joints, or ``None``."""
-    if _kernel is None or not limits:
+    if _kernel is None or not limits or len(limits) > 60:  # the code's bits: one per limit
         return None
     codes, params, gains = [], [], []
     for lim in limits:

@@ -73,6 +73,8 @@ def enforce(
     tol: float = 1e-12,
     damping: float = 0.0,
     known_outside: bool = False,
+    G: np.ndarray | None = None,
+    h: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float, LimitStatus]:
     """The command closest to ``u_ref`` inside ``lo ≤ u ≤ hi`` that keeps the task (see module).
 
@@ -83,12 +85,19 @@ def enforce(
         tol: Slack [rad/s] under which u_ref counts as inside the box.
         damping: μ ≥ 0 [σ² units]: > 0 the damped QP, 0 the exact one (see module).
         known_outside: Skip the in-box test (the caller has done it).
+        G, h: Extra linear constraints G u ≤ h (k×n, k) from limits that are not boxes
+            (:meth:`~filtered_ik.limits.Limit.constraint`), solved by DAQP with the box.
 
     Returns:
         (u, s, status): the command, the task scale s (1 unless ``TASK_SCALED``, where
         K u = s·K u_ref with the largest feasible s), and the :class:`LimitStatus`.
     """
-    if not known_outside and not ((u_ref < lo - tol).any() or (u_ref > hi + tol).any()):
+    outside = bool((u_ref < lo - tol).any() or (u_ref > hi + tol).any())
+    if G is not None and h is not None and G.shape[0] > 0:
+        if not (known_outside or outside or (G @ u_ref > h + tol * (1.0 + np.abs(h))).any()):
+            return u_ref, 1.0, LimitStatus.FREE
+        return _enforce_general(K, u_ref, lo, hi, damping, G, h)
+    if not known_outside and not outside:
         return u_ref, 1.0, LimitStatus.FREE
     m, n = K.shape
     if damping > 0.0:
@@ -168,4 +177,77 @@ def _enforce_damped(
     if flag == 1:
         np.clip(x, lo, hi, out=x)
         return x, 1.0, LimitStatus.TASK_KEPT
+    return np.clip(u_ref, lo, hi), 0.0, LimitStatus.CLAMPED
+
+
+def _enforce_general(
+    K: np.ndarray, u_ref: np.ndarray, lo: np.ndarray, hi: np.ndarray, mu: float, G: np.ndarray, h: np.ndarray
+) -> tuple[np.ndarray, float, LimitStatus]:
+    """The box plus G u ≤ h by DAQP: min ½‖K(u − u_ref)‖² + ½μ‖u − u_ref‖² (μ > 0), or with
+    μ = 0 the exact task-keeping QP min ½‖u − u_ref‖² s.t. K u = K u_ref (scaled along
+    u_ref, as :func:`enforce`, where that is infeasible)."""
+    n = K.shape[1]
+    k = G.shape[0]
+    finite_lo = np.where(np.isfinite(lo), lo, -1e30)
+    finite_hi = np.where(np.isfinite(hi), hi, 1e30)
+    h_up = np.where(np.isfinite(h), h, 1e30)
+    h_lo = np.full(k, -1e30)
+    if mu > 0.0:
+        H = K.T @ K
+        H.flat[:: n + 1] += mu
+        sense = np.zeros(n + k, dtype=np.int32)
+        x, _, flag, _ = daqp.solve(
+            H, -(H @ u_ref), np.ascontiguousarray(G), np.r_[finite_hi, h_up], np.r_[finite_lo, h_lo], sense
+        )
+        if flag == 1:
+            return np.clip(x, lo, hi), 1.0, LimitStatus.TASK_KEPT
+        return _clamped(u_ref, lo, hi, G, h)
+    m = K.shape[0]
+    b = K @ u_ref
+    A = np.vstack([G, K])
+    sense = np.zeros(n + k + m, dtype=np.int32)
+    sense[n + k :] = _EQ
+    x, _, flag, _ = daqp.solve(
+        np.eye(n), -u_ref, np.ascontiguousarray(A), np.r_[finite_hi, h_up, b], np.r_[finite_lo, h_lo, b], sense
+    )
+    if flag == 1:
+        return np.clip(x, lo, hi), 1.0, LimitStatus.TASK_KEPT
+    rho = _RHO * (1.0 + float(u_ref @ u_ref))
+    Hs = np.zeros((n + 1, n + 1))
+    Hs[:n, :n] = np.eye(n)
+    Hs[:n, n] = Hs[n, :n] = -u_ref
+    Hs[n, n] = float(u_ref @ u_ref) + rho
+    f = np.zeros(n + 1)
+    f[n] = -rho
+    As = np.vstack([np.hstack([G, np.zeros((k, 1))]), np.hstack([K, -b[:, None]])])
+    sense = np.zeros(n + 1 + k + m, dtype=np.int32)
+    sense[n + 1 + k :] = _EQ
+    zeros = np.zeros(m)
+    x, _, flag, _ = daqp.solve(
+        Hs,
+        f,
+        np.ascontiguousarray(As),
+        np.r_[finite_hi, 1.0, h_up, zeros],
+        np.r_[finite_lo, 0.0, h_lo, zeros],
+        sense,
+    )
+    if flag == 1:
+        return np.clip(x[:n], lo, hi), float(min(max(x[n], 0.0), 1.0)), LimitStatus.TASK_SCALED
+    return _clamped(u_ref, lo, hi, G, h)
+
+
+def _clamped(
+    u_ref: np.ndarray, lo: np.ndarray, hi: np.ndarray, G: np.ndarray, h: np.ndarray
+) -> tuple[np.ndarray, float, LimitStatus]:
+    """Last resort when the constraints cannot all hold: the nearest command to u_ref in them
+    (min ½‖u − u_ref‖², no task), or u_ref clipped to the box if even that fails."""
+    n = u_ref.shape[0]
+    k = G.shape[0]
+    x, _, flag, _ = daqp.solve(
+        np.eye(n), -u_ref, np.ascontiguousarray(G),
+        np.r_[np.where(np.isfinite(hi), hi, 1e30), np.where(np.isfinite(h), h, 1e30)],
+        np.r_[np.where(np.isfinite(lo), lo, -1e30), np.full(k, -1e30)], np.zeros(n + k, dtype=np.int32),
+    )  # fmt: skip
+    if flag == 1:
+        return np.clip(x, lo, hi), 0.0, LimitStatus.CLAMPED
     return np.clip(u_ref, lo, hi), 0.0, LimitStatus.CLAMPED

@@ -61,11 +61,6 @@ class PositionLimit(Limit):
         hi = np.maximum(c * (self.upper - q), 0.0)
         return lo, hi
 
-    def margin(self, q: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-        """min over joints of the distance to the nearest position bound [rad or m] per step."""
-        d = np.minimum(q - self.lower, self.upper - q)
-        return d.min(axis=-1)
-
     def __repr__(self) -> str:
         return f"PositionLimit(margin={self.margin_value:g}, gain={self.gain:g})"
 
@@ -91,10 +86,6 @@ class VelocityLimit(Limit):
 
     def bounds(self, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         return self._lo, self.limit
-
-    def margin(self, q: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-        """min over joints of v_max − |u| [rad/s or m/s] per step."""
-        return (self.limit - np.abs(u)).min(axis=-1)
 
     def __repr__(self) -> str:
         return f"VelocityLimit(scale={self.scale:g})"
@@ -122,15 +113,5 @@ class AccelerationLimit(Limit):
         step = self.acceleration * dt
         return u_prev - step, u_prev + step
 
-    def margin(self, q: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-        """min over joints of a_max − |Δu|/dt per step [rad/s² or m/s²] (u_prev = 0 at step 0)."""
-        du = np.abs(np.diff(u, axis=0, prepend=np.zeros((1, u.shape[-1])))) / dt
-        return (self.acceleration - du).min(axis=-1)
-
     def __repr__(self) -> str:
         return f"AccelerationLimit(acceleration={self.acceleration.tolist()})"
-
-
-def default_limits(robot: Robot) -> list[Limit]:
-    """The limits a real arm runs with by default: its URDF position and velocity limits."""
-    return [PositionLimit(robot), VelocityLimit(robot)]

@@ -1,0 +1,88 @@
+"""A user's Limit kind: a box and/or linear rows G u ≤ h, enforced by every controller on both
+code paths, named in what the controller reports."""
+
+import numpy as np
+import pytest
+
+from filtered_ik import load_robot
+from filtered_ik.controllers.registry import REGISTRY
+from filtered_ik.limits import Limit, LimitStatus, PositionLimit, VelocityLimit, enforce
+
+
+class TotalSpeed(Limit):
+    """Σ_i |u_i| ≤ s_max, as rows: ±u_1 ± u_2 … ≤ s_max is 2^n rows; here the 2n-row relaxation
+    u_i − t_i ≤ 0 is not linear in u alone, so use the n-row inner box of the 1-norm ball
+    together with the linear rows ±Σ u_i ≤ s_max (a plane pair)."""
+
+    name = "total-speed"
+
+    def __init__(self, n, s_max):
+        self.n, self.s_max = n, s_max
+
+    def bounds(self, q, u_prev, dt):
+        return np.full(self.n, -np.inf), np.full(self.n, np.inf)
+
+    def constraint(self, q, u_prev, dt):
+        G = np.vstack([np.ones(self.n), -np.ones(self.n)])
+        return G, np.array([self.s_max, self.s_max])
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_robot("panda")
+
+
+def test_enforce_keeps_general_rows_and_the_task_where_it_can():
+    rng = np.random.default_rng(3)
+    K = rng.standard_normal((3, 7))
+    u_ref = rng.standard_normal(7)
+    G = np.ones((1, 7))
+    h = np.array([0.5 * float(u_ref.sum())]) if u_ref.sum() > 0 else np.array([-0.5 * float(u_ref.sum())])
+    G = G if u_ref.sum() > 0 else -G
+    lo, hi = np.full(7, -10.0), np.full(7, 10.0)
+    u, _, status = enforce(K, u_ref, lo, hi, G=G, h=h)
+    assert status is LimitStatus.TASK_KEPT
+    assert float((G @ u)[0]) <= h[0] * (1 + 1e-9)
+    np.testing.assert_allclose(K @ u, K @ u_ref, rtol=1e-7, atol=1e-7 * np.abs(K @ u_ref).max())
+    ud, _, status = enforce(K, u_ref, lo, hi, G=G, h=h, damping=1e-5)
+    assert status is LimitStatus.TASK_KEPT and float((G @ ud)[0]) <= h[0] * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("name", ["filtered", "dls", "pinv", "sdls", "pink"])
+def test_every_controller_enforces_a_user_limit(panda, name):
+    if name == "pink":
+        pytest.importorskip("pink")
+    lim = TotalSpeed(panda.dof, 0.05)
+    ctrl = REGISTRY[name].cls(panda, task="position", limits=[PositionLimit(panda), VelocityLimit(panda), lim])
+    q = panda.default_q0.copy()
+    ctrl.reset(q)
+    goal = panda.fk(q) + np.array([0.2, 0.0, 0.0])
+    hit = 0
+    for _ in range(50):
+        u = ctrl.step(q, goal, np.zeros(3))
+        assert abs(float(u.sum())) <= 0.05 * (1 + 1e-6)
+        hit += "total-speed" in ctrl.limited_by
+        q = q + ctrl.dt * u
+    assert hit > 0
+    assert any("TotalSpeed" in text for text in ctrl.config()["limits"])
+
+
+def test_a_non_velocity_limit_is_not_logged_as_velocity(panda):
+    ctrl = REGISTRY["dls"].cls(panda, task="position", limits=[TotalSpeed(panda.dof, 0.01)])
+    q = panda.default_q0.copy()
+    ctrl.reset(q)
+    r = ctrl.tick(q, panda.fk(q) + np.array([0.1, 0, 0]), None, np.zeros(3))
+    assert not r.velocity_limited and not r.position_limited
+    assert ctrl.limited_by == ("total-speed",)
+
+
+def test_a_bad_constraint_is_refused_clearly(panda):
+    class Bad(TotalSpeed):
+        def constraint(self, q, u_prev, dt):
+            return np.ones((2, 3)), np.ones(2)
+
+    ctrl = REGISTRY["dls"].cls(panda, task="position", limits=[Bad(panda.dof, 1.0)])
+    q = panda.default_q0.copy()
+    ctrl.reset(q)
+    with pytest.raises(Exception, match="constraint"):
+        ctrl.step(q, panda.fk(q) + 0.1, np.zeros(3))
