@@ -92,3 +92,8 @@ class UnstableServoError(PlantError, UnstableStepError):
 
 class LogSizeError(OutputError):
     """A log archive is too large, or its headers disagree with its contents."""
+
+
+class DivergedError(PlantError):
+    """A plant's configuration left its sanity bound (``KinematicPlant(diverged_at=...)``):
+    the run is stopped as diverged."""

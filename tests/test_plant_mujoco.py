@@ -176,7 +176,8 @@ def test_instability_mid_run_stops_with_the_log_so_far(arm, monkeypatch):
     with pytest.raises(SimulationError, match=r"unstable at t = 0\.199 s") as info:
         simulate(arm, ctrl, circle(arm.fk(Q1), 0.02), Q1, 1.0, plant=plant)
     part = info.value.log
-    assert part.partial and len(part) == 199 and len(part.physics) == 199
+    # tick 199 ran and was applied (the plant stepped, then found itself unstable): it is kept
+    assert part.partial and len(part) == 200 and len(part.physics) == 200
     assert np.isfinite(part.physics.tau).all()
 
 

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvalidParameterError
+from ..errors import InvalidParameterError, ResourceLimitError
 from ..robot.model import Robot
 from ..validation import non_negative, positive
 
@@ -91,11 +91,23 @@ class Plant(ABC):
         latency: Command latency [ticks]: the command given at tick k acts at tick k + latency;
             the plant holds still (u = 0) until the first command arrives.
         seed: Seed of the sensor-noise generator (runs are reproducible).
+        record: Keep the per-tick :class:`PlantTrace` (true q, q̇, command, tip, torque) in
+            :attr:`trace`; ``False`` for the ideal plant of a plain ``simulate`` run (the log
+            already holds everything, and a long run streams in chunks).
     """
 
     name = "plant"
 
-    def __init__(self, robot: Robot, dt: float, *, noise: float = 0.0, latency: int = 0, seed: int = 0) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float,
+        *,
+        noise: float = 0.0,
+        latency: int = 0,
+        seed: int = 0,
+        record: bool = True,
+    ) -> None:
         if not isinstance(robot, Robot):
             raise InvalidParameterError(
                 f"a plant needs a Robot (filtered_ik.load_robot(...)), got {type(robot).__name__}"
@@ -107,6 +119,8 @@ class Plant(ABC):
             raise InvalidParameterError(f"latency must be a whole number of ticks >= 0, got {latency!r}")
         self.latency = int(latency)
         self.seed = int(seed)
+        self.records = bool(record)
+        """Whether :meth:`reset` allocates a per-tick :class:`PlantTrace`."""
         n = robot.dof
         self._fifo = np.zeros((max(self.latency, 1), n))
         self._measured = np.zeros(n)
@@ -153,6 +167,8 @@ class Plant(ABC):
         self._fifo[:] = 0.0
         self._k = 0
         dyn = self.has_dynamics
+        if not self.records:
+            steps = 0
         self.trace = PlantTrace(
             q=np.empty((steps, n)),
             qd=np.empty((steps, n)),
@@ -167,6 +183,27 @@ class Plant(ABC):
             meta=self.settings(),
         )
         self._reset(np.array(q0, dtype=float))
+
+    #: Largest per-tick trace a plant may allocate [bytes].
+    MAX_TRACE_BYTES = 4 << 30
+
+    def trace_bytes(self, steps: int) -> int:
+        """Memory of the trace of a ``steps``-tick run [bytes] (0 when not recording)."""
+        if not self.records:
+            return 0
+        n = self.robot.dof
+        per_tick = 8 * (3 * n + 3 + 9 + 2 + (n if self.has_dynamics else 0)) + 1
+        return steps * per_tick
+
+    def check_trace_memory(self, steps: int) -> None:
+        """Refuse, before anything is allocated, a run whose trace would exceed
+        :attr:`MAX_TRACE_BYTES`."""
+        need = self.trace_bytes(steps)
+        if need > self.MAX_TRACE_BYTES:
+            raise ResourceLimitError(
+                f"{steps} ticks of plant trace would need {need / 2**30:.1f} GiB, over the "
+                f"{self.MAX_TRACE_BYTES >> 30} GiB limit: shorten the run or use a larger dt"
+            )
 
     def measure(self) -> np.ndarray:
         """The configuration the controller sees at this tick: true q + N(0, noise²) [rad or m]."""

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 
+from ..errors import DivergedError
+from ..validation import positive
 from .base import Plant, PlantTrace
 
 
@@ -24,13 +28,24 @@ class KinematicPlant(Plant):
     def true_q(self) -> np.ndarray:
         return self._q
 
+    def __init__(self, robot: Any, dt: float, *, diverged_at: float | None = None, **kwargs: Any) -> None:
+        super().__init__(robot, dt, **kwargs)
+        self.diverged_at = None if diverged_at is None else positive(diverged_at, "diverged_at", "rad or m")
+        """|q| bound [rad or m] beyond which the plant stops the run as diverged (None: never)."""
+
+    def settings(self) -> dict[str, Any]:
+        return {**super().settings(), "diverged_at": self.diverged_at}
+
     def _advance(self, u: np.ndarray, k: int) -> None:
-        tr = self.trace
-        assert tr is not None
-        tr.q[k] = self._q
-        tr.qd[k] = u
-        tr.u[k] = u
+        if self.records:
+            tr = self.trace
+            assert tr is not None
+            tr.q[k] = self._q
+            tr.qd[k] = u
+            tr.u[k] = u
         self._q += self.dt * u
+        if self.diverged_at is not None and not float(np.abs(self._q).max()) <= self.diverged_at:
+            raise DivergedError(f"diverged (|q| > {self.diverged_at:g} rad)")
 
     def _finish(self, trace: PlantTrace) -> None:
         """The tip pose of every logged true q, by Pinocchio forward kinematics."""

@@ -53,6 +53,8 @@ class SimulationLog:
     partial: bool = False
     stop_reason: str = ""
     physics: PlantTrace | None = None
+    step_s: np.ndarray | None = None
+    """Controller time of each tick (N,) [s] when the run was timed (``simulate(timing=True)``)."""
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -106,8 +108,14 @@ class SimulationLog:
         """The first ``steps`` rows (used for partial runs)."""
         arrays = {name: getattr(self, name)[:steps] for name in LOG_ARRAYS}
         physics = None if self.physics is None else self.physics.truncated(steps)
+        step_s = None if self.step_s is None else self.step_s[:steps]
         return SimulationLog(
-            **arrays, meta=dict(self.meta), partial=self.partial, stop_reason=self.stop_reason, physics=physics
+            **arrays,
+            meta=dict(self.meta),
+            partial=self.partial,
+            stop_reason=self.stop_reason,
+            physics=physics,
+            step_s=step_s,
         )
 
     def summary(

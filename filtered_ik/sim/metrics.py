@@ -61,3 +61,11 @@ def position_margin(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.n
 def velocity_margin(dq: np.ndarray, velocity_limit: np.ndarray) -> np.ndarray:
     """Per step, min over joints of v_max − |u| (N,) [rad/s or m/s]."""
     return (velocity_limit - np.abs(dq)).min(axis=1)
+
+
+def rotation_angle(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
+    """Angle of Raᵀ Rb for stacks (N, 3, 3) of rotations [rad], accurate near 0 and π/2."""
+    R = np.einsum("kji,kjl->kil", Ra, Rb)
+    cos = 0.5 * (np.trace(R, axis1=1, axis2=2) - 1.0)
+    vee = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+    return np.arctan2(0.5 * np.linalg.norm(vee, axis=1), cos)

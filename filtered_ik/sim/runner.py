@@ -4,22 +4,23 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from ..controllers.base import Controller
-from ..errors import InvalidParameterError, NonFiniteError, ResourceLimitError
+from ..errors import InvalidParameterError, NonFiniteError, PlantError, ResourceLimitError
+from ..plant.base import Plant, PlantTrace
+from ..plant.kinematic import KinematicPlant
 from ..robot.model import Robot
 from ..tasks import Task
 from ..trajectories.base import Trajectory, WithOrientation
 from ..validation import as_rotations, positive
-
-if TYPE_CHECKING:
-    from ..plant.base import Plant
 from .log import LOG_ARRAYS, SimulationError, SimulationInterrupted, SimulationLog
+from .metrics import rotation_angle
 
 #: Most control ticks of one run (the run is streamed in chunks; the log may be decimated).
 MAX_STEPS = 2_000_000_000
@@ -55,8 +56,12 @@ def simulate(
             :data:`CHUNK_STEPS` ticks.
         max_log_bytes: Refuse runs whose log would exceed this many bytes; default
             :data:`MEMORY_FRACTION` of the memory available now.
-        plant: Run on this plant (:mod:`filtered_ik.plant`, e.g. MuJoCo physics) instead of the
-            built-in q̇ = u loop; None keeps the built-in loop.
+        plant: What the commands drive (:mod:`filtered_ik.plant`): None for the ideal q̇ = u
+            (Eq. 3, a :class:`~filtered_ik.plant.KinematicPlant` without a trace), or a
+            kinematic plant with sensor noise and latency, or MuJoCo physics. The controller
+            sees ``plant.measure()``; ``log.q`` is what it saw and ``log.physics`` the plant's
+            own record (true q, q̇, torque, tip, true errors) when the plant keeps one.
+        timing: Record each tick's controller time in ``log.step_s`` [s] (benchmarks).
 
     Returns the log of N = round(duration/dt) + 1 ticks (t = 0 … duration), every
     ``log_every``-th of them; its ``meta`` records the robot, the trajectory and the
@@ -94,6 +99,7 @@ def _run(
     progress: Callable[[int, int], None] | None = None,
     max_log_bytes: int | None = None,
     plant: Plant | None = None,
+    timing: bool = False,
 ) -> SimulationLog:
     robot = controller.robot
     if not isinstance(trajectory, Trajectory):
@@ -110,8 +116,15 @@ def _run(
     dt = controller.dt
     steps = _step_count(duration, dt)
     every = _positive_int(log_every, "log_every")
+    given_plant = plant is not None
+    if plant is None:  # the ideal plant q̇ = u (Eq. 3), without a trace of its own
+        plant = KinematicPlant(robot, dt, record=False)
+    _check_plant(plant, controller)
+    if plant.records and every != 1:
+        raise InvalidParameterError("log_every must be 1 on a plant that records its trace (it keeps every tick)")
     rows = _logged_rows(steps, every)
     _check_log_memory(rows, robot.dof, max_log_bytes)
+    plant.check_trace_memory(steps)  # before anything is allocated
     pose = controller.task_space.uses_rotation
     if pose and not trajectory.has_orientation:
         trajectory = WithOrientation(trajectory, robot.pose(q0a).rotation.copy())
@@ -134,23 +147,17 @@ def _run(
             "upper": robot.upper.tolist(),
             "velocity_limit": robot.velocity_limit.tolist(),
             "config": controller.config(),
+            **({"plant": plant.settings()} if given_plant else {}),
             **(meta or {}),
         }
     )
     robot.check_start(q0a, controller.task_space, stacklevel=3)  # warns at/near a singular start
     controller.reset(q0a)
-    if plant is not None:  # a physics plant records its own full-rate trace: no chunking
-        from ..plant.loop import run_on_plant
-
-        if every != 1:
-            raise InvalidParameterError("log_every must be 1 on a physics plant (its trace is kept at every tick)")
-        P, V, Rd, first_bad = _evaluate_chunk(trajectory, 0, steps, dt, controller.task_space)
-        log.p_des[:] = P
-        log.t[:] = np.arange(steps) * dt
-        return run_on_plant(log, controller, plant, q0a, V, Rd if pose else None, first_bad)
-    q = q0a.copy()
+    plant.reset(q0a, steps)
+    step_s = np.empty(steps) if timing else None
+    if plant.records:
+        targets: list[tuple[np.ndarray, np.ndarray | None]] = []  # for the true errors after the run
     buf = _allocate_log(min(CHUNK_STEPS, steps), n)  # full-rate buffer of one chunk
-    tick, record = controller.tick, buf.record
     stored = 0  # rows of ``log`` filled
     c0 = k = 0
     pending = False  # ticks c0 … c0 + k − 1 are in the chunk buffer, not yet in the log
@@ -160,38 +167,127 @@ def _run(
             c1 = min(steps, c0 + CHUNK_STEPS)
             P, V, Rd, first_bad = _evaluate_chunk(trajectory, c0, c1, dt, controller.task_space)
             buf.p_des[: c1 - c0] = P
+            if plant.records:
+                targets.append((P, Rd if pose else None))
             end = min(c1 - c0, first_bad)
             pending = True
-            for k in range(end):
-                r = tick(q, P[k], Rd[k] if pose else None, V[k])
-                record(k, q, r)
-                q += dt * r.u
-            else:
-                k = end
+            k = 0
+            k = _closed_loop(controller, plant, buf, P, V, Rd if pose else None, end, step_s, c0)
             stored = _store_chunk(log, buf, stored, c0, c0 + end, steps, every, dt)
             pending = False
             if first_bad < c1 - c0:
                 bad = c0 + first_bad
-                part = _partial(
-                    log,
-                    stored,
+                reason = (
                     f"the trajectory gave a non-finite target at t = {bad * dt:.6g} s (step {bad}); "
-                    "the run stopped there",
+                    "the run stopped there"
                 )
-                raise SimulationError(part.stop_reason, part)
+                raise SimulationError(
+                    reason, _partial(log, stored, reason, plant, bad, targets if plant.records else None, step_s)
+                )
             if progress is not None:
                 progress(c1, steps)
-    except KeyboardInterrupt:
+    except (_LoopStopError, KeyboardInterrupt) as exc:
+        stop = exc if isinstance(exc, _LoopStopError) else _LoopStopError(k, exc)  # a Ctrl-C between chunks
+        k = stop.k
         if pending:
             stored = _store_chunk(log, buf, stored, c0, c0 + k, steps, every, dt)
-        part = _partial(log, stored, f"interrupted at t = {(c0 + k) * dt:.3f} s")
-        raise SimulationInterrupted(part) from None
-    except NonFiniteError as exc:
-        if pending:
-            stored = _store_chunk(log, buf, stored, c0, c0 + k, steps, every, dt)
-        part = _partial(log, stored, f"non-finite command at t = {(c0 + k) * dt:.3f} s: {exc}")
-        raise SimulationError(part.stop_reason, part) from None
+        if isinstance(stop.cause, KeyboardInterrupt):
+            reason = f"interrupted at t = {(c0 + k) * dt:.3f} s"
+            raise SimulationInterrupted(
+                _partial(log, stored, reason, plant, c0 + k, targets if plant.records else None, step_s)
+            ) from None
+        if isinstance(stop.cause, NonFiniteError) and not isinstance(stop.cause, PlantError):
+            reason = f"non-finite command at t = {(c0 + k) * dt:.3f} s: {stop.cause}"
+        else:
+            reason = f"stopped at t = {(c0 + k) * dt:.3f} s: {stop.cause}"
+        part = _partial(log, stored, reason, plant, c0 + k, targets if plant.records else None, step_s)
+        raise SimulationError(reason, part) from None
+    if step_s is not None:
+        log.step_s = step_s
+    if plant.records:
+        log.physics = _plant_trace(plant, steps, targets)
     return log
+
+
+class _LoopStopError(Exception):
+    """The loop stopped at chunk-local tick ``k`` (row k not logged) because of ``cause``."""
+
+    def __init__(self, k: int, cause: BaseException) -> None:
+        super().__init__(str(cause))
+        self.k, self.cause = k, cause
+
+
+def _closed_loop(
+    controller: Controller,
+    plant: Plant,
+    buf: SimulationLog,
+    P: np.ndarray,
+    V: np.ndarray,
+    Rd: np.ndarray | None,
+    end: int,
+    step_s: np.ndarray | None,
+    c0: int,
+) -> int:
+    """THE closed loop, for every plant: measure → control → log → apply, once per dt, for the
+    chunk-local ticks 0 … end − 1 (the controller sees ``plant.measure()``; the plant moves
+    the arm). ``step_s`` (whole run) gets each tick's controller time [s] when given. Returns
+    ``end``; raises :class:`_LoopStopError` on Ctrl-C, a non-finite command or a plant fault."""
+    tick, record, measure, apply = controller.tick, buf.record, plant.measure, plant.apply
+    k = 0
+    try:
+        if step_s is None:
+            if Rd is None:
+                for k in range(end):
+                    q = measure()
+                    r = tick(q, P[k], None, V[k])
+                    record(k, q, r)
+                    apply(r.u)
+            else:
+                for k in range(end):
+                    q = measure()
+                    r = tick(q, P[k], Rd[k], V[k])
+                    record(k, q, r)
+                    apply(r.u)
+        else:
+            clock = time.perf_counter
+            for k in range(end):
+                q = measure()
+                t0 = clock()
+                r = tick(q, P[k], None if Rd is None else Rd[k], V[k])
+                step_s[c0 + k] = clock() - t0
+                record(k, q, r)
+                apply(r.u)
+    except PlantError as exc:  # raised while applying tick k's command: tick k ran and is logged
+        raise _LoopStopError(k + 1, exc) from None
+    except (KeyboardInterrupt, NonFiniteError) as exc:
+        raise _LoopStopError(k, exc) from None
+    return end
+
+
+def _check_plant(plant: Plant, controller: Controller) -> None:
+    if not isinstance(plant, Plant):
+        raise InvalidParameterError(
+            "plant must be a filtered_ik.plant.Plant (KinematicPlant, MujocoPlant, ...), got "
+            f"{type(plant).__name__}"
+        )
+    if abs(plant.dt - controller.dt) > 1e-15 * controller.dt or plant.robot is not controller.robot:
+        raise InvalidParameterError(
+            f"the plant was built for dt = {plant.dt:g} s on '{plant.robot.name}'; the controller runs "
+            f"dt = {controller.dt:g} s on '{controller.robot.name}': build the plant with the controller's "
+            "robot and dt"
+        )
+
+
+def _plant_trace(plant: Plant, steps: int, targets: list[tuple[np.ndarray, np.ndarray | None]]) -> PlantTrace:
+    """The plant's own record of the first ``steps`` ticks, with the true errors against the
+    targets (the tip from the plant's kinematics, not the controller's view)."""
+    trace = plant.finish(steps)
+    P = np.concatenate([p for p, _ in targets])[:steps] if targets else np.zeros((0, 3))
+    trace.error[:] = np.linalg.norm(P - trace.tip, axis=1)
+    if targets and targets[0][1] is not None:
+        Rd = np.concatenate([r for _, r in targets if r is not None])[:steps]
+        trace.rot_error[:] = rotation_angle(Rd, trace.tip_rotation)
+    return trace
 
 
 # -- run planning, chunked evaluation and decimation (kept apart from the per-tick loop) ---------
@@ -355,7 +451,21 @@ def _store_chunk(
     return stored + keep.size
 
 
-def _partial(log: SimulationLog, steps: int, reason: str) -> SimulationLog:
+def _partial(
+    log: SimulationLog,
+    rows: int,
+    reason: str,
+    plant: Plant,
+    ticks: int,
+    targets: list[tuple[np.ndarray, np.ndarray | None]] | None,
+    step_s: np.ndarray | None = None,
+) -> SimulationLog:
+    """The log of a run that stopped: its first ``rows`` logged rows, marked partial, with the
+    plant's trace of the ``ticks`` ticks run when the plant records one."""
     log.partial = True
     log.stop_reason = reason
-    return log.truncated(steps)
+    if step_s is not None:
+        log.step_s = step_s
+    if targets is not None:
+        log.physics = _plant_trace(plant, ticks, targets)
+    return log.truncated(rows)
