@@ -1,7 +1,7 @@
 """Long runs at singularities: the controller stepped for hours of simulated time, memory flat.
 
-No per-step log is kept (an hour at 1 kHz is 3.6 M steps); running extremes are tracked
-instead, and the trajectory is evaluated in chunks.
+The run is :func:`filtered_ik.simulate`'s loop with a log of two rows (an hour at 1 kHz is
+3.6 M ticks, streamed in chunks); the extremes are taken at every tick by the controller.
 """
 
 from __future__ import annotations
@@ -9,12 +9,14 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ..controllers import FilteredInverseController
 from ..errors import NonFiniteError
 from ..robot.bundled import PAPER_Q0, load_robot
+from ..sim.runner import simulate
 from ..trajectories.base import Harmonic, Trajectory
 from ..trajectories.scenarios import singular
 
@@ -65,50 +67,51 @@ def zebra_oscillation() -> Harmonic:
     )
 
 
+class _Watched(FilteredInverseController):
+    """The filtered-inverse controller, keeping the run's peaks of ‖Θ‖_F, max |u| [rad/s]
+    and the position error [m] at every tick (the soak's bounds)."""
+
+    def __init__(self, robot: Any, dt: float) -> None:
+        super().__init__(robot, dt)
+        self.peaks = np.zeros(3)
+
+    def tick(self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray | None, v_des: np.ndarray) -> Any:
+        report = super().tick(q, position, rotation, v_des)
+        theta = self.estimator.theta
+        p = self.peaks
+        p[0] = max(p[0], math.sqrt(float(np.vdot(theta, theta))))
+        p[1] = max(p[1], float(np.abs(report.u).max()))
+        p[2] = max(p[2], report.position_error)
+        return report
+
+
 def soak(
     robot_name: str,
     trajectory: Trajectory,
     q0: np.ndarray,
     simulated_s: float,
     dt: float = 1e-3,
-    chunk: int = 20_000,
     name: str = "",
 ) -> SoakReport:
     """Run the filtered-inverse controller (position task, paper gains) for ``simulated_s``."""
     robot = load_robot(robot_name)
-    ctrl = FilteredInverseController(robot, dt)
+    ctrl = _Watched(robot, dt)
     q = np.array(q0, dtype=float)
-    # warm up first (loads or compiles the numba kernel, ~50 MB once per process), so that
-    # the RSS figures show the run, not the first call
+    # warm up first (loads or compiles the numba kernel once per process), so that the RSS
+    # figures show the run, not the first call
     ctrl.reset(q0)
     for _ in range(10):
         ctrl.step_unchecked(q, trajectory.position(0.0), None, trajectory.velocity(0.0))
     ctrl.reset(q0)
+    ctrl.peaks[:] = 0.0
     steps = round(simulated_s / dt)
-    step = ctrl.step_unchecked
-    theta = ctrl.estimator.theta  # read-only view of the live buffer
-    max_theta2 = 0.0
-    peak = 0.0
-    max_err = 0.0
     rss0 = rss_mb()
     t0 = time.perf_counter()
-    for start in range(0, steps, chunk):
-        ts = (start + np.arange(min(chunk, steps - start))) * dt
-        P = trajectory.position(ts)
-        V = trajectory.velocity(ts)
-        for k in range(ts.size):
-            u = step(q, P[k], None, V[k])
-            q += dt * u
-            speed = float(np.abs(u).max())
-            if speed > peak:
-                peak = speed
-            th2 = float(np.vdot(theta, theta))
-            if th2 > max_theta2:
-                max_theta2 = th2
-            if ctrl.position_error > max_err:
-                max_err = ctrl.position_error
-        if not (math.isfinite(max_theta2) and np.isfinite(q).all()):
-            raise NonFiniteError(f"soak {name}: non-finite state at t = {ts[-1]:.3f} s")
+    # simulate()'s loop (the only one), logging two rows: the peaks are taken every tick
+    log = simulate(ctrl, trajectory, q0, steps * dt, log_every=max(steps, 1))
+    max_theta, peak, max_err = ctrl.peaks.tolist()
+    if not (math.isfinite(max_theta) and np.isfinite(log.q).all()):
+        raise NonFiniteError(f"soak {name}: non-finite state at t = {log.t[-1]:.3f} s")
     wall = time.perf_counter() - t0
     return SoakReport(
         name or robot_name,
@@ -116,7 +119,7 @@ def soak(
         steps * dt,
         wall,
         steps / wall,
-        math.sqrt(max_theta2),
+        max_theta,
         peak,
         max_err,
         ctrl.position_error,
