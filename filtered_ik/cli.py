@@ -194,6 +194,14 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
         default=None,
         help="enforce joint position and velocity limits: on|off [on, except zebra_zero (the paper's model)]",
     )
+    p.add_argument(
+        "--limit",
+        action="append",
+        metavar="KIND[:k=v]",
+        help="a limit to enforce, repeatable, instead of --limits: position[:margin=M,gain=G], "
+        "velocity[:scale=S], acceleration:acceleration=A [rad/s²], a kind a package registers "
+        "(entry point filtered_ik.limits) or pkg.module.Class; e.g. --limit position --limit velocity:scale=0.5",
+    )
     p.add_argument("--radius", type=_LENGTH, default=0.1, help="circle radius [m] [0.1]")
     p.add_argument("--period", type=_PERIOD, default=10.0, help="circle period [s] [10]")
     p.add_argument(
@@ -304,7 +312,19 @@ def build_parser() -> argparse.ArgumentParser:
     suite.add_argument(
         "--out", type=Path, required=True, help="output folder (table.md, table.csv/.parquet, plots/)"
     )
-    suite.add_argument("--methods", type=_names, help="comma-separated controllers [all installed]")
+    suite.add_argument(
+        "--methods",
+        type=_names,
+        help="comma-separated controllers, each optionally with options, e.g. filtered,filtered:gamma=1e3,dls "
+        "[all installed]",
+    )
+    suite.add_argument(
+        "--limit",
+        action="append",
+        metavar="KIND[:k=v]",
+        help="joint limits every method enforces, repeatable (as run --limit; 'on' = the URDF position and "
+        "velocity limits) [none: the inverses compared without limits]",
+    )
     suite.add_argument("--scenarios", type=_names, help="comma-separated ARM:KIND ids [the default suite]")
     suite.add_argument(
         "--variants",
@@ -344,19 +364,11 @@ def parse_run_spec(text: str) -> tuple[str, dict[str, str]]:
 
 
 def _override_value(name: str, key: str, text: str) -> object:
-    if key == "modified":
-        if text.lower() not in ("on", "off"):
-            raise InvalidParameterError(f"{name}:modified={_cap(text)}: expected on or off")
-        return text.lower() == "on"
-    if key in ("law", "integrator"):
-        return text
-    try:
-        x = float(text)
-    except ValueError:
-        raise InvalidParameterError(f"{name}:{key}={_cap(text)}: expected a number") from None
-    if not math.isfinite(x):
-        raise InvalidParameterError(f"{name}:{key}={text}: expected a finite number")
-    return x
+    """A per-run option's value (:func:`~filtered_ik.validation.option_value`: on/off, a
+    number, or text for the constructor to check)."""
+    from .validation import option_value
+
+    return option_value(text, f"{name}:{key}")
 
 
 def _controller(name: str, robot: Any, args: argparse.Namespace, overrides: dict[str, str] | None = None) -> Any:
@@ -367,13 +379,15 @@ def _controller(name: str, robot: Any, args: argparse.Namespace, overrides: dict
     from .validation import unknown_name_message
 
     entry = spec(name)
-    kwargs: dict[str, Any] = {
-        "task": args.task,
-        "lam": args.lam,
-        "posture_gain": args.posture_gain,
-        "position_limits": args.limits,
-        "velocity_limits": args.limits,
-    }
+    kwargs: dict[str, Any] = {"task": args.task, "lam": args.lam, "posture_gain": args.posture_gain}
+    if getattr(args, "limit", None):
+        if args.limits is not None:
+            raise InvalidParameterError("give either --limits on|off or --limit KIND[:k=v] (repeatable), not both")
+        from .limits.spec import build_limits
+
+        kwargs["limits"] = build_limits(args.limit, robot)
+    else:
+        kwargs["position_limits"] = kwargs["velocity_limits"] = args.limits
     kwargs.update({opt: getattr(args, opt) for opt in entry.options if getattr(args, opt, None) is not None})
     allowed = (*_COMMON_RUN_OPTIONS, *entry.options)
     for key, text in (overrides or {}).items():
@@ -469,7 +483,7 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> list[Any]:
         finally:
             progress.close()
         if plant is None:
-            from .plant.metrics import attach_required_torque
+            from .sim.plant_metrics import attach_required_torque
 
             attach_required_torque(robot, log)
         logs.append(log)
@@ -677,6 +691,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         variants=args.variants,
         with_map=not args.no_map,
+        limits=tuple(args.limit or ()),
     )
     print(f"wrote {paths['table']} and {len(paths)} files under {args.out}")
     return 0

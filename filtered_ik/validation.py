@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -161,3 +162,46 @@ def unknown_name_message(
     listed = ", ".join(_clip(o, 40) for o in opts[:shown])
     more = f", … ({len(opts) - shown} more)" if len(opts) > shown else ""
     return f"{msg} {valid}: {listed}{more}"
+
+
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?inf|nan", re.IGNORECASE)
+_ON = ("on", "true", "yes")
+_OFF = ("off", "false", "no")
+
+
+def option_value(text: str, what: str) -> bool | float | str:
+    """A ``key=value`` option's value from text: ``on``/``off`` (or true/false, yes/no) → bool,
+    a plain decimal number (``1e3``, ``-0.5``; no ``_`` separators, no hex) → float, which must
+    be finite, anything else → the text itself (a law name, a solver …), for the constructor
+    that receives it to validate. ``what`` names the option in messages."""
+    t = text.strip()
+    if t.lower() in _ON:
+        return True
+    if t.lower() in _OFF:
+        return False
+    if _NUMBER.fullmatch(t):
+        x = float(t)
+        if not math.isfinite(x):
+            raise InvalidParameterError(f"{what}={_clip(t)}: expected a finite number")
+        return x
+    if not t:
+        raise InvalidParameterError(f"{what}= has no value: give key=value")
+    return t
+
+
+def named_options(text: str, what: str) -> tuple[str, dict[str, bool | float | str]]:
+    """``"NAME:key=value:key=value"`` → (NAME, {key: :func:`option_value`}); ``-`` in keys
+    becomes ``_``. ``what`` names the argument in messages (e.g. ``--limit``)."""
+    name, *opts = text.strip().split(":")
+    if not name.strip():
+        raise InvalidParameterError(f"{what} '{_clip(text)}': give a name first, e.g. NAME:key=value")
+    out: dict[str, bool | float | str] = {}
+    for opt in opts:
+        key, sep, value = opt.partition("=")
+        if not sep or not key.strip() or not value.strip():
+            raise InvalidParameterError(
+                f"{what} '{_clip(text)}': options are key=value after the name, e.g. {name.strip()}:gain=0.5"
+            )
+        k = key.strip().replace("-", "_")
+        out[k] = option_value(value, f"{name.strip()}:{k}")
+    return name.strip(), out

@@ -29,10 +29,10 @@ from doc_blocks import DOCS, MissingBlockError, replace_block
 
 from filtered_ik.controllers import CONTROLLERS
 from filtered_ik.estimator import compiled
-from filtered_ik.plant.metrics import chatter, flail_mask, required_torque
 from filtered_ik.plant.mujoco import MujocoPlant
 from filtered_ik.robot.bundled import load_robot
 from filtered_ik.sim.log import SimulationError
+from filtered_ik.sim.plant_metrics import chatter, flail_mask, required_torque
 from filtered_ik.sim.runner import simulate
 from filtered_ik.trajectories.base import WithOrientation
 from filtered_ik.trajectories.scenarios import resolve_trajectory
@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     lines.append(
         "Error = true tip error (the plant's own kinematics) for physics rows; peak |q̇| = measured joint "
         "speed on physics, commanded on ideal; ideal torque = what the motion needs (RNEA) ×limit; flail: "
-        "see filtered_ik/plant/metrics.py. `singular, pose` is the stretch on the Panda and the wrist "
+        "see filtered_ik/sim/plant_metrics.py. `singular, pose` is the stretch on the Panda and the wrist "
         "singularity sweep on the UR5 (filtered_ik/trajectories/scenarios.py)."
     )
     for arm in ("panda", "ur5"):

@@ -53,23 +53,100 @@ def test_no_private_names_of_other_modules(path):
     assert not bad, f"{path.name} reaches into private names: {bad}"
 
 
+#: The documented layer order (docs/architecture.md), bottom first: a module may import
+#: modules of its own unit (first name under filtered_ik) and of units in LOWER layers only.
+#: In the first and the last layer, units may also import each other.
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("errors", "validation", "atomic", "linalg", "settings"),
+    ("robot",),
+    ("tasks",),
+    ("estimator",),
+    ("limits",),
+    ("controllers",),
+    ("trajectories",),
+    ("plant",),
+    ("sim",),
+    ("viz",),
+    ("experiments",),
+    ("servo",),
+    ("cli", "__main__", "__init__"),
+)
+
+
+def _imports(path: Path, mod: str) -> list[tuple[str, int]]:
+    """Every package module ``mod`` imports, anywhere in the file — top level, inside
+    functions (late binds) and under ``if TYPE_CHECKING:`` — with its line."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out: list[tuple[str, int]] = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                target = _resolve(mod, path.name == "__init__.py", node.level, node.module)
+            elif node.module and (node.module == "filtered_ik" or node.module.startswith("filtered_ik.")):
+                target = node.module
+            else:
+                continue
+            out += [(f"{target}.{alias.name}", node.lineno) for alias in node.names]
+        elif isinstance(node, ast.Import):
+            out += [(a.name, node.lineno) for a in node.names if a.name.split(".")[0] == "filtered_ik"]
+    return out
+
+
 def _import_graph() -> dict[str, set[str]]:
-    """Module → the package modules it imports at module level (not inside functions)."""
+    """Module → the package modules it imports, every import counted (lazy ones included)."""
     names = {_module_name(p): p for p in MODULES}
     graph: dict[str, set[str]] = {}
     for mod, path in names.items():
-        tree = ast.parse(path.read_text(encoding="utf-8"))
         deps: set[str] = set()
-        for node in tree.body:  # top level only: imports inside functions are deliberate late binds
-            if isinstance(node, ast.ImportFrom) and node.level:
-                target = _resolve(mod, path.name == "__init__.py", node.level, node.module)
-                for alias in node.names:
-                    full = f"{target}.{alias.name}"
-                    deps.add(full if full in names else target)
-            elif isinstance(node, ast.Import):
-                deps |= {a.name for a in node.names if a.name.startswith("filtered_ik")}
-        graph[mod] = {d for d in deps if d in names and d != mod}
+        for target, _ in _imports(path, mod):
+            while target and target not in names:  # a name inside a module: the module
+                target = target.rpartition(".")[0]
+            if target and target != mod:
+                deps.add(target)
+        graph[mod] = deps
     return graph
+
+
+def _unit(mod: str) -> str:
+    parts = mod.split(".")
+    return parts[1] if len(parts) > 1 else "__init__"
+
+
+def _layer(unit: str) -> int:
+    for i, layer in enumerate(LAYERS):
+        if unit in layer:
+            return i
+    raise AssertionError(f"unit {unit!r} is not in the documented layer order: add it to LAYERS and the docs")
+
+
+def _upward(graph: dict[str, set[str]]) -> list[str]:
+    bad = []
+    for mod, deps in graph.items():
+        u = _unit(mod)
+        for dep in deps:
+            v = _unit(dep)
+            if u == v or (dep == "filtered_ik" and u in LAYERS[-1]):
+                continue
+            lu, lv = _layer(u), _layer(v)
+            lateral_ok = lu == lv and lu in (0, len(LAYERS) - 1)
+            if lv > lu or (lv == lu and not lateral_ok):
+                bad.append(f"{mod} → {dep}")
+    return sorted(bad)
+
+
+def test_imports_follow_the_layer_order():
+    """No upward (or sideways) arrow between units, counting every import of every module."""
+    bad = _upward(_import_graph())
+    assert not bad, "imports against the layer order: " + "; ".join(bad)
+
+
+def test_the_layer_check_sees_a_planted_upward_import(tmp_path):
+    graph = {"filtered_ik.robot.model": {"filtered_ik.tasks"}, "filtered_ik.tasks": set()}
+    assert _upward(graph) == ["filtered_ik.robot.model → filtered_ik.tasks"]
+    planted = tmp_path / "m.py"
+    planted.write_text("def f():\n    from ..sim import log\nif TYPE_CHECKING:\n    import filtered_ik.cli\n")
+    got = {t for t, _ in _imports(planted, "filtered_ik.robot.m")}
+    assert "filtered_ik.sim.log" in got and "filtered_ik.cli" in got
 
 
 def test_import_graph_is_acyclic():

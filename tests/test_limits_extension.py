@@ -86,3 +86,57 @@ def test_a_bad_constraint_is_refused_clearly(panda):
     ctrl.reset(q)
     with pytest.raises(Exception, match="constraint"):
         ctrl.step(q, panda.fk(q) + 0.1, np.zeros(3))
+
+
+def test_limits_from_text_specs(panda):
+    from filtered_ik.errors import InvalidParameterError
+    from filtered_ik.limits import AccelerationLimit
+    from filtered_ik.limits.spec import build_limits
+
+    lims = build_limits(["position:margin=0.05", "velocity:scale=0.5", "acceleration:acceleration=10"], panda)
+    assert [type(x) for x in lims] == [PositionLimit, VelocityLimit, AccelerationLimit]
+    assert lims[1].scale == 0.5 and lims[0].margin_value == 0.05
+    user = build_limits([f"{__name__}.TotalSpeedFromRobot:s_max=0.2"], panda)[0]
+    assert isinstance(user, TotalSpeedFromRobot) and user.s_max == 0.2
+    for bad in ("nope", "velocity:scale", "velocity:scale=2", "os.path", "velocity:scale=1_0"):
+        with pytest.raises(InvalidParameterError):
+            build_limits([bad], panda)
+
+
+class TotalSpeedFromRobot(TotalSpeed):
+    """The spec form builds Class(robot, **options)."""
+
+    def __init__(self, robot, s_max=1.0):
+        super().__init__(robot.dof, s_max)
+
+
+def test_the_cli_takes_limit_specs(panda, tmp_path, capsys):
+    from filtered_ik.cli import main
+
+    csv = tmp_path / "run.csv"
+    args = ["run", "--robot", "panda", "--trajectory", "circle", "--duration", "0.3", "--csv", str(csv)]
+    assert main([*args, "--limit", "position", "--limit", "velocity:scale=0.25"]) == 0
+
+    data = np.genfromtxt(csv, delimiter=",", names=True)
+    dq = np.column_stack([data[n] for n in data.dtype.names if n.startswith("dq")])
+    assert np.abs(dq).max() <= 0.25 * panda.velocity_limit.max() * (1 + 1e-9)
+    assert main([*args, "--limit", "velocity", "--limits", "on"]) == 2
+    assert "not both" in capsys.readouterr().err
+
+
+def test_the_benchmark_takes_limits_and_method_options():
+    from filtered_ik.experiments.benchmark.sweep import default_specs, run_one
+
+    specs = default_specs(
+        ["filtered:gamma=1e3", "dls"], ["ur5:wrist-pass"], variants=("clean",), with_map=False,
+        limits=("position", "velocity:scale=0.5"),
+    )  # fmt: skip
+    assert {s.method for s in specs} == {"filtered", "dls"}
+    f = next(s for s in specs if s.method == "filtered")
+    assert f.params == (("gamma", 1000.0),) and f.limits == ("position", "velocity:scale=0.5")
+    row = run_one(f).row
+    assert row["gamma"] == 1000.0 and "limits=position+velocity:scale=0.5" in row["params"]
+    from filtered_ik.errors import InvalidParameterError
+
+    with pytest.raises(InvalidParameterError, match="no option"):
+        default_specs(["dls:gamma=1"], ["ur5:wrist-pass"], with_map=False)

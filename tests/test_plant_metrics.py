@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from numeric import assert_close
 
-from filtered_ik.plant.metrics import RequiredTorque, chatter, flail_mask, required_torque
 from filtered_ik.robot.bundled import load_robot
 from filtered_ik.sim.log import SimulationLog
+from filtered_ik.sim.plant_metrics import RequiredTorque, chatter, flail_mask, required_torque
 
 ARM = Path(__file__).parent / "data" / "three_link_arm.urdf"
 G = 9.81

@@ -5,15 +5,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from . import metrics
-
-if TYPE_CHECKING:
-    pass
-from .log import SimulationLog
+from .record import RunRecord
 
 #: Lost-tracking intervals closer than this are reported as one [s].
 MERGE_GAP = 0.1
@@ -44,9 +41,9 @@ class Summary:
         duration: Time of the last logged step [s].
         pose: Whether the orientation was tracked (pose task).
         physics: Metrics only a plant has (true error, torque, saturation, flail, chatter; see
-            :class:`~filtered_ik.plant.metrics.PlantMetrics`), None for the built-in loop.
+            :class:`~filtered_ik.sim.plant_metrics.PlantMetrics`), None for the built-in loop.
         required_torque: Joint torque the logged motion needs by inverse dynamics, ×limit
-            (:class:`~filtered_ik.plant.metrics.RequiredTorque`), when it was computed.
+            (:class:`~filtered_ik.sim.plant_metrics.RequiredTorque`), when it was computed.
         peak_joint_acceleration: max |q̈_i| of the command, Δu/Δt between logged ticks [rad/s²]
             (:mod:`filtered_ik.sim.metrics`).
         sign_flip_rate: Command sign flips per joint per second, the largest over joints [1/s].
@@ -82,7 +79,7 @@ class Summary:
 
     @staticmethod
     def of(
-        log: SimulationLog, lost_threshold: float = 0.01, settle_time: float = 2.0, rot_threshold: float = 0.05
+        log: RunRecord, lost_threshold: float = 0.01, settle_time: float = 2.0, rot_threshold: float = 0.05
     ) -> Summary:
         n = len(log)
         pose = log.meta.get("task") == "pose"
@@ -185,10 +182,10 @@ def _merge(spans: tuple[tuple[float, float], ...], gap: float) -> tuple[tuple[fl
     return tuple(out)
 
 
-def _plant_summary(log: SimulationLog, lost_threshold: float, settle_time: float) -> dict[str, Any]:
+def _plant_summary(log: RunRecord, lost_threshold: float, settle_time: float) -> dict[str, Any]:
     if log.physics is None and "required_torque" not in log.meta:
         return {}
-    from ..plant.metrics import plant_summary_fields
+    from .plant_metrics import plant_summary_fields
 
     return plant_summary_fields(log, lost_threshold, settle_time)
 

@@ -21,6 +21,7 @@ def run_benchmark(
     variants: Sequence[str] | None = None,
     with_map: bool = True,
     progress: Callable[[str], None] | None = None,
+    limits: Sequence[str] = (),
 ) -> dict[str, Path]:
     """Run the suite (:func:`~filtered_ik.experiments.benchmark.sweep.default_specs`) and
     write ``out``/table.csv, table.parquet, table.md, run.json, series.json and plots/.
@@ -30,12 +31,13 @@ def run_benchmark(
         methods, scenario_ids, variants: Subsets (default: all available / the default suite).
         jobs: Local worker processes; ``scheduler``: Dask scheduler address instead.
         with_map: Also run the Γ × dt map.
+        limits: Joint limits for every method (:attr:`~filtered_ik.experiments.benchmark.sweep.RunSpec.limits`).
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidParameterError(f"--out '{out}' exists and is not a folder; give a folder to write into")
     kwargs = {} if variants is None else {"variants": tuple(variants)}
-    specs = default_specs(methods, scenario_ids, with_map=with_map, **kwargs)
+    specs = default_specs(methods, scenario_ids, with_map=with_map, limits=limits, **kwargs)
     if not specs:
         raise InvalidParameterError("the chosen methods and scenarios give no runs")
     start = time.perf_counter()

@@ -28,7 +28,9 @@ import numpy as np
 from ...controllers.base import Controller
 from ...controllers.registry import REGISTRY
 from ...errors import InvalidParameterError
+from ...limits.spec import build_limits
 from ...settings import REAL_ARM
+from ...validation import named_options
 from . import metrics, scenarios
 from .loop import run_loop
 
@@ -63,18 +65,22 @@ class RunSpec:
     :class:`~filtered_ik.controllers.base.Controller` subclass to run under the name ``method``
     instead of the registered one (your own implementation; with ``jobs`` > 1 or Dask it must
     be importable or picklable by the workers); ``group``:
-    ``"suite"`` (the methods × scenarios table) or ``"map"`` (the Γ × dt map)."""
+    ``"suite"`` (the methods × scenarios table) or ``"map"`` (the Γ × dt map); ``limits``: the
+    joint limits every method enforces, as specs (:mod:`filtered_ik.limits.spec`, e.g.
+    ``("position", "velocity:scale=0.5")``, or ``("on",)`` for the robot's profile defaults);
+    empty (the default) compares the inverses without limits."""
 
     method: str
     scenario: str
     variant: str = "clean"
     dt: float = 1e-3
     lam: float = REAL_ARM.lam  # the same λ for every method (filtered_ik.settings)
-    params: tuple[tuple[str, float], ...] = ()
+    params: tuple[tuple[str, Any], ...] = ()
     scenario_params: tuple[tuple[str, float], ...] = ()
     group: str = "suite"
     record: bool = False
     controller: type[Controller] | None = None
+    limits: tuple[str, ...] = ()
 
     @property
     def noise(self) -> float:
@@ -91,7 +97,15 @@ class RunSpec:
 
     @property
     def params_text(self) -> str:
-        return ",".join(f"{k}={v:g}" for k, v in self.params)
+        return ",".join(f"{k}={_text(v)}" for k, v in self.params) + (
+            f"{',' if self.params else ''}limits={'+'.join(self.limits)}" if self.limits else ""
+        )
+
+
+def _text(v: Any) -> str:
+    if isinstance(v, bool):
+        return "on" if v else "off"
+    return f"{v:g}" if isinstance(v, float) else str(v)
 
 
 @dataclass
@@ -118,29 +132,46 @@ def default_specs(
     scenario_ids: Sequence[str] | None = None,
     variants: Sequence[str] = DEFAULT_VARIANTS,
     with_map: bool = True,
+    limits: Sequence[str] = (),
 ) -> list[RunSpec]:
     """The default suite: every method × scenario × variant at dt = 1 ms (clean runs recorded
     for plots), plus the Γ × dt map (filtered vs manipulability-damped DLS) on
-    :data:`MAP_SCENARIOS` that are among the chosen scenarios."""
-    methods = list(available_methods() if methods is None else methods)
+    :data:`MAP_SCENARIOS` that are among the chosen scenarios. A method may carry options,
+    ``"filtered:gamma=1e3"`` (its constructor's keyword arguments, see the registry); ``limits``
+    as :attr:`RunSpec.limits`."""
+    entries = [named_options(m, "--methods") for m in (available_methods() if methods is None else methods)]
     scenario_ids = list(scenarios.DEFAULT_SCENARIOS if scenario_ids is None else scenario_ids)
-    for m in methods:
+    for m, opts in entries:
         if m not in REGISTRY:
             raise InvalidParameterError(f"unknown method '{m}'. Valid: {', '.join(REGISTRY)}")
+        allowed = (*REGISTRY[m].options, "lam", "posture_gain", "limit_damping")
+        for key in opts:
+            if key not in allowed:
+                raise InvalidParameterError(
+                    f"--methods {m}:{key}=…: {m} has no option '{key}'. Valid: {', '.join(allowed)}"
+                )
+    methods = [m for m, _ in entries]
+    params = {m: tuple(sorted(opts.items())) for m, opts in entries}
+    lims = tuple(limits)
     for s in scenario_ids:
         scenarios.parse_id(s)
     for v in variants:
         if v not in VARIANTS:
             raise InvalidParameterError(f"unknown variant '{v}'. Valid: {', '.join(VARIANTS)}")
-    specs = [RunSpec(m, s, v, record=(v == "clean")) for s in scenario_ids for v in variants for m in methods]
+    specs = [
+        RunSpec(m, s, v, params=params[m], record=(v == "clean"), limits=lims)
+        for s in scenario_ids
+        for v in variants
+        for m in methods
+    ]
     if with_map:
         for s in (s for s in MAP_SCENARIOS if s in scenario_ids):
             for dt in MAP_DTS:
                 if "dls" in methods:
-                    specs.append(RunSpec("dls", s, "clean", dt, group="map"))
+                    specs.append(RunSpec("dls", s, "clean", dt, group="map", limits=lims))
                 if "filtered" in methods:
                     specs += [
-                        RunSpec("filtered", s, "clean", dt, params=(("gamma", g),), group="map")
+                        RunSpec("filtered", s, "clean", dt, params=(("gamma", g),), group="map", limits=lims)
                         for g in MAP_GAMMAS
                     ]
     return specs
@@ -160,9 +191,14 @@ def run_one(spec: RunSpec) -> RunResult:
     sc = scenarios.build(spec.scenario, None, spec.scenario_params)
     cls = spec.controller if spec.controller is not None else REGISTRY[spec.method].cls
     options: dict[str, Any] = dict(spec.params)
-    # the benchmark compares the inverses without joint limits (real arms default to limits on)
-    options.setdefault("position_limits", False)
-    options.setdefault("velocity_limits", False)
+    if spec.limits == ("on",):  # the robot's profile defaults (URDF position and velocity limits)
+        options.setdefault("position_limits", True)
+        options.setdefault("velocity_limits", True)
+    elif spec.limits:
+        options["limits"] = build_limits(spec.limits, sc.robot)
+    else:  # the suite compares the inverses without joint limits (real arms default to limits on)
+        options.setdefault("position_limits", False)
+        options.setdefault("velocity_limits", False)
     controller = cls(sc.robot, spec.dt, task=sc.task, lam=spec.lam, **options)
     plant = None
     if spec.variant in PHYSICS_VARIANTS:

@@ -24,14 +24,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 import pinocchio as pin
 
+from .record import RunRecord
+
 if TYPE_CHECKING:
     from ..robot.model import Robot
-    from ..sim.log import SimulationLog
+
+_Run = TypeVar("_Run", bound=RunRecord)
 
 FLAIL_ROTATION = 2.0
 """Orientation error above which a pose task is flailing [rad]."""
@@ -118,7 +121,7 @@ class PlantMetrics:
     chatter: float
 
     @staticmethod
-    def of(log: SimulationLog, lost_threshold: float = 0.01, settle_time: float = 2.0) -> PlantMetrics:
+    def of(log: RunRecord, lost_threshold: float = 0.01, settle_time: float = 2.0) -> PlantMetrics:
         tr = log.physics
         if tr is None:
             raise ValueError("the log has no plant record (run with plant=...)")
@@ -232,11 +235,11 @@ class RequiredTorque:
         )
 
 
-def required_torque(robot: Robot, log: SimulationLog, settle_time: float = 2.0) -> RequiredTorque:
+def required_torque(robot: Robot, log: RunRecord, settle_time: float = 2.0) -> RequiredTorque:
     """τ = RNEA(q, q̇, q̈) along a log after ``settle_time`` [s]: q from the log, q̇ = the commanded
     dq (exact on the ideal plant), q̈ by central differences of dq (np.gradient); gravity
     −9.81 m/s² along z; no rotor inertia (the URDF's links only)."""
-    from .base import effort_limits
+    from ..plant.base import effort_limits
 
     model = robot.model
     eff = effort_limits(robot)
@@ -263,14 +266,14 @@ def required_torque(robot: Robot, log: SimulationLog, settle_time: float = 2.0) 
     return RequiredTorque(tuple(peak), tuple(eff), float((peak[finite] / eff[finite]).max()), "", settle_time)
 
 
-def attach_required_torque(robot: Robot, log: SimulationLog) -> SimulationLog:
+def attach_required_torque(robot: Robot, log: _Run) -> _Run:
     """Compute :func:`required_torque` and keep it in ``log.meta["required_torque"]`` (so the
     summary, the NPZ and ``filtered-ik view`` carry it). Returns ``log``."""
     log.meta["required_torque"] = required_torque(robot, log).to_meta()
     return log
 
 
-def plant_summary_fields(log: SimulationLog, lost_threshold: float, settle_time: float) -> dict[str, Any]:
+def plant_summary_fields(log: RunRecord, lost_threshold: float, settle_time: float) -> dict[str, Any]:
     """The ``physics`` and ``required_torque`` fields of :class:`~filtered_ik.sim.summary.Summary`."""
     out: dict[str, Any] = {}
     if log.physics is not None and len(log) > 0:
