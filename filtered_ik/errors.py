@@ -6,6 +6,8 @@ can catch one type. Each message says what was wrong and what would be right.
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class FilteredIKError(Exception):
     """Base class of every error raised by filtered-ik."""
@@ -53,10 +55,6 @@ class TrajectoryError(FilteredIKError, ValueError):
     """A trajectory is ill-defined (bad waypoint file, non-monotonic times, non-finite values)."""
 
 
-class SingularJacobianError(FilteredIKError):
-    """An undamped inverse was asked of an (exactly) singular Jacobian."""
-
-
 class OutputError(FilteredIKError, OSError):
     """An output file cannot be written."""
 
@@ -97,3 +95,29 @@ class LogSizeError(OutputError):
 class DivergedError(PlantError):
     """A plant's configuration left its sanity bound (``KinematicPlant(diverged_at=...)``):
     the run is stopped as diverged."""
+
+
+class SimulationError(FilteredIKError):
+    """A run stopped early; ``log`` holds the steps completed (``log.partial`` is True)."""
+
+    def __init__(self, message: str, log: Any) -> None:
+        super().__init__(message)
+        self.log = log
+        """The :class:`~filtered_ik.sim.log.SimulationLog` of the ticks run."""
+
+
+class SimulationInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`~filtered_ik.simulate`; ``log`` holds the steps completed, marked
+    partial (a ``KeyboardInterrupt``, so a plain Ctrl-C handler still sees it)."""
+
+    def __init__(self, log: Any) -> None:
+        super().__init__("interrupted")
+        self.log = log
+
+
+class ViewerError(FilteredIKError):
+    """The meshcat viewer could not be started or used."""
+
+
+class BrowserError(FilteredIKError):
+    """Headless Chromium is missing or did not produce a screenshot."""

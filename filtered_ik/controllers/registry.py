@@ -45,12 +45,6 @@ class ControllerSpec:
     line_style: str = "-"
     options: tuple[str, ...] = ()
 
-    @property
-    def rgb(self) -> tuple[float, float, float]:
-        """:attr:`colour` as three floats in [0, 1]."""
-        h = self.colour.lstrip("#")
-        return (int(h[0:2], 16) / 255.0, int(h[2:4], 16) / 255.0, int(h[4:6], 16) / 255.0)
-
 
 REGISTRY: dict[str, ControllerSpec] = {
     spec.name: spec

@@ -1,5 +1,6 @@
-"""The record of a run: :class:`SimulationLog` (one row per logged tick), its file layout
-(:data:`LOG_ARRAYS`) and the exceptions that carry a partial log."""
+"""The record of a run: :class:`SimulationLog` (one row per logged tick) and its file layout
+(:data:`LOG_ARRAYS`). The exceptions that carry a partial log (:class:`SimulationError`,
+:class:`SimulationInterrupted`) live in :mod:`filtered_ik.errors`, re-exported here."""
 
 from __future__ import annotations
 
@@ -9,12 +10,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..controllers.base import StepReport
-from ..errors import FilteredIKError
+from ..errors import SimulationError, SimulationInterrupted
 from . import metrics
 
 if TYPE_CHECKING:
     from ..plant.base import PlantTrace
     from .summary import Summary
+
+__all__ = ["LOG_ARRAYS", "SimulationError", "SimulationInterrupted", "SimulationLog"]
 
 
 @dataclass
@@ -140,19 +143,3 @@ LOG_ARRAYS = (
     "position_limited",
     "velocity_limited",
 )
-
-
-class SimulationError(FilteredIKError):
-    """A run stopped early; ``log`` holds the steps completed (``log.partial`` is True)."""
-
-    def __init__(self, message: str, log: SimulationLog) -> None:
-        super().__init__(message)
-        self.log = log
-
-
-class SimulationInterrupted(KeyboardInterrupt):
-    """Ctrl-C during :func:`simulate`; ``log`` holds the steps completed, marked partial."""
-
-    def __init__(self, log: SimulationLog) -> None:
-        super().__init__("interrupted")
-        self.log = log

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import FilteredIKError, InvalidParameterError
+from ..errors import InvalidParameterError, ViewerError
 from ..sim.log import SimulationLog
 from ..validation import positive
 from .geometry import DrawnGeometry, drawn_geometry
@@ -34,10 +34,6 @@ from .singular import SINGULAR_W_FRACTION, singular_threshold
 #: Most animation frames a replay may have (10 min of playback at 30 frames/s).
 MAX_FRAMES = 18_000
 _HIDDEN = np.array([0.0, 0.0, -1000.0])  # trace chunks wait out of sight until reached
-
-
-class ViewerError(FilteredIKError):
-    """The meshcat viewer could not be started or used."""
 
 
 @dataclass

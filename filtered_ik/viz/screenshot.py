@@ -15,7 +15,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from ..errors import FilteredIKError
+from ..errors import BrowserError
 
 FLAGS = [
     "--headless",
@@ -31,10 +31,6 @@ FLAGS = [
     "--hide-scrollbars",
     "--mute-audio",
 ]
-
-
-class BrowserError(FilteredIKError):
-    """Headless Chromium is missing or did not produce a screenshot."""
 
 
 def chromium() -> str:
