@@ -1,7 +1,8 @@
 """Small dense decompositions through eigenpy (Eigen, which Pinocchio is built on).
 
-numpy's ``linalg`` wrappers cost ~10 µs per call on 3×3 to 7×7 matrices, mostly overhead;
-Eigen's BDCSVD through eigenpy costs ~3 µs. Results are the same to rounding.
+numpy's ``linalg`` wrappers on 3×3 to 7×7 matrices cost mostly call overhead; Eigen's BDCSVD
+through eigenpy costs a fraction of it (docs' "Performance" page). Results are the same to
+rounding.
 """
 
 from __future__ import annotations

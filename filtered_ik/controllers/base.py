@@ -53,8 +53,8 @@ class StepReport(NamedTuple):
         position_limited: A joint position limit changed the command.
         velocity_limited: The joint velocity limits changed the command.
 
-    Immutable (a named tuple: built in 0.5 µs, a third of a frozen dataclass, which matters
-    at one report per tick).
+    Immutable (a named tuple: cheaper to build than a frozen dataclass, which matters at one
+    report per tick).
     """
 
     u: np.ndarray
@@ -224,7 +224,7 @@ class Controller(ABC):
         """One compiled tick; ``None`` when the input needs the validated Python path (not
         float64 arrays, or a bad value: that path then raises the specific error)."""
         try:
-            if self._direct_q:  # as Robot.frame_jacobian, without its Python frame (−0.2 µs)
+            if self._direct_q:  # as Robot.frame_jacobian, without its Python frame
                 J = _frame_jacobian(self._model, self._data, q, self._tip, _LWA)
             else:
                 J = self.robot.frame_jacobian(self._data, q)

@@ -1,7 +1,7 @@
 """Compiled controller ticks: input checks, task error, the law and the null-space term in one call.
 
 A controller tick on 3×3…6×7 matrices is ~30 small array operations; in numpy their
-per-call overhead (~0.5 µs each) is the whole cost. Here each controller's tick after
+per-call overhead is the whole cost (measured: docs' "Performance" page). Here each controller's tick after
 Pinocchio's forward pass is one numba call taking the Jacobian and tip pose Pinocchio computed,
 the user's q, target and feed-forward velocity, and writing the command and the tick's
 measurements into a buffer. It also checks the input (finite, rotation RᵀR = I and det R = 1,

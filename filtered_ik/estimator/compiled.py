@@ -1,8 +1,8 @@
 """Compiled inner loops of the filtered-inverse step (optional: needs numba, the ``fast`` extra).
 
-The exact update (36)–(45), the modified command (47) and the null-space term (9) on 3×3…6×7 matrices cost ~20 µs
-in numpy, almost all of it per-call overhead of ~25 small array operations. Compiled, the
-same arithmetic takes ~2 µs. Without numba (or with ``FILTERED_IK_JIT=0`` in the environment)
+The exact update (36)–(45), the modified command (47) and the null-space term (9) on 3×3…6×7
+matrices are ~25 small array operations whose numpy per-call overhead dominates; compiled,
+the same arithmetic is one call (timings: docs' "Performance" page). Without numba (or with ``FILTERED_IK_JIT=0`` in the environment)
 the numpy implementation in :mod:`filtered_ik.estimator.filtered_inverse` is used; both give the same results
 to rounding (tested).
 """
@@ -198,9 +198,9 @@ def _factor_wide(K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(U, B, s2) of K (m ≤ n) for :func:`exact_step`: K Kᵀ = U diag(s2) Uᵀ, B = Kᵀ U."""
     m = K.shape[0]
     A = _mm(K, K, False, True)
-    if m <= 4:  # Jacobi beats LAPACK's call overhead on tiny matrices (1.4 vs 2.2 µs at 3×3)
+    if m <= 4:  # Jacobi beats LAPACK's call overhead on tiny matrices
         w, U = _sym_eig(A)
-    else:  # and loses from 5×5 up (6×6: 5.6 vs 4.0 µs)
+    else:  # and loses from 5×5 up
         w, U = np.linalg.eigh(A)
     s2 = np.zeros(m)
     for j in range(m):

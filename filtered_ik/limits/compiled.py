@@ -1,9 +1,9 @@
 """The box of the built-in limit kinds in one compiled call (optional: needs numba).
 
 Per tick, the box of :class:`~filtered_ik.limits.PositionLimit` and
-:class:`~filtered_ik.limits.VelocityLimit` costs ~15 small numpy operations (~10 µs, most of
-it call overhead) in :func:`~filtered_ik.limits.combine_bounds`; compiled, the same arithmetic
-and the "is u inside?" test take well under 1 µs. :func:`fused_box` returns that kernel bound
+:class:`~filtered_ik.limits.VelocityLimit` is ~15 small numpy operations, mostly call overhead,
+in :func:`~filtered_ik.limits.combine_bounds`; compiled, the same arithmetic and the "is u
+inside?" test are one call. :func:`fused_box` returns that kernel bound
 to a list of built-in limits, or ``None`` (a user-defined limit kind in the list, or no numba,
 or ``FILTERED_IK_JIT=0``): the caller then uses :func:`~filtered_ik.limits.combine_bounds`.
 Both give the same box (tested).

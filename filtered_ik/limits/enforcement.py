@@ -14,12 +14,9 @@ inside the box (``FREE``, no solve: the common case). Otherwise it solves one of
   singular value σ (nil for σ² ≫ μ); where it does not, the task error ‖K(u − u_ref)‖ is the
   smallest the box allows (degrades by least squares, task before posture). Why damped:
   keeping the task *exactly* re-inverts K restricted to the unsaturated joints, which near a
-  singularity is ill-conditioned — measured on the Panda pose stretch, the exact QP turns a
-  saturated joint into a tick-to-tick alternation growing ×3.3 per tick on the others, up to
-  the velocity limits (420 sign flips/s); with μ = 1e-5 (or 1e-4): 0.6 flips/s, peak q̈
-  52 rad/s². A larger μ gives up more task accuracy where the limits bind (TIAGo Pro circle
-  of scripts/real_arms.py: rms 7.6e-3 m at μ = 1e-5, 2.1e-2 at 1e-4; 1e-6 chatters there,
-  77 flips/s).
+  singularity is ill-conditioned: a saturated joint turns into a tick-to-tick alternation on
+  the others. A larger μ gives up more task accuracy where the limits bind. The measurements
+  behind the default μ are on the docs' "Real arms" page (``scripts/real_arms.py``).
 * **exact** (``damping = 0``): the task is kept exactly where feasible,
 
       min ½‖u − u_ref‖²  s.t.  K u = K u_ref,  lo ≤ u ≤ hi          (``TASK_KEPT``)
@@ -32,8 +29,8 @@ inside the box (``FREE``, no solve: the common case). Otherwise it solves one of
 (an exact-mode box that excludes u = 0, e.g. an acceleration limit).
 
 Solvers: the damped QP (simple bounds only, H = KᵀK + μI SPD, unconstrained minimiser u_ref)
-is solved by a compiled primal active-set method (:func:`filtered_ik.limits.compiled.damped_box_qp`,
-~1–3 µs for 7 joints; agrees with DAQP to 1e-6, tested), with DAQP as the fallback and the
+is solved by a compiled primal active-set method (:func:`filtered_ik.limits.compiled.damped_box_qp`;
+agrees with DAQP to 1e-6, tested), with DAQP as the fallback and the
 path without numba; the exact QP by DAQP (a dual active-set solver in C).
 
 Why a QP rather than Saturation in the Null Space (Flacco, Khatib &
@@ -148,7 +145,7 @@ def _enforce_damped(
 ) -> tuple[np.ndarray, float, LimitStatus]:
     n = K.shape[1]
     global _compiled_qp
-    if _compiled_qp is not None:  # primal active set, compiled (~1 µs); DAQP if it gives up
+    if _compiled_qp is not None:  # primal active set, compiled; DAQP if it gives up
         x = np.empty(n)
         try:
             iterations = _compiled_qp(K, u_ref, lo, hi, mu, x)
