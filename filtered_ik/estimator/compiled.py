@@ -2,9 +2,10 @@
 
 The exact update (36)–(45), the modified command (47) and the null-space term (9) on 3×3…6×7
 matrices are ~25 small array operations whose numpy per-call overhead dominates; compiled,
-the same arithmetic is one call (timings: docs' "Performance" page). Without numba (or with ``FILTERED_IK_JIT=0`` in the environment)
-the numpy implementation in :mod:`filtered_ik.estimator.filtered_inverse` is used; both give the same results
-to rounding (tested).
+the same arithmetic is one call (timings: docs' "Performance" page). Without numba (or with
+``FILTERED_IK_JIT=0`` in the environment) the numpy implementation in
+:mod:`filtered_ik.estimator.filtered_inverse` is used; both give the same results to rounding
+(tested).
 """
 
 from __future__ import annotations
