@@ -163,10 +163,12 @@ class Controller(ABC):
         self._kernel: Any = None  # the compiled tick, see _use_kernel
 
     # -- compiled tick (filtered_ik.controllers.compiled) ---------------------------------------
-    def _use_kernel(self, kernel: Any, state: np.ndarray, h: float, law: float, modified: float) -> bool:
+    def _use_kernel(
+        self, kernel: Any, state: np.ndarray, h: float, law: float, modified: float, kind: float = 0.0
+    ) -> bool:
         """Run :meth:`step` / :meth:`tick` through a compiled ``kernel`` of
         :mod:`~filtered_ik.controllers.compiled` (``state``: its per-controller array; ``h``,
-        ``law``, ``modified``: its three law constants). Loads or compiles it now; returns
+        ``law``, ``modified``, ``kind``: its law constants). Loads or compiles it now; returns
         False (the Python path stays) where that fails."""
         from . import compiled
 
@@ -174,7 +176,16 @@ class Controller(ABC):
             return False
         n, m = self.n, self.m
         const = np.zeros(compiled.C_REST + 2 * n)
-        const[: compiled.C_REST] = (self.lam, self.posture_gain, h, law, float(self._use_null_space), modified, m)
+        const[: compiled.C_REST] = (
+            self.lam,
+            self.posture_gain,
+            h,
+            law,
+            float(self._use_null_space),
+            modified,
+            m,
+            kind,
+        )
         const[compiled.C_REST : compiled.C_REST + n] = self.rest
         const[compiled.C_REST + n :] = self.robot.continuous
         buf = compiled.TickBuffer.allocate(m, n)

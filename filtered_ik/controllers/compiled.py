@@ -26,7 +26,8 @@ Every tick ends in the one compiled copy of the null-space term (9),
 written only when the command is finite: a refused tick leaves the controller as it was.
 
 Layout of ``const`` (per controller, fixed): [λ, k₀, h = Γ dt or α₀, law or w₀, use_z,
-modified or rcond, m, rest (n), wrap flags (n)]. Layout of ``out`` (per controller, reused):
+modified or rcond, m, kind (DLS or PINV for the spectral tick), rest (n), wrap flags (n)].
+Layout of ``out`` (per controller, reused):
 :func:`layout` — [u (n), ‖e_p‖, angle, w, e (m), σ descending (min(m, n)), Q (m·m)] — read in
 Python through :class:`TickBuffer`.
 """
@@ -43,7 +44,8 @@ from ..estimator.jit_cache import njit_cached
 from ..validation import ROTATION_TOLERANCE
 
 OK, BAD_INPUT, NON_FINITE = 0, 1, 2
-C_LAM, C_K0, C_H, C_LAW, C_USE_Z, C_MOD, C_M, C_REST = 0, 1, 2, 3, 4, 5, 6, 7
+C_LAM, C_K0, C_H, C_LAW, C_USE_Z, C_MOD, C_M, C_KIND, C_REST = 0, 1, 2, 3, 4, 5, 6, 7, 8
+DLS, PINV = 1.0, 2.0  # const[C_KIND] of the spectral tick
 
 
 def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray) -> bool:
@@ -348,7 +350,7 @@ def _finite(u: np.ndarray, n: int) -> bool:
     return True
 
 
-def _dls_tick(
+def _spectral_tick(
     J: np.ndarray,
     H: np.ndarray,
     q: np.ndarray,
@@ -359,67 +361,48 @@ def _dls_tick(
     const: np.ndarray,
     out: np.ndarray,
 ) -> int:
-    """DLS tick: u = J* v + (I − J* K) z, J* = Kᵀ (K Kᵀ + α I)⁻¹ (10), α(w) (11)."""
+    """A tick whose inverse is a filter of the singular values, X = Σ_j d_j w_j q_jᵀ: DLS
+    (``const[C_KIND]`` = :data:`DLS`), d_j = 1/(σ_j² + α) (10) with α(w) (11) (written to
+    ``state[0]``), or the pseudoinverse (:data:`PINV`), d_j = 1/σ_j² over σ_j > rcond σ_max
+    (6); then u = X v + (I − X K) z (9)."""
     n = J.shape[1]
     m = int(const[C_M])
+    damped = const[C_KIND] == DLS
     v = np.empty(m)
     z = np.zeros(n)
     if not _preamble(J, H, q, tp, T, v_des, const, out, v, z):
         return BAD_INPUT
     Q, W, s2 = _factor(J, out, m)
-    # w of Eq. (11) over the min(m, n) singular values: sqrt(det(K Kᵀ)) when m ≤ n; for m > n
-    # the product of the n that exist (det(K Kᵀ) ≡ 0 there would damp a good arm forever)
-    w = 1.0
-    if m <= n:
+    d = np.empty(m)
+    alpha = 0.0
+    if damped:
+        # w of Eq. (11) over the min(m, n) singular values: sqrt(det(K Kᵀ)) when m ≤ n; for
+        # m > n the product of the n that exist (det(K Kᵀ) ≡ 0 would damp a good arm forever)
+        w = 1.0
+        if m <= n:
+            for j in range(m):
+                w *= math.sqrt(s2[j])
+        else:
+            sv = est_kernels.descending_sqrt(s2)
+            for j in range(n):
+                w *= sv[j]
+        alpha0, w0 = const[C_H], const[C_LAW]
+        alpha = 0.0 if w >= w0 else alpha0 * (1.0 - w / w0) ** 2
         for j in range(m):
-            w *= math.sqrt(s2[j])
+            den = s2[j] + alpha
+            d[j] = 1.0 / den if den > 0.0 else 0.0  # σ = 0 and α = 0 only when w ≥ w₀ > 0: never
     else:
-        sv = est_kernels.descending_sqrt(s2)
-        for j in range(n):
-            w *= sv[j]
-    alpha0, w0 = const[C_H], const[C_LAW]
-    alpha = 0.0 if w >= w0 else alpha0 * (1.0 - w / w0) ** 2
-    d = np.empty(m)
-    for j in range(m):
-        den = s2[j] + alpha
-        d[j] = 1.0 / den if den > 0.0 else 0.0  # σ = 0 and α = 0 only when w ≥ w₀ > 0: never
+        smax2 = 0.0
+        for j in range(m):
+            smax2 = max(smax2, s2[j])
+        cut = const[C_MOD] * math.sqrt(smax2)
+        for j in range(m):
+            d[j] = 1.0 / s2[j] if math.sqrt(s2[j]) > cut and s2[j] > 0.0 else 0.0
     _factored_command(W, Q, d, J[:m], v, z, const[C_USE_Z] != 0.0, out)
     if not _finite(out, n):
         return NON_FINITE
-    state[0] = alpha
-    _commit(out, Q, m)
-    return _finish(out, s2, m, n)
-
-
-def _pinv_tick(
-    J: np.ndarray,
-    H: np.ndarray,
-    q: np.ndarray,
-    tp: np.ndarray,
-    T: np.ndarray,
-    v_des: np.ndarray,
-    state: np.ndarray,
-    const: np.ndarray,
-    out: np.ndarray,
-) -> int:
-    """Pseudoinverse tick: u = J† v + (I − J† K) z, σ ≤ rcond σ_max treated as 0 (6)."""
-    n = J.shape[1]
-    m = int(const[C_M])
-    v = np.empty(m)
-    z = np.zeros(n)
-    if not _preamble(J, H, q, tp, T, v_des, const, out, v, z):
-        return BAD_INPUT
-    Q, W, s2 = _factor(J, out, m)
-    smax2 = 0.0
-    for j in range(m):
-        smax2 = max(smax2, s2[j])
-    cut = const[C_MOD] * math.sqrt(smax2)
-    d = np.empty(m)
-    for j in range(m):
-        d[j] = 1.0 / s2[j] if math.sqrt(s2[j]) > cut and s2[j] > 0.0 else 0.0
-    _factored_command(W, Q, d, J[:m], v, z, const[C_USE_Z] != 0.0, out)
-    if not _finite(out, n):
-        return NON_FINITE
+    if damped:
+        state[0] = alpha
     _commit(out, Q, m)
     return _finish(out, s2, m, n)
 
@@ -468,8 +451,7 @@ if est_kernels.AVAILABLE:  # pragma: no cover - exercised where numba is install
     _commit = njit_cached(_commit)
     _factored_command = njit_cached(_factored_command)
     _finite = njit_cached(_finite)
-    dls_tick: Any = njit_cached(_dls_tick)
-    pinv_tick: Any = njit_cached(_pinv_tick)
+    spectral_tick: Any = njit_cached(_spectral_tick)
     filtered_tick: Any = njit_cached(_filtered_tick)
 else:  # pragma: no cover
-    dls_tick = pinv_tick = filtered_tick = None
+    spectral_tick = filtered_tick = None

@@ -96,36 +96,10 @@ def enforce(
         return _enforce_general(K, u_ref, lo, hi, damping, G, h)
     if not known_outside and not outside:
         return u_ref, 1.0, LimitStatus.FREE
-    m, n = K.shape
     if damping > 0.0:
         return _enforce_damped(K, u_ref, lo, hi, damping)
-    b = K @ u_ref
-    # DAQP: the first n entries of the bound vectors are simple bounds on x; the rest bound A x
-    finite_lo = np.where(np.isfinite(lo), lo, -1e30)
-    finite_hi = np.where(np.isfinite(hi), hi, 1e30)
-    sense = np.zeros(n + m, dtype=np.int32)
-    sense[n:] = _EQ
-    x, _, flag, _ = daqp.solve(
-        np.eye(n), -u_ref, np.ascontiguousarray(K), np.r_[finite_hi, b], np.r_[finite_lo, b], sense
-    )
-    if flag == 1:
-        return np.clip(x, lo, hi), 1.0, LimitStatus.TASK_KEPT
-    # scaled task: x = [u; s], cost ½‖u − s u_ref‖² + ½ρ(1 − s)², K u − s b = 0
-    rho = _RHO * (1.0 + float(u_ref @ u_ref))
-    H = np.zeros((n + 1, n + 1))
-    H[:n, :n] = np.eye(n)
-    H[:n, n] = H[n, :n] = -u_ref
-    H[n, n] = float(u_ref @ u_ref) + rho
-    f = np.zeros(n + 1)
-    f[n] = -rho
-    A = np.hstack([K, -b[:, None]])
-    sense = np.zeros(n + 1 + m, dtype=np.int32)
-    sense[n + 1 :] = _EQ
-    zeros = np.zeros(m)
-    x, _, flag, _ = daqp.solve(H, f, A, np.r_[finite_hi, 1.0, zeros], np.r_[finite_lo, 0.0, zeros], sense)
-    if flag == 1:
-        return np.clip(x[:n], lo, hi), float(min(max(x[n], 0.0), 1.0)), LimitStatus.TASK_SCALED
-    return np.clip(u_ref, lo, hi), 0.0, LimitStatus.CLAMPED
+    n = K.shape[1]
+    return _enforce_general(K, u_ref, lo, hi, 0.0, np.zeros((0, n)), np.zeros(0))
 
 
 def _load_compiled_qp() -> Any:
@@ -237,9 +211,12 @@ def _clamped(
     u_ref: np.ndarray, lo: np.ndarray, hi: np.ndarray, G: np.ndarray, h: np.ndarray
 ) -> tuple[np.ndarray, float, LimitStatus]:
     """Last resort when the constraints cannot all hold: the nearest command to u_ref in them
-    (min ½‖u − u_ref‖², no task), or u_ref clipped to the box if even that fails."""
+    (min ½‖u − u_ref‖², no task), or u_ref clipped to the box if even that fails (or if there
+    are no rows: that is the nearest point of a box)."""
     n = u_ref.shape[0]
     k = G.shape[0]
+    if k == 0:
+        return np.clip(u_ref, lo, hi), 0.0, LimitStatus.CLAMPED
     x, _, flag, _ = daqp.solve(
         np.eye(n), -u_ref, np.ascontiguousarray(G),
         np.r_[np.where(np.isfinite(hi), hi, 1e30), np.where(np.isfinite(h), h, 1e30)],
