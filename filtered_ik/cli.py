@@ -479,13 +479,10 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> list[Any]:
                 log_every=args.log_every,
                 progress=progress,
                 plant=plant,
+                required_torque=plant is None,
             )
         finally:
             progress.close()
-        if plant is None:
-            from .sim.plant_metrics import attach_required_torque
-
-            attach_required_torque(robot, log)
         logs.append(log)
     return logs
 
@@ -497,10 +494,8 @@ def _plant(args: argparse.Namespace, robot: Any, dt: float) -> Any:
 
     kind = choice(args.plant, ("ideal", "kinematic", "mujoco"), "plant")
     common = {"noise": args.noise, "latency": args.latency, "seed": args.seed}
-    if kind == "ideal" and (args.noise or args.latency):
-        kind = "kinematic"  # noise or latency without dynamics
     if kind != "mujoco":
-        return make_plant(kind, robot, dt, **common) if kind == "kinematic" else None
+        return make_plant(kind, robot, dt, **common)
     return make_plant(
         "mujoco",
         robot,

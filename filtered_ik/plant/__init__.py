@@ -15,8 +15,10 @@ __all__ = ["KinematicPlant", "Plant", "PlantTrace", "make_plant"]
 
 
 def make_plant(kind: str, robot: object, dt: float, **options: object) -> Plant | None:
-    """The plant named ``kind``: ``"ideal"`` (None: simulate's own q̇ = u loop), ``"kinematic"``
-    or ``"mujoco"``; ``options`` go to the plant's constructor."""
+    """The plant named ``kind``: ``"ideal"`` (None: simulate's ideal q̇ = u; with sensor
+    ``noise`` or ``latency`` in ``options`` a :class:`KinematicPlant` that has them, since the
+    ideal plant has neither), ``"kinematic"`` or ``"mujoco"``; ``options`` go to the plant's
+    constructor."""
     from ..errors import InvalidParameterError
     from ..robot.model import Robot
     from ..validation import choice
@@ -27,7 +29,9 @@ def make_plant(kind: str, robot: object, dt: float, **options: object) -> Plant 
             f"robot must be a filtered_ik Robot (load_robot(...)), got {type(robot).__name__}"
         )
     if kind == "ideal":
-        return None
+        if not (options.get("noise") or options.get("latency")):
+            return None
+        kind = "kinematic"
     if kind == "kinematic":
         return KinematicPlant(robot, dt, **options)  # type: ignore[arg-type]
     from .mujoco import MujocoPlant

@@ -21,6 +21,7 @@ from ..trajectories.base import Trajectory, WithOrientation
 from ..validation import as_rotations, positive
 from .log import LOG_ARRAYS, SimulationError, SimulationInterrupted, SimulationLog
 from .metrics import rotation_angle
+from .plant_metrics import attach_required_torque
 
 #: Most control ticks of one run (the run is streamed in chunks; the log may be decimated).
 MAX_STEPS = 2_000_000_000
@@ -62,6 +63,9 @@ def simulate(
             sees ``plant.measure()``; ``log.q`` is what it saw and ``log.physics`` the plant's
             own record (true q, q̇, torque, tip, true errors) when the plant keeps one.
         timing: Record each tick's controller time in ``log.step_s`` [s] (benchmarks).
+        required_torque: On the ideal plant, also compute the joint torque the logged motion
+            needs by inverse dynamics against the URDF's effort limits (one RNEA per logged
+            row, after the run; ``log.meta["required_torque"]``, a line of the summary).
 
     Returns the log of N = round(duration/dt) + 1 ticks (t = 0 … duration), every
     ``log_every``-th of them; its ``meta`` records the robot, the trajectory and the
@@ -100,6 +104,7 @@ def _run(
     max_log_bytes: int | None = None,
     plant: Plant | None = None,
     timing: bool = False,
+    required_torque: bool = False,
 ) -> SimulationLog:
     robot = controller.robot
     if not isinstance(trajectory, Trajectory):
@@ -206,6 +211,8 @@ def _run(
         log.step_s = step_s
     if plant.records:
         log.physics = _plant_trace(plant, steps, targets)
+    if required_torque and not given_plant:
+        attach_required_torque(robot, log)
     return log
 
 
