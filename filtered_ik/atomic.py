@@ -75,6 +75,8 @@ def _target_kind(p: Path) -> tuple[str, Path]:
 
 def check_writable(path: str | Path, what: str = "output") -> Path:
     """``path`` as a Path that can be written (see the module doc), else :class:`OutputError`."""
+    if isinstance(path, str) and path.endswith(("/", os.sep)) and not os.path.isdir(path):
+        raise OutputError(f"{what} '{path}' ends in '/', i.e. names a folder; give a file name")
     p = Path(path).expanduser()
     if len(os.fsencode(p.name)) > NAME_MAX:
         raise OutputError(f"{what} file name '{p.name[:40]}…' is longer than {NAME_MAX} bytes")
@@ -90,7 +92,20 @@ def check_writable(path: str | Path, what: str = "output") -> Path:
         raise OutputError(f"cannot write {what} '{p}': folder '{folder}' does not exist")
     if not os.access(folder, os.W_OK):
         raise OutputError(f"cannot write {what} '{p}': folder '{folder}' is not writable")
+    _probe_folder(folder, p, what)
     return p
+
+
+def _probe_folder(folder: Path, p: Path, what: str) -> None:
+    """Create and remove a temporary file in ``folder``: ``os.access`` says yes for root on
+    /sys or /proc, and on read-only mounts that only refuse the real write."""
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".filtered-ik-probe.", suffix=_TMP_SUFFIX, dir=folder)
+    except OSError as exc:
+        raise OutputError(f"cannot write {what} '{p}': folder '{folder}' refuses new files ({exc.strerror})") from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(tmp)
 
 
 def _tmp_prefix(name: str) -> str:

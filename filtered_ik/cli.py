@@ -22,6 +22,7 @@ from typing import Any, ClassVar, NoReturn
 import numpy as np
 
 from .errors import FilteredIKError, FilteredIKWarning, InvalidParameterError
+from .validation import MAX_LATENCY_TICKS
 
 EXIT_INPUT = 2
 EXIT_RUN = 1
@@ -58,14 +59,28 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cap(message: str) -> str:
-    one = " ".join(str(message).split())
+    """One line of at most :data:`MAX_ERROR_CHARS` characters, long digit runs shortened."""
+    from .validation import shorten_numbers
+
+    one = shorten_numbers(" ".join(str(message).split()))
     return one if len(one) <= MAX_ERROR_CHARS else one[: MAX_ERROR_CHARS - 1] + "…"
+
+
+def _float(text: str) -> float:
+    """One decimal number, strictly (no ``0_4``, no 400-digit literal; see
+    :func:`filtered_ik.validation.parse_number`)."""
+    from .validation import parse_number
+
+    try:
+        return parse_number(text, "value")
+    except InvalidParameterError:
+        raise ValueError(text) from None
 
 
 def _floats(text: str) -> list[float]:
     """Comma-separated finite numbers (spaces around commas allowed, not inside a number)."""
     try:
-        vals = [float(x) for x in text.split(",") if x.strip()]
+        vals = [_float(x) for x in text.split(",") if x.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"expected comma-separated numbers, e.g. 0.1,0.2,0.3; got '{_cap(text)}'"
@@ -87,14 +102,16 @@ def _number(lo: float, hi: float, unit: str = "", *, lo_open: bool = True) -> Ca
 
     def parse(text: str) -> float:
         try:
-            x = float(text)
+            x = _float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"invalid float value: '{_cap(text)}'") from None
         ok = math.isfinite(x) and (x > lo if lo_open else x >= lo) and x <= hi
         if not ok:
             u = f" [{unit}]" if unit else ""
             left = "(" if lo_open else "["
-            raise argparse.ArgumentTypeError(f"must be a finite number in {left}{lo:g}, {hi:g}]{u}, got '{text}'")
+            raise argparse.ArgumentTypeError(
+                f"must be a finite number in {left}{lo:g}, {hi:g}]{u}, got '{_cap(text)}'"
+            )
         return x
 
     return parse
@@ -103,6 +120,8 @@ def _number(lo: float, hi: float, unit: str = "", *, lo_open: bool = True) -> Ca
 def _count(lo: int, hi: int) -> Callable[[str], int]:
     def parse(text: str) -> int:
         try:
+            if not re.fullmatch(r"\s*[+-]?\d{1,30}\s*", text):
+                raise ValueError(text)
             k = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a whole number, got '{_cap(text)}'") from None
@@ -128,7 +147,26 @@ def _on_off(text: str) -> bool:
     raise argparse.ArgumentTypeError(f"expected on or off, got '{_cap(text)}'")
 
 
-_DT = _number(1e-6, 1.0, "s")  # 1 µs … 1 s control periods
+def _output_file(text: str) -> Path:
+    """An output file name: refused at parse time when it ends in a path separator (``newdir/``
+    names a folder; it used to be written as a file called ``newdir``)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a file name, got ''")
+    if text.endswith(("/", os.sep)):
+        raise argparse.ArgumentTypeError(
+            f"'{_cap(text)}' ends in '/', i.e. names a folder; give a file name (e.g. {text.rstrip('/')}/run.csv)"
+        )
+    return Path(text)
+
+
+def _dt(text: str) -> float:
+    """``--dt``: :func:`filtered_ik.validation.control_period`, the rule the API applies too."""
+    from .validation import MAX_DT, MIN_DT
+
+    return _number(MIN_DT, MAX_DT, "s", lo_open=False)(text)
+
+
+_DT = _dt  # 1 µs … 1 s control periods, both ends included
 _DURATION = _number(0.0, 1e7, "s")
 _GAIN = _number(0.0, 1e15)
 _PERIOD = _number(1e-3, 1e7, "s")
@@ -215,20 +253,39 @@ def _add_plant_args(p: argparse.ArgumentParser) -> None:
         help="ideal (q̇ = u), kinematic (q̇ = u with --noise/--latency) or mujoco (physics; "
         "pip install 'filtered-ik[mujoco]') [ideal]",
     )
-    g.add_argument("--noise", type=float, default=0.0, help="sensor noise std on each joint [rad] [0]")
-    g.add_argument("--latency", type=int, default=0, help="command latency [ticks] [0]")
-    g.add_argument("--seed", type=int, default=0, help="seed of the sensor noise [0]")
+    g.add_argument(
+        "--noise",
+        type=_number(0.0, 1e3, "rad", lo_open=False),
+        default=0.0,
+        help="sensor noise std on each joint [rad] [0]",
+    )
+    g.add_argument(
+        "--latency",
+        type=_count(0, MAX_LATENCY_TICKS),
+        default=0,
+        help=f"command latency [ticks], 0…{MAX_LATENCY_TICKS} and shorter than the run [0]",
+    )
+    g.add_argument("--seed", type=_count(0, 2**32 - 1), default=0, help="seed of the sensor noise, 0…2³²−1 [0]")
     g.add_argument(
         "--interface",
         default="servo",
         help="mujoco actuators: servo (position + feed-forward) or velocity [servo]",
     )
-    g.add_argument("--bandwidth", type=float, default=10.0, help="mujoco servo bandwidth [Hz] [10]")
-    g.add_argument("--substeps", type=int, default=1, help="mujoco physics steps per control period [1]")
+    g.add_argument("--bandwidth", type=_number(0.0, 1e6, "Hz"), default=10.0, help="mujoco servo bandwidth [Hz] [10]")
     g.add_argument(
-        "--armature", type=float, default=0.1, help="mujoco reflected rotor inertia per joint [kg·m²] [0.1]"
+        "--substeps", type=_count(1, 10_000), default=1, help="mujoco physics steps per control period [1]"
     )
-    g.add_argument("--joint-damping", type=float, help="mujoco viscous damping per joint [N·m·s/rad] [URDF's]")
+    g.add_argument(
+        "--armature",
+        type=_number(0.0, 1e6, "kg·m²", lo_open=False),
+        default=0.1,
+        help="mujoco reflected rotor inertia per joint [kg·m²] [0.1]",
+    )
+    g.add_argument(
+        "--joint-damping",
+        type=_number(0.0, 1e9, "N·m·s/rad", lo_open=False),
+        help="mujoco viscous damping per joint [N·m·s/rad] [URDF's]",
+    )
     g.add_argument(
         "--torque-limits", type=_on_off, default=True, help="mujoco: clip torques to the URDF effort (on/off) [on]"
     )
@@ -250,10 +307,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_run_args(run)
     run.add_argument("--controller", default="filtered", help="filtered, dls or pinv [filtered]")
-    run.add_argument("--csv", type=Path, help="write the log as CSV")
-    run.add_argument("--npz", type=Path, help="write the log as NPZ (for `filtered-ik view`)")
-    run.add_argument("--plot", type=Path, help="write a figure (‖e‖ and w against time)")
-    run.add_argument("--html", type=Path, help="write a self-contained HTML replay")
+    run.add_argument("--csv", type=_output_file, help="write the log as CSV")
+    run.add_argument("--npz", type=_output_file, help="write the log as NPZ (for `filtered-ik view`)")
+    run.add_argument("--plot", type=_output_file, help="write a figure (‖e‖ and w against time)")
+    run.add_argument("--html", type=_output_file, help="write a self-contained HTML replay")
     run.add_argument("--view", action="store_true", help="replay in a live meshcat viewer")
     run.add_argument("--host", default="127.0.0.1", help="live viewer address [127.0.0.1]")
     run.add_argument("--open", action="store_true", help="open the live viewer in a browser")
@@ -278,21 +335,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated controllers, each optionally with its own gains: "
         '"filtered,filtered:gamma=1e3,dls:alpha0=0.01" [filtered,dls]',
     )
-    compare.add_argument("--html", type=Path, help="write a self-contained HTML replay")
-    compare.add_argument("--plot", type=Path, help="write a figure of all runs")
+    compare.add_argument("--html", type=_output_file, help="write a self-contained HTML replay")
+    compare.add_argument("--plot", type=_output_file, help="write a figure of all runs")
     compare.add_argument("--view", action="store_true", help="replay in a live meshcat viewer")
     compare.add_argument("--host", default="127.0.0.1", help="live viewer address [127.0.0.1]")
     compare.add_argument("--open", action="store_true", help="open the live viewer in a browser")
 
     view = sub.add_parser("view", help="replay saved .npz logs in the viewer")
     view.add_argument("logs", nargs="+", type=Path, help="logs written by `run --npz`")
-    view.add_argument("--html", type=Path, help="write a self-contained HTML replay instead")
+    view.add_argument("--html", type=_output_file, help="write a self-contained HTML replay instead")
     view.add_argument("--host", default="127.0.0.1", help="live viewer address [127.0.0.1]")
     view.add_argument("--open", action="store_true", help="open the live viewer in a browser")
     view.add_argument("--speed", type=_number(0.0, 1e3), default=1.0, help="playback speed [1]")
 
     bench = sub.add_parser("bench", help="µs per controller step next to the Pinocchio floor")
-    bench.add_argument("--json", type=Path, help="also write the results as JSON")
+    bench.add_argument("--json", type=_output_file, help="also write the results as JSON")
     bench.add_argument("--calls", type=_count(1, 10**7), default=2000, help="calls per repeat, >= 1 [2000]")
     bench.add_argument("--repeats", type=_count(1, 1000), default=5, help="repeats, >= 1 [5]")
     bench.add_argument(
@@ -725,10 +782,12 @@ def _one_line_warning(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``filtered-ik`` console script."""
+    _tolerant_streams()
     parser = build_parser()
     raw = list(sys.argv[1:] if argv is None else argv)
     try:
         args = parser.parse_args(join_negative_values(raw, value_options(parser)))
+        _check_environment()
         with warnings.catch_warnings():
             warnings.simplefilter("always", FilteredIKWarning)
             warnings.showwarning = _one_line_warning
@@ -747,6 +806,44 @@ def main(argv: Sequence[str] | None = None) -> int:
             "filtered-ik: error: out of memory; use --log-every N, a shorter run or a larger dt", file=sys.stderr
         )
         return EXIT_RUN
+    except Exception as exc:
+        if not _is_worker_death(exc):
+            raise
+        print(f"filtered-ik: error: a worker process died ({_cap(str(exc)) or type(exc).__name__})", file=sys.stderr)
+        return EXIT_RUN
+
+
+def _is_worker_death(exc: BaseException) -> bool:
+    """A process-pool worker killed or crashed (concurrent.futures / joblib / loky)."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    return isinstance(exc, BrokenProcessPool) or type(exc).__name__ in ("TerminatedWorkerError", "WorkerLostError")
+
+
+def _tolerant_streams() -> None:
+    """stdout/stderr that never fail on a character their encoding lacks (``LC_ALL=C``,
+    ``PYTHONIOENCODING=ascii``): such characters are written as ``\\uXXXX`` escapes."""
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            try:
+                reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):  # a closed or detached stream
+                pass
+
+
+def _check_environment() -> None:
+    """Environment variables that would fail deep inside a run, checked first."""
+    backend = os.environ.get("MPLBACKEND")
+    if backend:
+        try:
+            import matplotlib  # noqa: F401  (reads and validates MPLBACKEND)
+        except ValueError:
+            raise InvalidParameterError(
+                f"MPLBACKEND='{_cap(backend)[:40]}' is not a matplotlib backend; unset it or use e.g. MPLBACKEND=Agg"
+            ) from None
+        except ImportError:
+            pass
 
 
 def _silence_stdout() -> None:

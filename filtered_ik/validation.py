@@ -3,31 +3,131 @@
 from __future__ import annotations
 
 import math
+import numbers
+import re
 
 import numpy as np
 
 from .errors import InvalidParameterError, NonFiniteError, ShapeError
 
 
+#: Shortest and longest control period accepted everywhere (API, CLI, plants) [s].
+MIN_DT, MAX_DT = 1e-6, 1.0
+#: Longest command latency a plant accepts [ticks] (its FIFO is latency × n floats: 48 MB at n = 6).
+MAX_LATENCY_TICKS = 1_000_000
+#: Longest number text parsed [characters]: a 400-digit literal is refused, not printed in full.
+MAX_NUMBER_CHARS = 64
+_DECIMAL = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
+_LONG_DIGITS = re.compile(r"\d{25,}")
+
+
+def shorten_numbers(text: str) -> str:
+    """``text`` with every run of 25 or more digits shortened to ``1234567890…(400 digits)``."""
+    return _LONG_DIGITS.sub(lambda m: f"{m[0][:10]}…({len(m[0])} digits)", text)
+
+
+def parse_number(text: object, what: str) -> float:
+    """A number written as decimal text (``1``, ``-0.5``, ``1e-3``, ``inf``), strictly.
+
+    Refused (:class:`InvalidParameterError`): what :func:`float` would also take but a data
+    file or command line should not mean — ``0_4`` (digit separators), hex, surrounding junk,
+    text over :data:`MAX_NUMBER_CHARS` characters — and anything that is not a string.
+    """
+    if not isinstance(text, str):
+        raise InvalidParameterError(f"{what} must be a number written as text, got {type(text).__name__}")
+    s = text.strip()
+    if len(s) > MAX_NUMBER_CHARS:
+        raise InvalidParameterError(
+            f"{what}: a number of {len(s)} characters ('{shorten_numbers(s[:20])}…'); at most {MAX_NUMBER_CHARS}"
+        )
+    if not _DECIMAL.fullmatch(s):
+        raise InvalidParameterError(f"{what}: '{shorten_numbers(_clip(s))}' is not a decimal number (e.g. 0.25, -1e-3)")
+    return float(s)
+
+
+def real_number(value: object, what: str, expected: str = "a real number") -> float:
+    """``value`` as a float when it is a real number (int, float, numpy integer/float), else
+    :class:`InvalidParameterError`: ``True``, ``"1e5"``, ``1+0j`` and ``None`` are not numbers
+    here (they used to be taken as 1.0, 1e5 and the real part)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        kind = "" if isinstance(value, str) else f" ({type(value).__name__})"
+        raise InvalidParameterError(f"{what} must be {expected}, got {shorten_numbers(_clip(repr(value)))}{kind}")
+    try:
+        return float(value)
+    except OverflowError:  # a 400-digit int
+        raise InvalidParameterError(f"{what} is too large for a float: {shorten_numbers(str(value))}") from None
+
+
+def _describe(value: object) -> str:
+    text = repr(value)
+    return f"{type(value).__name__} {shorten_numbers(_clip(text))}"
+
+
+def _has_non_real(value: object, budget: int = 10_000) -> bool:
+    """True when a (nested) list/tuple holds a bool, a string, bytes or a complex number
+    (numpy would turn them into 1.0, a float or raise a confusing error)."""
+    stack = [value]
+    seen = 0
+    while stack and seen < budget:
+        x = stack.pop()
+        seen += 1
+        if isinstance(x, (list, tuple)):
+            stack.extend(x)
+        elif isinstance(x, (bool, np.bool_, str, bytes, complex, np.complexfloating)):
+            return True
+    return False
+
+
+def as_real_array(value: object, what: str) -> np.ndarray:
+    """``value`` as a float array when it holds real numbers only: booleans, strings and
+    complex numbers (as arrays or inside lists) are refused with :class:`InvalidParameterError`
+    (numpy would take ``True`` as 1.0, ``"1e5"`` as 1e5 and drop an imaginary part)."""
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "iuf":
+            raise InvalidParameterError(f"{what} must hold real numbers, got an array of dtype {value.dtype}")
+        return np.asarray(value, dtype=float)
+    if isinstance(value, (str, bytes, bool, np.bool_, complex, np.complexfloating)):
+        raise InvalidParameterError(f"{what} must hold real numbers, got {_describe(value)}")
+    if isinstance(value, (list, tuple)) and _has_non_real(value):
+        raise InvalidParameterError(f"{what} must hold real numbers only (no True/False, text or complex)")
+    arr = np.asarray(value, dtype=float)
+    return arr
+
+
+def control_period(dt: object, what: str = "dt (control period)") -> float:
+    """The one rule for a control period: a real number in [:data:`MIN_DT`, :data:`MAX_DT`] [s]
+    (1 µs … 1 s), used by the API (controllers, plants) and the CLI (``--dt``) alike."""
+    x = real_number(dt, what)
+    if not (math.isfinite(x) and MIN_DT <= x <= MAX_DT):
+        raise InvalidParameterError(
+            f"{what} must be in [{MIN_DT:g}, {MAX_DT:g}] s (1 µs … 1 s), got {shorten_numbers(repr(x))}"
+        )
+    return x
+
+
 def as_finite_vector(value: object, size: int, what: str) -> np.ndarray:
     """``value`` as a float vector of length ``size``, or a specific error saying what is wrong."""
     try:
-        arr = np.asarray(value, dtype=float)
+        arr = as_real_array(value, what)
+    except InvalidParameterError:
+        raise
     except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{what} must be a vector of {size} numbers, got {value!r}") from exc
+        raise ShapeError(f"{what} must be a vector of {size} numbers, got {_describe(value)}") from exc
     if arr.ndim != 1 or arr.shape[0] != size:
         raise ShapeError(f"{what} must have shape ({size},), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise NonFiniteError(f"{what} must be finite, got {arr.tolist()}")
+        raise NonFiniteError(f"{what} must be finite, got {_clip(str(arr.tolist()), 200)}")
     return arr
 
 
 def as_finite_matrix(value: object, shape: tuple[int, int] | None, what: str) -> np.ndarray:
     """``value`` as a finite 2-D float array (of ``shape`` when given)."""
     try:
-        arr = np.asarray(value, dtype=float)
+        arr = as_real_array(value, what)
+    except InvalidParameterError:
+        raise
     except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{what} must be a 2-D array of numbers, got {value!r}") from exc
+        raise ShapeError(f"{what} must be a 2-D array of numbers, got {_describe(value)}") from exc
     if arr.ndim != 2 or (shape is not None and arr.shape != shape):
         want = f"shape {shape}" if shape is not None else "a 2-D array"
         raise ShapeError(f"{what} must have {want}, got shape {arr.shape}")
@@ -37,11 +137,9 @@ def as_finite_matrix(value: object, shape: tuple[int, int] | None, what: str) ->
 
 
 def positive(value: object, what: str, unit: str = "") -> float:
-    """``value`` as a finite float > 0, else :class:`InvalidParameterError`."""
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(f"{what} must be a positive number, got {value!r}") from exc
+    """``value`` as a finite float > 0, else :class:`InvalidParameterError` (``True``,
+    ``"1e5"`` and complex numbers are not numbers here, see :func:`real_number`)."""
+    x = real_number(value, what, "a positive number")
     if not math.isfinite(x) or x <= 0.0:
         u = f" [{unit}]" if unit else ""
         raise InvalidParameterError(f"{what} must be finite and > 0{u}, got {x!r}")
@@ -49,11 +147,8 @@ def positive(value: object, what: str, unit: str = "") -> float:
 
 
 def non_negative(value: object, what: str, unit: str = "") -> float:
-    """``value`` as a finite float >= 0, else :class:`InvalidParameterError`."""
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(f"{what} must be a number >= 0, got {value!r}") from exc
+    """``value`` as a finite float >= 0, else :class:`InvalidParameterError` (see :func:`real_number`)."""
+    x = real_number(value, what, "a number >= 0")
     if not math.isfinite(x) or x < 0.0:
         u = f" [{unit}]" if unit else ""
         raise InvalidParameterError(f"{what} must be finite and >= 0{u}, got {x!r}")

@@ -17,8 +17,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import InvalidParameterError
+from ..resources import check_memory
 from ..robot.model import Robot
-from ..validation import non_negative, positive
+from ..validation import MAX_LATENCY_TICKS, control_period, non_negative
 
 _NOISE_BLOCK = 4096  # ticks of sensor noise drawn at once
 
@@ -76,6 +77,9 @@ def effort_limits(robot: Robot) -> np.ndarray:
     return np.where(np.isfinite(eff) & (eff > 0), eff, np.inf)
 
 
+#: Largest plant trace of one run [bytes] (checked before it is allocated).
+MAX_TRACE_BYTES = 4 << 30
+
 PER_TICK_FIELDS = ("q", "qd", "u", "tip", "tip_rotation", "tau", "saturated", "error", "rot_error")
 """The :class:`PlantTrace` arrays with one row per tick."""
 
@@ -101,11 +105,19 @@ class Plant(ABC):
                 f"a plant needs a Robot (filtered_ik.load_robot(...)), got {type(robot).__name__}"
             )
         self.robot = robot
-        self.dt = positive(dt, "dt", "s")
+        self.dt = control_period(dt, "dt")
         self.noise = non_negative(noise, "sensor noise std", "rad")
-        if isinstance(latency, bool) or not isinstance(latency, (int, np.integer)) or latency < 0:
-            raise InvalidParameterError(f"latency must be a whole number of ticks >= 0, got {latency!r}")
+        if (
+            isinstance(latency, bool)
+            or not isinstance(latency, (int, np.integer))
+            or not 0 <= latency <= MAX_LATENCY_TICKS
+        ):
+            raise InvalidParameterError(
+                f"latency must be a whole number of ticks in [0, {MAX_LATENCY_TICKS}], got {latency!r:.40}"
+            )
         self.latency = int(latency)
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**32:
+            raise InvalidParameterError(f"seed must be a whole number in [0, 2³²), got {seed!r:.40}")
         self.seed = int(seed)
         n = robot.dof
         self._fifo = np.zeros((max(self.latency, 1), n))
@@ -145,8 +157,31 @@ class Plant(ABC):
         return effort_limits(self.robot)
 
     # -- the loop's interface ---------------------------------------------------------------
+    def trace_bytes(self, steps: int) -> int:
+        """Memory of the trace of a ``steps``-tick run [bytes] (what :meth:`reset` allocates)."""
+        n = self.robot.dof
+        per_tick = 8 * (3 * n + 3 + 9 + (n if self.has_dynamics else 0) + 2) + 1
+        return int(steps) * per_tick
+
+    def check_run(self, steps: int, extra_bytes: int = 0) -> None:
+        """Refuse a ``steps``-tick run before anything is allocated: a latency that the run
+        never outlasts (no command would reach the plant), or a trace over
+        :data:`MAX_TRACE_BYTES`, or the trace plus ``extra_bytes`` (the run's log and targets)
+        over the memory bound (:class:`~filtered_ik.errors.ResourceLimitError`)."""
+        if self.latency >= steps:
+            raise InvalidParameterError(
+                f"latency {self.latency} ticks ≥ the run's {steps} ticks: no command would reach the plant; "
+                "give a shorter latency or a longer run"
+            )
+        what = f"a plant run of {steps} ticks × {self.robot.dof} joints (trace, log and targets)"
+        advice = "use a shorter run or a larger dt"
+        check_memory(self.trace_bytes(steps), what, advice, limit=MAX_TRACE_BYTES)
+        check_memory(self.trace_bytes(steps) + int(extra_bytes), what, advice)
+
     def reset(self, q0: np.ndarray, steps: int) -> None:
-        """Rest at ``q0`` [rad or m]; allocate a trace of ``steps`` ticks; empty the FIFO; reseed."""
+        """Rest at ``q0`` [rad or m]; allocate a trace of ``steps`` ticks (checked first by
+        :meth:`check_run`); empty the FIFO; reseed."""
+        self.check_run(steps)
         n = self.robot.dof
         self._rng = np.random.default_rng(self.seed)
         self._noise_block = np.zeros((0, n))

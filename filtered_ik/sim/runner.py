@@ -111,6 +111,8 @@ def _run(
     every = _positive_int(log_every, "log_every")
     rows = _logged_rows(steps, every)
     _check_log_memory(rows, robot.dof, max_log_bytes)
+    if plant is not None:  # its trace too, before the log or the targets are allocated
+        plant.check_run(steps, rows * log_bytes_per_row(robot.dof) + steps * 8 * (3 + controller.m + 9))
     pose = controller.m == 6
     if pose and not trajectory.has_orientation:
         trajectory = WithOrientation(trajectory, robot.pose(q0a).rotation.copy())
