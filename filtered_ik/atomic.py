@@ -102,7 +102,9 @@ def _probe_folder(folder: Path, p: Path, what: str) -> None:
     try:
         fd, tmp = tempfile.mkstemp(prefix=".filtered-ik-probe.", suffix=_TMP_SUFFIX, dir=folder)
     except OSError as exc:
-        raise OutputError(f"cannot write {what} '{p}': folder '{folder}' refuses new files ({exc.strerror})") from None
+        raise OutputError(
+            f"cannot write {what} '{p}': folder '{folder}' refuses new files ({exc.strerror})"
+        ) from None
     os.close(fd)
     with contextlib.suppress(OSError):
         os.unlink(tmp)

@@ -9,6 +9,7 @@ folder, not an input) before anything runs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import re
@@ -159,6 +160,13 @@ def _output_file(text: str) -> Path:
     return Path(text)
 
 
+def _out_folder(text: str) -> Path:
+    """An output folder: refused at parse time when empty (``Path('')`` would mean '.')."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a folder, got ''")
+    return Path(text)
+
+
 def _dt(text: str) -> float:
     """``--dt``: :func:`filtered_ik.validation.control_period`, the rule the API applies too."""
     from .validation import MAX_DT, MIN_DT
@@ -271,7 +279,9 @@ def _add_plant_args(p: argparse.ArgumentParser) -> None:
         default="servo",
         help="mujoco actuators: servo (position + feed-forward) or velocity [servo]",
     )
-    g.add_argument("--bandwidth", type=_number(0.0, 1e6, "Hz"), default=10.0, help="mujoco servo bandwidth [Hz] [10]")
+    g.add_argument(
+        "--bandwidth", type=_number(0.0, 1e6, "Hz"), default=10.0, help="mujoco servo bandwidth [Hz] [10]"
+    )
     g.add_argument(
         "--substeps", type=_count(1, 10_000), default=1, help="mujoco physics steps per control period [1]"
     )
@@ -316,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--open", action="store_true", help="open the live viewer in a browser")
 
     paper = sub.add_parser("paper", help="reproduce the paper's Figs. 6–8 into a folder")
-    paper.add_argument("--out", type=Path, default=Path("results"), help="output folder [results]")
+    paper.add_argument("--out", type=_out_folder, default=Path("results"), help="output folder [results]")
     paper.add_argument("--dt", type=_DT, default=1e-3, help="control period [s], 1e-6…1 [0.001]")
     paper.add_argument("--no-html", action="store_true", help="skip the HTML replays")
     paper.add_argument(
@@ -359,7 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     suite = sub.add_parser("benchmark", help="the singularity benchmark: methods × scenarios sweep into a folder")
     suite.add_argument(
-        "--out", type=Path, required=True, help="output folder (table.md, table.csv/.parquet, plots/)"
+        "--out", type=_out_folder, required=True, help="output folder (table.md, table.csv/.parquet, plots/)"
     )
     suite.add_argument("--methods", type=_names, help="comma-separated controllers [all installed]")
     suite.add_argument("--scenarios", type=_names, help="comma-separated ARM:KIND ids [the default suite]")
@@ -809,7 +819,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:
         if not _is_worker_death(exc):
             raise
-        print(f"filtered-ik: error: a worker process died ({_cap(str(exc)) or type(exc).__name__})", file=sys.stderr)
+        print(
+            f"filtered-ik: error: a worker process died ({_cap(str(exc)) or type(exc).__name__})", file=sys.stderr
+        )
         return EXIT_RUN
 
 
@@ -826,10 +838,8 @@ def _tolerant_streams() -> None:
     for stream in (sys.stdout, sys.stderr):
         reconfigure = getattr(stream, "reconfigure", None)
         if reconfigure is not None:
-            try:
+            with contextlib.suppress(ValueError, OSError):  # a closed or detached stream
                 reconfigure(errors="backslashreplace")
-            except (ValueError, OSError):  # a closed or detached stream
-                pass
 
 
 def _check_environment() -> None:
@@ -840,7 +850,8 @@ def _check_environment() -> None:
             import matplotlib  # noqa: F401  (reads and validates MPLBACKEND)
         except ValueError:
             raise InvalidParameterError(
-                f"MPLBACKEND='{_cap(backend)[:40]}' is not a matplotlib backend; unset it or use e.g. MPLBACKEND=Agg"
+                f"MPLBACKEND='{_cap(backend)[:40]}' is not a matplotlib backend; "
+                "unset it or use e.g. MPLBACKEND=Agg"
             ) from None
         except ImportError:
             pass

@@ -10,7 +10,6 @@ import numpy as np
 
 from .errors import InvalidParameterError, NonFiniteError, ShapeError
 
-
 #: Shortest and longest control period accepted everywhere (API, CLI, plants) [s].
 MIN_DT, MAX_DT = 1e-6, 1.0
 #: Longest command latency a plant accepts [ticks] (its FIFO is latency × n floats: 48 MB at n = 6).
@@ -41,7 +40,9 @@ def parse_number(text: object, what: str) -> float:
             f"{what}: a number of {len(s)} characters ('{shorten_numbers(s[:20])}…'); at most {MAX_NUMBER_CHARS}"
         )
     if not _DECIMAL.fullmatch(s):
-        raise InvalidParameterError(f"{what}: '{shorten_numbers(_clip(s))}' is not a decimal number (e.g. 0.25, -1e-3)")
+        raise InvalidParameterError(
+            f"{what}: '{shorten_numbers(_clip(s))}' is not a decimal number (e.g. 0.25, -1e-3)"
+        )
     return float(s)
 
 

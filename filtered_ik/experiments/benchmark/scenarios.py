@@ -369,6 +369,16 @@ def parse_id(scenario_id: str) -> tuple[str, str]:
     return arm, kind
 
 
+def check(scenario_id: str, params: tuple[tuple[str, float], ...] = ()) -> None:
+    """Refuse a scenario that :func:`build` would refuse (unknown arm or kind, a kind the arm
+    has no such singularity for, bad parameters), cheaply: the arm is loaded and the target
+    path built, but the reachability oracle is not run. A sweep checks every scenario with this
+    before its first run, so a typo in the last one does not cost the others' results."""
+    arm, kind = parse_id(scenario_id)
+    robot = load_robot(arm)
+    KINDS[kind](robot, dict(params))
+
+
 @lru_cache(maxsize=32)
 def build(scenario_id: str, task: str | None = None, params: tuple[tuple[str, float], ...] = ()) -> Scenario:
     """Build scenario ``ARM:KIND`` (cached per process). ``task`` overrides the kind's task

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from ...errors import InvalidParameterError
+from ...errors import InvalidParameterError, OutputError
 from . import report
-from .sweep import default_specs, run_sweep, write_results, write_text
+from .sweep import default_specs, parse_scheduler, run_sweep, write_results, write_text
 
 
 def run_benchmark(
@@ -31,18 +34,78 @@ def run_benchmark(
         jobs: Local worker processes; ``scheduler``: Dask scheduler address instead.
         with_map: Also run the Γ × dt map.
     """
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InvalidParameterError(f"--out '{out}' exists and is not a folder; give a folder to write into")
+    out = check_out_folder(out)
     kwargs = {} if variants is None else {"variants": tuple(variants)}
-    specs = default_specs(methods, scenario_ids, with_map=with_map, **kwargs)
+    specs = default_specs(methods, scenario_ids, with_map=with_map, **kwargs)  # every name checked
     if not specs:
         raise InvalidParameterError("the chosen methods and scenarios give no runs")
+    if isinstance(scheduler, str):
+        parse_scheduler(scheduler)
     start = time.perf_counter()
     results = run_sweep(specs, jobs=jobs, scheduler=scheduler, progress=progress)
     elapsed = time.perf_counter() - start
-    paths = write_results(results, out, elapsed)
-    return paths | write_report(out)
+    out.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".benchmark-", dir=out))
+    try:  # the whole set is written beside the old one, then moved into place
+        write_results(results, staging, elapsed)
+        write_report(staging)
+        return publish(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def check_out_folder(out: str | Path) -> Path:
+    """``out`` as a folder a benchmark can write into, checked before the sweep runs:
+    refused (:class:`~filtered_ik.errors.OutputError`) when it is a file, a dangling link,
+    under a file, or on a folder that refuses new files."""
+    text = str(out)
+    if not text.strip():
+        raise OutputError("--out is empty; give a folder to write into")
+    p = Path(out).expanduser()
+    if p.is_symlink() and not p.exists():
+        raise OutputError(
+            f"--out '{p}' is a dangling symbolic link (to '{os.readlink(p)}'); remove it or give a folder"
+        )
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"--out '{p}' exists and is not a folder; give a folder to write into")
+    existing = p
+    while not existing.exists():
+        if existing.is_symlink():
+            raise OutputError(f"--out '{p}': '{existing}' is a dangling symbolic link")
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OutputError(f"--out '{p}': '{existing}' is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".filtered-ik-probe.", dir=existing)
+    except OSError as exc:
+        raise OutputError(
+            f"cannot write into --out '{p}': '{existing}' refuses new files ({exc.strerror})"
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
+    return p
+
+
+def publish(staging: Path, out: Path) -> dict[str, Path]:
+    """Move every file of ``staging`` to the same place under ``out`` (renames on one file
+    system: they need no space, so a full disk fails while staging, leaving the old set)."""
+    moved: dict[str, Path] = {}
+    files = sorted(f for f in staging.rglob("*") if f.is_file())
+    for f in files:
+        rel = f.relative_to(staging)
+        dest = out / rel
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(f, dest)  # a link planted at dest is replaced, not followed
+        moved[rel.as_posix()] = dest
+    names = {
+        "table.csv": "csv",
+        "table.parquet": "parquet",
+        "series.json": "series",
+        "run.json": "run",
+        "table.md": "table",
+    }
+    paths = {names.get(k, f"plot{i}"): v for i, (k, v) in enumerate(moved.items())}
+    return paths
 
 
 def write_report(out: str | Path) -> dict[str, Path]:

@@ -2,8 +2,8 @@
 
 Each run is a pure function of its :class:`RunSpec` (the noise RNG is seeded from the
 scenario, variant and dt only, so every method sees the same noise sequence), which is what
-makes the local pool (joblib) and a Dask cluster give identical tables (timing columns
-aside). Dask was chosen over Ray because it is pure Python and pip-installable with no
+makes the local pool (spawned worker processes tied to the parent) and a Dask cluster give
+identical tables (timing columns aside). Dask was chosen over Ray because it is pure Python and pip-installable with no
 daemon or object store, its ``distributed`` scheduler runs the same ``Client.map`` code on a
 laptop (``LocalCluster``), over SSH, or on HPC batch systems (``dask-jobqueue``) and
 Kubernetes, and workers are ordinary Python processes that import this package.
@@ -28,6 +28,7 @@ import numpy as np
 from ...controllers.base import Controller
 from ...controllers.registry import REGISTRY
 from ...errors import InvalidParameterError
+from ...validation import unknown_name_message
 from . import metrics, scenarios
 from .loop import run_loop
 
@@ -49,7 +50,7 @@ OPTIONAL_METHODS = {"pink": "pink", "jparse": "jparse_robotics"}
 MAP_GAMMAS = (1.5e3, 1.5e4, 1.5e5, 1.5e6)
 MAP_DTS = (1e-3, 2e-3, 5e-3, 1e-2)
 MAP_SCENARIOS = ("zebra_zero:paper-2", "ur5:wrist-pass", "panda:stretch")
-#: How long to wait for a Dask scheduler to answer.
+#: How long ``distributed.Client`` waits for a Dask scheduler to answer (after :func:`probe_scheduler`).
 CONNECT_TIMEOUT = "10s"
 #: Points kept of each recorded time series (for the plots).
 SERIES_POINTS = 500
@@ -125,12 +126,23 @@ def default_specs(
     scenario_ids = list(scenarios.DEFAULT_SCENARIOS if scenario_ids is None else scenario_ids)
     for m in methods:
         if m not in REGISTRY:
-            raise InvalidParameterError(f"unknown method '{m}'. Valid: {', '.join(REGISTRY)}")
-    for s in scenario_ids:
-        scenarios.parse_id(s)
+            raise InvalidParameterError(unknown_name_message("method", m, list(REGISTRY)))
+        if m in OPTIONAL_METHODS and m not in available_methods():
+            raise InvalidParameterError(
+                f"method '{m}' needs the package {OPTIONAL_METHODS[m]}: pip install it, or leave '{m}' out"
+            )
+    for s in dict.fromkeys(scenario_ids):
+        scenarios.check(s)  # every arm and kind, before the first run
     for v in variants:
         if v not in VARIANTS:
-            raise InvalidParameterError(f"unknown variant '{v}'. Valid: {', '.join(VARIANTS)}")
+            raise InvalidParameterError(unknown_name_message("variant", v, list(VARIANTS)))
+        if v in PHYSICS_VARIANTS:
+            import importlib.util
+
+            if importlib.util.find_spec("mujoco") is None:
+                raise InvalidParameterError(
+                    f"variant '{v}' needs MuJoCo: pip install 'filtered-ik[mujoco]', or leave '{v}' out"
+                )
     specs = [RunSpec(m, s, v, record=(v == "clean")) for s in scenario_ids for v in variants for m in methods]
     if with_map:
         for s in (s for s in MAP_SCENARIOS if s in scenario_ids):
@@ -228,16 +240,79 @@ def run_sweep(
     if scheduler is not None:
         for k, (i, res) in enumerate(_dask_map(specs, scheduler), 1):
             done(i, res, k)
-    elif jobs == 1:
+        return [r for r in results if r is not None]
+    cores = os.cpu_count() or 1
+    if jobs > cores:
+        say(f"--jobs {jobs} capped to the {cores} CPU cores of this machine (more workers only add memory)")
+        jobs = cores
+    if jobs == 1 or total <= 1:
         for k, (i, spec) in enumerate(enumerate(specs), 1):
             done(i, run_one(spec), k)
     else:
-        from joblib import Parallel, delayed
-
-        runner = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
-        for k, (i, res) in enumerate(runner(delayed(_indexed)(i, s) for i, s in enumerate(specs)), 1):
+        for k, (i, res) in enumerate(pool_map(specs, min(jobs, total)), 1):
             done(i, res, k)
     return [r for r in results if r is not None]
+
+
+def pool_map(
+    specs: Sequence[Any], jobs: int, fn: Callable[[int, Any], tuple[int, Any]] | None = None
+) -> Iterable[tuple[int, Any]]:
+    """Run ``specs`` on ``jobs`` fresh worker processes (spawned, so no state or lock is
+    inherited), each tied to this process (:func:`_tie_to_parent`): when the parent dies,
+    even by ``kill -9``, its workers die with it. A worker that dies raises
+    ``concurrent.futures.process.BrokenProcessPool``. ``fn(i, spec)`` (default: run the spec)
+    must be importable by the workers."""
+    import multiprocessing
+    from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+
+    ctx = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(
+        max_workers=jobs, mp_context=ctx, initializer=_tie_to_parent, initargs=(os.getpid(),)
+    )
+    ok = False
+    try:
+        work = _indexed if fn is None else fn
+        pending = {pool.submit(work, i, s) for i, s in enumerate(specs)}
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_EXCEPTION)
+            for fut in finished:
+                yield fut.result()
+        ok = True
+    finally:
+        pool.shutdown(wait=ok, cancel_futures=True)
+
+
+#: How often a pool worker checks that its parent is still alive [s] (where PR_SET_PDEATHSIG is not available).
+PARENT_POLL_S = 1.0
+
+
+def _tie_to_parent(parent_pid: int) -> None:
+    """Pool-worker initializer: die with the parent. On Linux the kernel sends SIGKILL when
+    the parent exits (``prctl(PR_SET_PDEATHSIG)``); elsewhere, and as a second line, a daemon
+    thread exits the worker once its parent pid changes (the parent died, the worker was
+    re-parented)."""
+    import signal
+    import threading
+
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            pr_set_pdeathsig = 1
+            libc.prctl(pr_set_pdeathsig, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:  # the parent died before we got here
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="filtered-ik-parent-watch", daemon=True).start()
 
 
 def _indexed(i: int, spec: RunSpec) -> tuple[int, RunResult]:
@@ -254,11 +329,23 @@ def _dask_map(specs: Sequence[RunSpec], scheduler: Any) -> Iterable[tuple[int, R
     if isinstance(scheduler, Client):
         client, own = scheduler, False
     else:
+        if isinstance(scheduler, str):
+            probe_scheduler(scheduler)
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT)  # an address, or a cluster object
-        except (OSError, TimeoutError) as exc:
-            raise InvalidParameterError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+        except (OSError, TimeoutError, ValueError, MemoryError) as exc:
+            raise InvalidParameterError(
+                f"cannot reach the Dask scheduler at {scheduler!r}: {type(exc).__name__}: {str(exc)[:200]}"
+            ) from None
         own = True
+        try:
+            client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
+        except (OSError, TimeoutError) as exc:
+            client.close()
+            raise InvalidParameterError(
+                f"the Dask scheduler at {scheduler!r} has no workers after {WORKER_TIMEOUT_S:g} s ({exc}); "
+                "start some with `dask worker ADDRESS`"
+            ) from None
     try:
         futures = client.map(_indexed, range(len(specs)), specs, pure=False)
         for fut in as_completed(futures):
@@ -266,6 +353,78 @@ def _dask_map(specs: Sequence[RunSpec], scheduler: Any) -> Iterable[tuple[int, R
     finally:
         if own:
             client.close()
+
+
+#: Time to open the TCP connection to a scheduler, and then for its first bytes (its handshake,
+#: which a Dask scheduler sends on accept) [s]; a port that accepts and never speaks is refused.
+PROBE_CONNECT_S, PROBE_FIRST_BYTES_S = 5.0, 10.0
+#: Time for a scheduler to have at least one worker [s].
+WORKER_TIMEOUT_S = 60.0
+#: Largest first message accepted from a scheduler [bytes] (a handshake is well under 1 kB): a
+#: peer claiming more is not a Dask scheduler, and its claim is not allocated.
+MAX_HANDSHAKE_BYTES = 1 << 20
+
+
+def parse_scheduler(address: str) -> tuple[str, int] | None:
+    """(host, port) of ``tcp://host:port`` or ``host:port``; None for other schemes (tls://,
+    inproc://...: passed to Dask as they are). An empty or malformed address is refused."""
+    text = address.strip()
+    if not text:
+        raise InvalidParameterError("--scheduler is empty; give an address such as tcp://127.0.0.1:8786")
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    if scheme != "tcp":
+        return None
+    host, colon, port_text = rest.rpartition(":")
+    host = host.strip("[]")
+    if not colon or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise InvalidParameterError(
+            f"--scheduler '{address[:80]}' must be tcp://HOST:PORT with a port in 1…65535, e.g. tcp://127.0.0.1:8786"
+        )
+    return host, int(port_text)
+
+
+def probe_scheduler(address: str) -> None:
+    """Check, within :data:`PROBE_CONNECT_S` + :data:`PROBE_FIRST_BYTES_S` seconds, that
+    ``address`` accepts a connection and then speaks like a Dask scheduler (its first
+    message's length header is plausible) — before ``distributed`` is handed the address
+    (it waits forever on a silent peer and allocates whatever length a garbage peer claims)."""
+    import socket
+    import struct
+
+    target = parse_scheduler(address)
+    if target is None:
+        return
+    host, port = target
+    try:
+        sock = socket.create_connection((host, port), timeout=PROBE_CONNECT_S)
+    except OSError as exc:
+        raise InvalidParameterError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
+    with sock:
+        sock.settimeout(PROBE_FIRST_BYTES_S)
+        head = b""
+        try:
+            while len(head) < 8:
+                chunk = sock.recv(8 - len(head))
+                if not chunk:
+                    raise InvalidParameterError(
+                        f"the server at {address!r} closed the connection without a word: not a Dask scheduler"
+                    )
+                head += chunk
+        except TimeoutError:
+            raise InvalidParameterError(
+                f"the server at {address!r} accepted the connection but sent nothing in "
+                f"{PROBE_FIRST_BYTES_S:g} s: not a Dask scheduler (is the address right?)"
+            ) from None
+        except OSError as exc:
+            raise InvalidParameterError(f"cannot talk to the Dask scheduler at {address!r}: {exc}") from None
+    (size,) = struct.unpack("<Q", head)
+    if not 0 < size <= MAX_HANDSHAKE_BYTES:
+        raise InvalidParameterError(
+            f"the server at {address!r} does not speak the Dask protocol (its first message claims "
+            f"{size} bytes); check the address"
+        )
 
 
 def _stderr(line: str) -> None:
