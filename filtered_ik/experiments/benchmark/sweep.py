@@ -4,8 +4,8 @@ Each run is a pure function of its :class:`RunSpec` (the noise RNG is seeded fro
 scenario, variant and dt only, so every method sees the same noise sequence), which is what
 makes the local pool (spawned worker processes tied to the parent) and a Dask cluster give
 identical tables (timing columns aside). Dask was chosen over Ray because it is pure Python
-and pip-installable with no daemon or object store, its ``distributed`` scheduler runs the same ``Client.map`` code on a
-laptop (``LocalCluster``), over SSH, or on HPC batch systems (``dask-jobqueue``) and
+and pip-installable with no daemon or object store, its ``distributed`` scheduler runs the
+same ``Client.map`` code on a laptop (``LocalCluster``), over SSH, or on HPC batch systems (``dask-jobqueue``) and
 Kubernetes, and workers are ordinary Python processes that import this package.
 """
 
