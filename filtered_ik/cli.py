@@ -489,6 +489,7 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> list[Any]:
     from .trajectories.scenarios import resolve_trajectory
 
     robot = _robot(args)
+    _check_outputs_against_robot(args, robot)
     parsed = [parse_run_spec(s) for s in specs]
     controllers = [_controller(n, robot, args, o) for n, o in parsed]
     labels = [run_label(n, o) for n, o in parsed]
@@ -616,7 +617,21 @@ def _check_outputs(args: argparse.Namespace, inputs: Sequence[tuple[str, Any]] =
     if getattr(args, "view", False) or (args.command == "view" and not args.html):
         from .viz.server import check_host
 
-        check_host(args.host)  # before any run: a bad address must not cost the run
+        args.host = check_host(args.host)  # before any run: a bad address must not cost the run
+
+
+def _check_outputs_against_robot(args: argparse.Namespace, robot: Any) -> None:
+    """Once the robot is loaded (before the run): no output is its URDF or one of the URDF's
+    mesh files, and a replay's meshes are within the size limits."""
+    from .atomic import check_distinct
+    from .viz.geometry import check_mesh_sizes, urdf_mesh_files
+
+    outputs = [(f"--{name}", getattr(args, name)) for name in _OUTPUT_OPTIONS if getattr(args, name, None)]
+    urdf = Path(robot.urdf_path)
+    meshes = urdf_mesh_files(urdf, robot.package_dirs)
+    check_distinct(outputs, [("URDF", urdf), *((f"mesh of {urdf.name}", m) for m in meshes)])
+    if getattr(args, "html", None) or getattr(args, "view", False):
+        check_mesh_sizes(urdf, robot.package_dirs)
 
 
 def _run_inputs(args: argparse.Namespace) -> list[tuple[str, Any]]:

@@ -128,6 +128,71 @@ def check_urdf_meshes(urdf_path: Path, package_dirs: Sequence[str], roots: Seque
             check_mesh_path(str(path if path.is_absolute() else base / path), roots)
 
 
+#: Largest mesh file drawn [bytes] and largest total per robot: a 100 MB mesh took 233 s and
+#: 1.6 GB to load and would not fit in a replay anyway (the bundled arms' largest is 2.4 MB).
+MAX_MESH_FILE_BYTES = 32 * 2**20
+MAX_MESH_TOTAL_BYTES = 64 * 2**20
+
+
+def urdf_mesh_files(urdf_path: Path, package_dirs: Sequence[str]) -> list[Path]:
+    """The mesh files the URDF's ``<mesh filename=...>`` elements name, resolved as Pinocchio
+    resolves them (see :func:`check_urdf_meshes`), from the XML only (nothing else is read);
+    files that do not exist are left out."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        tree = ET.parse(urdf_path)
+    except (ET.ParseError, OSError):
+        return []
+    base = urdf_path.resolve().parent
+    out: list[Path] = []
+    for mesh in tree.iter("mesh"):
+        name = mesh.get("filename", "")
+        if name.startswith("package://"):
+            package, _, rest = name[len("package://") :].partition("/")
+            candidates = [Path(d) / package / rest for d in package_dirs] or [base / package / rest]
+        else:
+            path = Path(name[len("file://") :] if name.startswith("file://") else name)
+            candidates = [path if path.is_absolute() else base / path]
+        out += [c for c in candidates if c.is_file()][:1]
+    return list(dict.fromkeys(out))
+
+
+def check_mesh_sizes(urdf_path: Path, package_dirs: Sequence[str]) -> None:
+    """Refuse (:class:`GeometryError`) a mesh file over :data:`MAX_MESH_FILE_BYTES`, or meshes
+    over :data:`MAX_MESH_TOTAL_BYTES` in all, from their sizes on disk, before any is loaded."""
+    total = 0
+    for f in urdf_mesh_files(urdf_path, package_dirs):
+        size = f.stat().st_size
+        if size > MAX_MESH_FILE_BYTES:
+            raise GeometryError(
+                f"mesh file '{f}' of '{urdf_path.name}' is {size / 1e6:.0f} MB, over the "
+                f"{MAX_MESH_FILE_BYTES / 1e6:.0f} MB limit for drawing; decimate it or draw the collision shapes"
+            )
+        total += size
+    if total > MAX_MESH_TOTAL_BYTES:
+        raise GeometryError(
+            f"the meshes of '{urdf_path.name}' are {total / 1e6:.0f} MB in all, over the "
+            f"{MAX_MESH_TOTAL_BYTES / 1e6:.0f} MB limit for drawing; decimate them"
+        )
+
+
+def native_error_text(exc: BaseException) -> str:
+    """The useful part of a C++ (Pinocchio, coal/assimp, urdfdom) exception message, on one
+    line: the ``message:`` section without ``From file: …/assimp.cpp``, ``in function`` and
+    ``at line`` noise (or the first line when there is no such section)."""
+    text = str(exc).strip()
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    noise = ("from file:", "in function:", "at line:", "hint:")
+    if any(ln.lower().startswith("message:") for ln in lines):
+        start = next(i for i, ln in enumerate(lines) if ln.lower().startswith("message:"))
+        kept = [lines[start][len("message:") :].strip(), *lines[start + 1 :]]
+        kept = [ln for ln in kept if ln and not ln.lower().startswith(noise)]
+        return " ".join(kept) or type(exc).__name__
+    kept = [ln for ln in lines if not ln.lower().startswith(noise)]
+    return kept[0] if kept else type(exc).__name__
+
+
 def mesh_bytes(geom_model: Any) -> int:
     """Total size [bytes] of the mesh files a geometry model names."""
     total = 0
@@ -193,11 +258,14 @@ def drawn_geometry(robot: Any, geometry: str = "auto") -> DrawnGeometry:
     choice(geometry, GEOMETRIES, "geometry")
     roots = allowed_mesh_roots(Path(robot.urdf_path), robot.package_dirs)
     check_urdf_meshes(Path(robot.urdf_path), robot.package_dirs, roots)  # before Pinocchio reads any
+    check_mesh_sizes(Path(robot.urdf_path), robot.package_dirs)
     try:
         full, collision, visual = pin.buildModelsFromUrdf(str(robot.urdf_path), list(robot.package_dirs))
     except (ValueError, RuntimeError, OSError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise GeometryError(f"cannot load the geometry of '{robot.urdf_path}': {first}") from exc
+        raise GeometryError(
+            f"cannot load the geometry of '{robot.urdf_path}': {native_error_text(exc)} "
+            "(fix or replace that mesh file, or remove its <visual>/<collision>)"
+        ) from exc
     if robot.full_model_lock_ids:
         model, (visual, collision) = pin.buildReducedModel(
             full, [visual, collision], list(robot.full_model_lock_ids), robot.full_model_reference

@@ -43,6 +43,15 @@ def check_host(host: str) -> str:
             f"--host '{host}' is not an IP address; give one of this machine's addresses, "
             "e.g. 127.0.0.1, ::1 or 0.0.0.0"
         ) from None
+    if isinstance(addr, ipaddress.IPv6Address) and addr.ipv4_mapped is not None:
+        addr = addr.ipv4_mapped  # ::ffff:127.0.0.1 is 127.0.0.1 (the web server listens on IPv4)
+    if addr.is_multicast or (
+        isinstance(addr, ipaddress.IPv4Address) and addr == ipaddress.IPv4Address("255.255.255.255")
+    ):
+        raise InvalidParameterError(
+            f"--host {addr} is a multicast or broadcast address, which a server cannot listen on; "
+            "use 127.0.0.1 (this machine only), 0.0.0.0 (every interface) or one of its addresses"
+        )
     family = socket.AF_INET6 if addr.version == 6 else socket.AF_INET
     with socket.socket(family, socket.SOCK_STREAM) as s:
         try:
