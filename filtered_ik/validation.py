@@ -41,7 +41,7 @@ def parse_number(text: object, what: str) -> float:
         )
     if not _DECIMAL.fullmatch(s):
         raise InvalidParameterError(
-            f"{what}: '{shorten_numbers(_clip(s))}' is not a decimal number (e.g. 0.25, -1e-3)"
+            f"{what}: '{shorten_numbers(_clip(s))}' is not a number (write decimals such as 0.25 or -1e-3)"
         )
     return float(s)
 

@@ -23,8 +23,13 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import FilteredIKError, TrajectoryError
-from ..validation import as_rotations
+from ..validation import as_rotations, parse_number, real_number, shorten_numbers
 from .base import ArrayLike, Trajectory, as_times, min_jerk
+
+
+def _clip(text: str, limit: int = 80) -> str:
+    text = shorten_numbers(text)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,7 +145,17 @@ def load_waypoints(path: str | Path) -> Waypoints:
     if not p.is_file():
         raise TrajectoryError(f"waypoint file not found: '{p}'")
     try:
-        text = p.read_text(encoding="utf-8")
+        size = p.stat().st_size
+        if size > MAX_WAYPOINT_BYTES:
+            raise TrajectoryError(
+                f"waypoint file '{p}' is {size / 1e6:.0f} MB, over the {MAX_WAYPOINT_BYTES // 2**20} MiB limit "
+                "(a waypoint is ~50 bytes: that is over 300 000 waypoints); thin it out"
+            )
+        with open(p, "rb") as fh:
+            raw = fh.read(MAX_WAYPOINT_BYTES + 1)  # a file that grew since stat() is still bounded
+        if len(raw) > MAX_WAYPOINT_BYTES:
+            raise TrajectoryError(f"waypoint file '{p}' is over the {MAX_WAYPOINT_BYTES // 2**20} MiB limit")
+        text = raw.decode("utf-8-sig")  # a UTF-8 byte-order mark (Excel's CSV) is not part of the header
     except (OSError, UnicodeDecodeError) as exc:
         raise TrajectoryError(f"cannot read waypoint file '{p}': {exc}") from exc
     if not text.strip():
@@ -162,12 +177,34 @@ def load_waypoints(path: str | Path) -> Waypoints:
 
 Row = tuple[float, list[float], list[float] | None]
 
+#: Largest waypoint file read [bytes], checked before reading.
+MAX_WAYPOINT_BYTES = 16 * 2**20
+
+
+def _json_number(text: str) -> float:
+    """A JSON number literal as float, refusing what cannot be one (a 400-digit integer)."""
+    try:
+        return parse_number(text, "number")
+    except FilteredIKError as exc:
+        raise ValueError(str(exc)) from None
+
+
+def _json_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number JSON allows (waypoints must be finite)")
+
+
+def _real(value: object, what: str) -> float:
+    try:
+        return real_number(value, what)
+    except FilteredIKError as exc:
+        raise ValueError(str(exc)) from None
+
 
 def _json_rows(text: str, p: Path) -> list[Row]:
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise TrajectoryError(f"malformed JSON in '{p}': {exc}") from exc
+        data = json.loads(text, parse_int=_json_number, parse_float=_json_number, parse_constant=_json_constant)
+    except ValueError as exc:  # JSONDecodeError too
+        raise TrajectoryError(f"malformed JSON in '{p}': {shorten_numbers(str(exc))[:300]}") from None
     except RecursionError:
         raise TrajectoryError(
             f'\'{p}\': JSON nested too deeply; waypoints are a flat list of {{"t", "p", "quat"}} objects'
@@ -178,14 +215,14 @@ def _json_rows(text: str, p: Path) -> list[Row]:
     rows: list[Row] = []
     for k, it in enumerate(items):
         try:
-            t = float(it["t"])
-            pos = [float(x) for x in it["p"]]
-            quat = [float(x) for x in it["quat"]] if "quat" in it else None
+            t = _real(it["t"], "t")
+            pos = [_real(x, "p") for x in it["p"]]
+            quat = [_real(x, "quat") for x in it["quat"]] if "quat" in it else None
         except (KeyError, TypeError, ValueError) as exc:
             raise TrajectoryError(
                 f'\'{p}\' waypoint {k}: needs "t" (s) and "p" ([x, y, z] m), optional '
-                f'"quat" ([x, y, z, w]); {exc!r}'
-            ) from exc
+                f'"quat" ([x, y, z, w]), all numbers; {shorten_numbers(str(exc))[:200] or type(exc).__name__}'
+            ) from None
         if len(pos) != 3 or (quat is not None and len(quat) != 4):
             raise TrajectoryError(f"'{p}' waypoint {k}: p needs 3 numbers, quat 4")
         rows.append((t, pos, quat))
@@ -193,24 +230,32 @@ def _json_rows(text: str, p: Path) -> list[Row]:
 
 
 def _csv_rows(text: str, p: Path) -> list[Row]:
+    try:
+        return _csv_records(text, p)
+    except csv.Error as exc:  # e.g. a field over csv.field_size_limit() (128 KiB)
+        raise TrajectoryError(f"'{p}': not a waypoint CSV ({exc})") from None
+
+
+def _csv_records(text: str, p: Path) -> list[Row]:
     reader = csv.reader(line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#"))
     header = [h.strip() for h in next(reader, [])]
     need = ["t", "x", "y", "z"]
     if header[:4] != need:
         raise TrajectoryError(
-            f"'{p}': the header must start with t,x,y,z (optionally qx,qy,qz,qw), got {','.join(header)}"
+            f"'{p}': the header must start with t,x,y,z (optionally qx,qy,qz,qw), got {_clip(','.join(header))}"
         )
     if header[4:] not in ([], ["qx", "qy", "qz", "qw"]):
         raise TrajectoryError(
-            f"'{p}': the header must be t,x,y,z or t,x,y,z,qx,qy,qz,qw (a full quaternion), got {','.join(header)}"
+            f"'{p}': the header must be t,x,y,z or t,x,y,z,qx,qy,qz,qw (a full quaternion), "
+            f"got {_clip(','.join(header))}"
         )
     has_q = len(header) == 8
     rows: list[Row] = []
     for k, rec in enumerate(reader, start=2):
         try:
-            vals = [float(x) for x in rec]
-        except ValueError as exc:
-            raise TrajectoryError(f"'{p}' line {k}: not a number ({exc})") from exc
+            vals = [parse_number(x, "value") for x in rec]
+        except FilteredIKError as exc:
+            raise TrajectoryError(f"'{p}' line {k}: {exc}") from None
         if len(vals) != len(header):
             raise TrajectoryError(f"'{p}' line {k}: {len(vals)} values, header has {len(header)}")
         rows.append((vals[0], vals[1:4], vals[4:8] if has_q else None))
