@@ -133,8 +133,11 @@ def save_npz(log: SimulationLog, path: str | Path) -> Path:
 
 
 #: Largest total (uncompressed) size of a log's arrays that :func:`load_npz` reads [bytes]:
-#: checked from the .npy headers before anything is decompressed.
-MAX_LOG_BYTES = 2 * 1024**3
+#: checked from the zip directory and the .npy headers before anything is decompressed. Set so
+#: that what a log costs *in use* stays under 1 GB: ``filtered-ik view --html`` of a log at this
+#: cap peaks at ~0.6 GB resident and ~10 s (measured on a 3-DoF log), loading
+#: alone at ~1.05× (a 2 GiB cap let a 1.7 MB archive cost 2.75 GB and 264 s).
+MAX_LOG_BYTES = 256 * 2**20
 
 
 def _not_a_log(p: Path, why: str) -> OutputError:
@@ -179,8 +182,8 @@ def _member_headers(p: Path, max_bytes: int) -> dict[str, tuple[tuple[int, ...],
         declared = sum(i.file_size for i in infos)
         if declared > max_bytes:
             raise LogSizeError(
-                f"'{p}' would unpack to {declared / 1e6:.0f} MB (limit {max_bytes / 1e6:.0f} MB); "
-                "not loading it. Record shorter runs or decimate the log (--log-every)"
+                f"'{p}' would unpack to {declared / 1e6:.0f} MB (limit {max_bytes / 1e6:.0f} MB, which keeps "
+                "a replay under 1 GB); not loading it. Record shorter runs or decimate the log (--log-every)"
             )
         for info in infos:
             if not info.filename.endswith(".npy"):

@@ -103,6 +103,7 @@ _JS = r"""
   function clamp(x) { return Math.max(0, Math.min(duration, x)); }
   function frame() { return Math.max(0, Math.min(D.frames - 1, Math.round(s * D.fps))); }
   function fmt(x) {
+    if (x === null || x === undefined) return '–';  // not finite in the log: shown as missing, not 0
     if (x === 0) return '0';
     return Math.abs(x) < 1e-3 || Math.abs(x) >= 1e4 ? x.toExponential(2) : x.toPrecision(3);
   }

@@ -65,11 +65,24 @@ def robot_for(log: SimulationLog) -> Any:
     name = str(log.meta.get("robot", ""))
     tip = log.meta.get("tip")
     if name in BUNDLED_ARMS:
-        return load_robot(name, tip=tip)
-    urdf = log.meta.get("urdf")
-    if not urdf:
-        raise ViewerError(f"the log does not say which robot it is (robot = {name!r})")
-    return load_robot(str(urdf), tip=tip)
+        robot = load_robot(name, tip=tip)
+    else:
+        urdf = log.meta.get("urdf")
+        if not urdf:
+            raise ViewerError(f"the log does not say which robot it is (robot = {name!r})")
+        robot = load_robot(str(urdf), tip=tip)
+    n = log.q.shape[1] if log.q.ndim == 2 else -1
+    if n != robot.dof:
+        raise ViewerError(
+            f"the log's q has {n} columns but its robot '{robot.name}' (tip '{robot.tip}') has {robot.dof} "
+            "joints: the log was recorded with another URDF or tip"
+        )
+    for key in ("p", "p_des"):
+        values = getattr(log, key)
+        if not np.isfinite(values).all():
+            row = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
+            raise ViewerError(f"the log's {key} holds NaN or inf (first at row {row}): it cannot be drawn")
+    return robot
 
 
 def frame_indices(log: SimulationLog, fps: float, speed: float) -> np.ndarray:
@@ -241,8 +254,10 @@ def _running_peak(dq: np.ndarray) -> np.ndarray:
     return np.maximum.accumulate(np.abs(dq).max(axis=1)) if dq.size else np.zeros(len(dq))
 
 
-def _round(a: np.ndarray, digits: int = 4) -> list[float]:
-    return [float(f"{x:.{digits}g}") if np.isfinite(x) else 0.0 for x in np.asarray(a, float)]
+def _round(a: np.ndarray, digits: int = 4) -> list[float | None]:
+    """Values rounded to ``digits`` significant digits; NaN/inf become None (JSON null, shown
+    as missing '–' by the overlay: a NaN error is not an error of 0)."""
+    return [float(f"{x:.{digits}g}") if np.isfinite(x) else None for x in np.asarray(a, float)]
 
 
 def build_scene(
