@@ -124,7 +124,7 @@ def test_view_shows_nan_error_as_missing_not_zero(short_log):
     log.error = log.error.copy()
     log.error[:] = np.nan
     overlay = build_scene([log]).overlay
-    errors = [r["e"] for r in overlay["runs"]][0]
+    errors = overlay["runs"][0]["e"]
     assert errors and all(e is None for e in errors)
 
 
@@ -158,15 +158,15 @@ def test_npz_budget_is_the_real_cost(tmp_path):
     import zipfile
 
     rows = sim_io.MAX_LOG_BYTES // 48 + 1
-    with zipfile.ZipFile(tmp_path / "big.npz", "w", zipfile.ZIP_DEFLATED) as zf:
-        with zf.open("q.npy", "w", force_zip64=True) as fh:
-            header = {"descr": "<f8", "fortran_order": False, "shape": (rows, 6)}
-            np.lib.format.write_array_header_2_0(fh, header)
-            chunk = bytes(1 << 20)
-            left = rows * 48
-            while left > 0:
-                fh.write(chunk[: min(left, len(chunk))])
-                left -= len(chunk)
+    zf = zipfile.ZipFile(tmp_path / "big.npz", "w", zipfile.ZIP_DEFLATED)
+    with zf, zf.open("q.npy", "w", force_zip64=True) as fh:
+        header = {"descr": "<f8", "fortran_order": False, "shape": (rows, 6)}
+        np.lib.format.write_array_header_2_0(fh, header)
+        chunk = bytes(1 << 20)
+        left = rows * 48
+        while left > 0:
+            fh.write(chunk[: min(left, len(chunk))])
+            left -= len(chunk)
     with pytest.raises(LogSizeError, match="under 1 GB"):
         sim_io.check_npz(tmp_path / "big.npz")
     assert sim_io.MAX_LOG_BYTES <= 2**28
@@ -237,8 +237,8 @@ def test_every_command_prints_with_an_ascii_stdout(tmp_path):
 
 def test_bad_mplbackend_is_one_line(tmp_path):
     env = dict(os.environ, MPLBACKEND="nosuch", PYTHONPATH=str(Path(__file__).parents[1]))
-    r = subprocess.run([sys.executable, "-m", "filtered_ik", "run", "--duration", "0.01", "--plot",
-                        str(tmp_path / "x.png")], capture_output=True, text=True, env=env, timeout=300)  # fmt: skip
+    argv = [sys.executable, "-m", "filtered_ik", "run", "--duration", "0.01", "--plot", str(tmp_path / "x.png")]
+    r = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "MPLBACKEND" in r.stderr
 
 
