@@ -304,6 +304,13 @@ def _add_plant_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _controller_names() -> str:
+    """The registered controllers, for the help texts (the registry is the one list)."""
+    from .controllers.registry import REGISTRY
+
+    return ", ".join(REGISTRY)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
 
@@ -316,7 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
         "run", help="simulate one controller on one trajectory", epilog=EPILOG, formatter_class=fmt
     )
     _add_run_args(run)
-    run.add_argument("--controller", default="filtered", help="filtered, dls or pinv [filtered]")
+    run.add_argument("--controller", default="filtered", help=f"one of {_controller_names()} [filtered]")
     run.add_argument("--csv", type=_output_file, help="write the log as CSV")
     run.add_argument("--npz", type=_output_file, help="write the log as NPZ (for `filtered-ik view`)")
     run.add_argument("--plot", type=_output_file, help="write a figure (‖e‖ and w against time)")
@@ -343,7 +350,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--controllers",
         default="filtered,dls",
         help="comma-separated controllers, each optionally with its own gains: "
-        '"filtered,filtered:gamma=1e3,dls:alpha0=0.01" [filtered,dls]',
+        f'"filtered,filtered:gamma=1e3,dls:alpha0=0.01"; controllers: {_controller_names()} [filtered,dls]',
     )
     compare.add_argument("--html", type=_output_file, help="write a self-contained HTML replay")
     compare.add_argument("--plot", type=_output_file, help="write a figure of all runs")
@@ -371,8 +378,17 @@ def build_parser() -> argparse.ArgumentParser:
     suite.add_argument(
         "--out", type=_out_folder, required=True, help="output folder (table.md, table.csv/.parquet, plots/)"
     )
-    suite.add_argument("--methods", type=_names, help="comma-separated controllers [all installed]")
-    suite.add_argument("--scenarios", type=_names, help="comma-separated ARM:KIND ids [the default suite]")
+    from .experiments.benchmark.scenarios import DEFAULT_SCENARIOS, KINDS
+
+    suite.add_argument(
+        "--methods", type=_names, help=f"comma-separated controllers, of {_controller_names()} [all installed]"
+    )
+    suite.add_argument(
+        "--scenarios",
+        type=_names,
+        help=f"comma-separated ARM:KIND ids, ARM a bundled arm or URDF, KIND one of {', '.join(KINDS)} "
+        f"[the default suite: {','.join(DEFAULT_SCENARIOS)}]",
+    )
     suite.add_argument(
         "--variants",
         type=_names,
@@ -484,11 +500,17 @@ class _Progress:
             print(file=sys.stderr)
 
 
-def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> list[Any]:
+def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> tuple[Any, list[Any]]:
+    """(the robot, one log per run spec)."""
     from .sim.runner import simulate
     from .trajectories.scenarios import resolve_trajectory
 
     robot = _robot(args)
+    if robot.tip_chosen:
+        print(
+            f"robot {robot.name}: {robot.dof} DoF ({', '.join(robot.joint_names)}), tip '{robot.tip}' "
+            "chosen automatically (the URDF's only leaf link; --tip to choose another)"
+        )
     _check_outputs_against_robot(args, robot)
     parsed = [parse_run_spec(s) for s in specs]
     controllers = [_controller(n, robot, args, o) for n, o in parsed]
@@ -511,6 +533,16 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> list[Any]:
     )
     logs = []
     duration = args.duration if args.duration is not None else traj.duration
+    if duration is not None and math.isfinite(duration):
+        share, radius = unreachable_share(robot, traj.position(np.linspace(0.0, duration, 1001)))
+        if share > 0:
+            warnings.warn(
+                f"the target lies beyond {robot.name}'s reach (it stays within {radius:.3g} m of its first "
+                f"joint) for {100 * share:.0f}% of the run: the tip cannot follow it there"
+                + (" (the run will count as failed)" if share > UNREACHABLE_FAIL_SHARE else ""),
+                FilteredIKWarning,
+                stacklevel=2,
+            )
     if getattr(args, "html", None) or getattr(args, "view", False):
         from .viz.scene import check_replayable
 
@@ -541,7 +573,38 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> list[Any]:
 
             attach_required_torque(robot, log)
         logs.append(log)
-    return logs
+    return robot, logs
+
+
+#: A run whose target lies beyond the arm's reach bound for more than this share of its ticks
+#: is a failed run (exit status 1): the request was impossible (``--radius 5`` on a Panda).
+UNREACHABLE_FAIL_SHARE = 0.5
+
+
+def unreachable_share(robot: Any, targets: np.ndarray) -> tuple[float, float]:
+    """(share of ``targets`` [m] outside ``robot.reach_bound()``, its radius [m])."""
+    centre, radius = robot.reach_bound()
+    if not math.isfinite(radius) or len(targets) == 0:
+        return 0.0, radius
+    far = np.linalg.norm(np.asarray(targets, float) - centre, axis=1) > radius
+    return float(far.mean()), radius
+
+
+def _unreachable_failure(robot: Any, log: Any) -> int:
+    """One summary line when the target was out of reach; :data:`EXIT_RUN` when for more
+    than :data:`UNREACHABLE_FAIL_SHARE` of the run, else 0."""
+    share, radius = unreachable_share(robot, log.p_des)
+    if share == 0:
+        return 0
+    line = (
+        f"the target was beyond the arm's reach (over {radius:.3g} m from its first joint) for "
+        f"{100 * share:.1f}% of the run"
+    )
+    if share > UNREACHABLE_FAIL_SHARE:
+        print(f"filtered-ik: error: {line}: the request is impossible for this arm", file=sys.stderr)
+        return EXIT_RUN
+    print(f"  {line}")
+    return 0
 
 
 def _plant(args: argparse.Namespace, robot: Any, dt: float) -> Any:
@@ -648,7 +711,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     _check_outputs(args, _run_inputs(args))
     try:
-        logs = _simulate_runs(args, [args.controller])
+        robot, logs = _simulate_runs(args, [args.controller])
     except SimulationInterrupted as exc:
         _save_partial(exc.log, args)
         print("filtered-ik: interrupted; partial log saved", file=sys.stderr)
@@ -659,11 +722,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_RUN
     _print_summary(logs[0])
     _write_outputs(logs, args)
+    status = _unreachable_failure(robot, logs[0])
     if args.view:
         from .viz.viewer import play_live
 
         play_live(logs, host=args.host, open_browser=args.open)
-    return 0
+    return status
 
 
 def _save_partial(log: Any, args: argparse.Namespace) -> None:
@@ -710,15 +774,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if not names:
         raise InvalidParameterError("--controllers needs at least one name, e.g. filtered,dls")
     _check_outputs(args, _run_inputs(args))
-    logs = _simulate_runs(args, names)
+    robot, logs = _simulate_runs(args, names)
     for log in logs:
         _print_summary(log)
     _write_outputs(logs, args)
+    status = _unreachable_failure(robot, logs[0])  # one target for all runs
     if args.view:
         from .viz.viewer import play_live
 
         play_live(logs, host=args.host, open_browser=args.open)
-    return 0
+    return status
 
 
 def cmd_view(args: argparse.Namespace) -> int:

@@ -69,6 +69,11 @@ class SingularStartWarning(FilteredIKWarning):
     """A run starts at or near a singular pose of its task."""
 
 
+class ChainWarning(FilteredIKWarning):
+    """The controlled chain is likely not the one meant (a gripper joint in it, chosen
+    automatically) or cannot do its task anywhere (singular at every sampled configuration)."""
+
+
 class TaskDimensionWarning(FilteredIKWarning):
     """The task has more dimensions than the arm has joints: it cannot be tracked in general."""
 

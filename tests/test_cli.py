@@ -286,7 +286,7 @@ def test_compare_labels_and_config_reach_meta():
         ["compare", "--controllers", "dls:alpha0=0.01,filtered:law=right", "--duration", "0.01"]
     )
     assert isinstance(args, argparse.Namespace)
-    logs = _simulate_runs(args, args.controllers.split(","))
+    _, logs = _simulate_runs(args, args.controllers.split(","))
     assert [lg.meta["label"] for lg in logs] == ["dls (alpha0=0.01)", "filtered (law=right)"]
     assert logs[0].meta["config"]["alpha0"] == 0.01 and logs[1].meta["config"]["law"] == "right"
 

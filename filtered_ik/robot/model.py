@@ -13,9 +13,15 @@ workspace used by the convenience methods :meth:`Robot.fk`, :meth:`Robot.jacobia
 
 from __future__ import annotations
 
+import contextlib
+import math
+import os
+import re
+import sys
+import tempfile
 import warnings
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,6 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import (
+    ChainWarning,
     JointLimitError,
     RobotModelError,
     ShapeError,
@@ -90,6 +97,30 @@ def _urdf_joints(root: ET.Element, path: Path) -> dict[str, _UrdfJoint]:
     return out
 
 
+def _check_inertials(root: ET.Element, path: Path) -> None:
+    """Every number of every ``<inertial>`` (mass, inertia, origin) must be finite: NaN is
+    dropped or kept depending on the parser, so the control model (Pinocchio) and a physics
+    model (MuJoCo) would silently differ."""
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        for el in inertial.iter():
+            for key, text in el.attrib.items():
+                if key == "name":
+                    continue
+                for word in text.split():
+                    try:
+                        ok = math.isfinite(float(word))
+                    except ValueError:
+                        ok = False
+                    if not ok:
+                        raise RobotModelError(
+                            f"URDF '{path.name}' link '{link.get('name', '?')}': <inertial> {el.tag} {key}="
+                            f"'{text[:40]}' is not a finite number; give finite values or remove the <inertial>"
+                        )
+
+
 def _load_urdf_model(path: Path, package_dirs: Sequence[str]) -> tuple[pin.Model, dict[str, _UrdfJoint]]:
     if not path.is_file():
         raise RobotModelError(
@@ -119,6 +150,7 @@ def _load_urdf_model(path: Path, package_dirs: Sequence[str]) -> tuple[pin.Model
             f"URDF '{path.name}' has {n_joints} joints, over the limit of {MAX_URDF_JOINTS}: "
             "not a robot arm description"
         )
+    _check_inertials(root, path)
     joints = _urdf_joints(root, path)
     for name, info in joints.items():
         if info.velocity is not None and info.velocity < 0:
@@ -126,11 +158,73 @@ def _load_urdf_model(path: Path, package_dirs: Sequence[str]) -> tuple[pin.Model
                 f"URDF '{path.name}' joint '{name}': velocity limit {info.velocity:g} < 0; give a positive "
                 "limit [rad/s or m/s]"
             )
+    with _captured_stderr() as native:
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except (ValueError, RuntimeError) as exc:
+            err: BaseException | None = exc
+        else:
+            err = None
+    parser_errors = [ln.strip()[len("Error:") :].strip() for ln in native() if ln.strip().startswith("Error:")]
+    if err is not None:
+        said = [ln.strip() for ln in str(err).strip().splitlines() if ln.strip()]
+        detail = f" (urdfdom: {parser_errors[0]})" if parser_errors else ""
+        raise RobotModelError(
+            f"Pinocchio cannot build a model from '{path}': {said[0] if said else type(err).__name__}{detail}"
+        ) from err
+    if parser_errors:  # the parser dropped an element and went on: the model is not the file
+        raise RobotModelError(
+            f"URDF '{path.name}': {'; '.join(parser_errors[:2])} (the parser would drop that element "
+            "silently and the model would differ from the file); fix the URDF"
+        )
+    _check_finite_model(model, path)
+    return model, joints
+
+
+@contextlib.contextmanager
+def _captured_stderr() -> Iterator[Callable[[], list[str]]]:
+    """Capture what C++ code (urdfdom's console_bridge) writes to file descriptor 2 during the
+    block, so that its multi-line complaints do not come before our one-line error; yields a
+    function returning the captured lines (at most 20)."""
+    lines: list[str] = []
     try:
-        return pin.buildModelFromUrdf(str(path)), joints
-    except (ValueError, RuntimeError) as exc:
-        first_line = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise RobotModelError(f"Pinocchio cannot build a model from '{path}': {first_line}") from exc
+        saved = os.dup(2)
+    except OSError:  # no fd 2 (a daemon): nothing to capture
+        yield lambda: lines
+        return
+    with tempfile.TemporaryFile() as tmp:
+        try:
+            sys.stderr.flush()
+            os.dup2(tmp.fileno(), 2)
+            yield lambda: lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines += tmp.read(8192).decode("utf-8", "replace").splitlines()[:20]
+
+
+def _check_finite_model(model: pin.Model, path: Path) -> None:
+    """Refuse NaN/inf that Pinocchio read from the URDF (masses, inertias, joint origins):
+    the control model (kinematics) and a physics model (MuJoCo) would silently differ."""
+    for jid in range(1, model.njoints):
+        M = model.jointPlacements[jid]
+        if not (np.isfinite(M.translation).all() and np.isfinite(M.rotation).all()):
+            raise RobotModelError(
+                f"URDF '{path.name}' joint '{model.names[jid]}': its <origin> is not finite (NaN or inf)"
+            )
+        inertia = model.inertias[jid]
+        if not (
+            math.isfinite(inertia.mass) and np.isfinite(inertia.lever).all() and np.isfinite(inertia.inertia).all()
+        ):
+            raise RobotModelError(
+                f"URDF '{path.name}': the <inertial> of the link moved by joint '{model.names[jid]}' "
+                "is not finite "
+                "(NaN or inf mass, origin or inertia); give finite values or remove the <inertial>"
+            )
+    for f in model.frames:
+        if not (np.isfinite(f.placement.translation).all() and np.isfinite(f.placement.rotation).all()):
+            raise RobotModelError(f"URDF '{path.name}' frame '{f.name}': its placement is not finite (NaN or inf)")
 
 
 def _mimic_joints(path: Path) -> dict[str, str]:
@@ -206,6 +300,8 @@ class Robot:
         tip: Name of the controlled frame.
         joints: The controlled joints, root to tip.
         locked_joints: Joints of the URDF that are held fixed (not on the chain).
+        tip_chosen: True when ``tip`` was not given but chosen automatically (the URDF's only
+            leaf link; see :data:`GRIPPER_NAME` for the warning this can bring).
         real_arm: True for a physical arm: controllers then default to settings that keep the
             commands bounded and smooth (URDF position and velocity limits enforced, the
             filtered inverse's Γ matched to dt); False for the paper's Zebra model, which keeps
@@ -227,6 +323,7 @@ class Robot:
     full_model_lock_ids: tuple[int, ...] = ()
     full_model_reference: np.ndarray = field(default_factory=lambda: np.zeros(0))
     real_arm: bool = True
+    tip_chosen: bool = False
 
     def __post_init__(self) -> None:
         self.tip_frame_id = _frame_id(self.model, self.tip)
@@ -285,6 +382,22 @@ class Robot:
                 qp[iq] = q[k]
         return qp
 
+    def reach_bound(self) -> tuple[np.ndarray, float]:
+        """(centre [m], radius [m]) of a ball the tip never leaves: the first joint's origin
+        (it does not move) and the sum of the distances between consecutive joint origins and
+        the tip (rigid for revolute joints; a prismatic joint adds its stroke, ``inf`` when
+        unlimited). A target outside it is unreachable at any configuration (triangle
+        inequality); inside it may still be (the bound is not tight)."""
+        data = self.model.createData()
+        pin.framesForwardKinematics(self.model, data, self.to_pinocchio(self.default_q0.copy()))
+        points = [data.oMi[j].translation.copy() for j in range(1, self.model.njoints)]
+        points.append(data.oMf[self.tip_frame_id].translation.copy())
+        radius = sum(float(np.linalg.norm(b - a)) for a, b in zip(points[:-1], points[1:], strict=True))
+        for j in self.joints:
+            if j.kind == "prismatic":
+                radius += j.upper - j.lower
+        return points[0], radius
+
     # -- kinematics (Pinocchio) ----------------------------------------------------------------
     def frame_jacobian(self, data: pin.Data, q: np.ndarray) -> np.ndarray:
         """Tip Jacobian (6×n, LOCAL_WORLD_ALIGNED: [linear; angular] in world axes) at ``q``.
@@ -306,7 +419,8 @@ class Robot:
         return self._data.oMf[self.tip_frame_id].translation.copy()
 
     def pose(self, q: object) -> pin.SE3:
-        """Tip pose in the world frame (position [m], rotation)."""
+        """Tip pose in the world frame, a ``pinocchio.SE3`` (a copy): ``.translation`` [m]
+        and ``.rotation`` (3×3); ``.homogeneous`` gives the 4×4 matrix."""
         qa = self.check_configuration(q, check_limits=False)
         pin.framesForwardKinematics(self.model, self._data, self.to_pinocchio(qa))
         return pin.SE3(self._data.oMf[self.tip_frame_id])
@@ -362,11 +476,24 @@ class Robot:
         :data:`SINGULAR_START_THRESHOLD`. Returns σ_min."""
         s = self.sigma_min(q0, task)
         if s < SINGULAR_START_THRESHOLD:
+            qa = np.asarray(q0, dtype=float)
+            at_default = qa.shape == self.default_q0.shape and np.allclose(qa, self.default_q0, rtol=0, atol=1e-9)
+            s_default = s if at_default else self.sigma_min(self.default_q0, task)
+            if s_default >= SINGULAR_START_THRESHOLD:
+                advice = (
+                    "Start elsewhere, e.g. robot.default_q0 = "
+                    f"{np.array2string(self.default_q0, precision=3, separator=',')}"
+                    f" (σ_min = {s_default:.2e})."
+                )
+            else:  # the default is singular too: advising it would send the user back where they are
+                advice = (
+                    f"The default start pose is singular for this task too: the chain likely cannot do the {task} "
+                    "task anywhere (a planar chain?); use a task of fewer dimensions or another tip."
+                )
             warnings.warn(
                 f"{self.name}: the start pose is at or near a singularity of the {task} task "
                 f"(σ_min of the Jacobian = {s:.2e} < {SINGULAR_START_THRESHOLD:g}); some task "
-                "directions need very large joint speeds or cannot move. Start elsewhere, e.g. "
-                "robot.default_q0 (chosen for conditioning).",
+                f"directions need very large joint speeds or cannot move. {advice}",
                 SingularStartWarning,
                 stacklevel=stacklevel,
             )
@@ -529,6 +656,7 @@ def build_robot(
         raise UnknownFrameError(f"tip must be a frame name (str), got {tip!r}")
     path = Path(urdf_path).expanduser()
     full, xml_joints = _load_urdf_model(path, package_dirs)
+    tip_chosen = tip is None
     if tip is None:
         leaves = _leaf_links(full)
         if len(leaves) != 1:
@@ -583,7 +711,15 @@ def build_robot(
             f"every joint between the root of '{path.name}' and '{tip}' has lower == upper: nothing to control"
         )
     locked = [jid for jid in range(1, full.njoints) if jid not in chain]
-    model = pin.buildReducedModel(full, locked, reference) if locked else full
+    locked_names = tuple(full.names[j] for j in locked)
+    unclash_locked_joints(full, locked)
+    try:
+        model = pin.buildReducedModel(full, locked, reference) if locked else full
+    except (ValueError, RuntimeError) as exc:
+        raise RobotModelError(
+            f"Pinocchio cannot lock the joints off the chain to '{tip}' in '{path.name}': "
+            f"{str(exc).splitlines()[0]}"
+        ) from exc
 
     infos = []
     for jid in range(1, model.njoints):
@@ -596,6 +732,8 @@ def build_robot(
             hi = float(model.upperPositionLimit[jm.idx_q])
             if not lo < hi:  # URDF without usable limits
                 lo, hi = -np.inf, np.inf
+            lo = -np.inf if lo <= -UNLIMITED_POSITION else lo  # ±1e308 and the like: no limit
+            hi = np.inf if hi >= UNLIMITED_POSITION else hi
         vel = float(model.velocityLimit[jm.idx_v])  # 0: the URDF gives none (see JointInfo)
         infos.append(JointInfo(model.names[jid], kind, lo, hi, vel if vel > 0 else np.inf))
 
@@ -615,16 +753,78 @@ def build_robot(
                 "default_q0 is outside the joint limits: "
                 + "; ".join(f"{infos[i].name} = {q0[i]:.6g} not in [{lower[i]:.6g}, {upper[i]:.6g}]" for i in bad)
             )
-    return Robot(
+    robot = Robot(
         name=name or path.stem,
         urdf_path=path.resolve(),
         package_dirs=tuple(str(p) for p in package_dirs),
         model=model,
         tip=tip,
         joints=tuple(infos),
-        locked_joints=tuple(full.names[j] for j in locked),
+        locked_joints=locked_names,
         default_q0=q0,
         full_model_lock_ids=tuple(locked),
         full_model_reference=reference,
         real_arm=bool(real_arm),
+        tip_chosen=tip_chosen,
     )
+    if tip_chosen:
+        _warn_gripper_in_chain(robot, full, chain)
+    if default_q0 is None:
+        _warn_singular_everywhere(robot)
+    return robot
+
+
+#: Position limits at or beyond this magnitude [rad or m] mean "no limit" (URDFs write ±1e308,
+#: ±1e16 or ±3.4e38 for that; as numbers they overflow every range computed from them).
+UNLIMITED_POSITION = 1e6
+#: Joint names that look like a gripper's (a jaw or finger pulled into an arm's chain).
+GRIPPER_NAME = re.compile(r"grip|finger|jaw|claw|hand|gripper|knuckle|mover", re.IGNORECASE)
+
+
+def unclash_locked_joints(model: pin.Model, locked: Sequence[int]) -> None:
+    """Rename (in ``model``) each joint of ``locked`` whose name is also a link's, with its
+    joint frame, to ``NAME__joint``: ``pin.buildReducedModel`` looks locked joints up by name
+    and fails on the clash ("Several frames match the filter"; anymal_c's legs, b1-z1)."""
+    bodies = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
+    for jid in locked:
+        name = model.names[jid]
+        if name not in bodies:
+            continue
+        new = f"{name}__joint"
+        for i, f in enumerate(model.frames):
+            if f.type == pin.FrameType.JOINT and f.name == name and f.parentJoint == jid:
+                model.frames[i].name = new
+        model.names[jid] = new
+
+
+def _warn_gripper_in_chain(robot: Robot, full: pin.Model, chain: Sequence[int]) -> None:
+    """The tip was chosen automatically (the URDF's single leaf): warn when the chain to it
+    runs through joints named like a gripper's, naming the link before the first of them."""
+    for jid in chain:
+        if GRIPPER_NAME.search(full.names[jid]):
+            before = full.frames[full.frames[full.getFrameId(full.names[jid], pin.FrameType.JOINT)].parentFrame]
+            warnings.warn(
+                f"{robot.name}: the tip '{robot.tip}' was chosen automatically (the URDF's only leaf link) and "
+                f"its chain runs through joint '{full.names[jid]}', which looks like a gripper's: the arm is "
+                f"controlled as {robot.dof} joints ({', '.join(robot.joint_names)}). If the gripper is not part "
+                f"of the arm, choose the tip before it: tip='{before.name}' (CLI: --tip {before.name}).",
+                ChainWarning,
+                stacklevel=4,
+            )
+            return
+
+
+def _warn_singular_everywhere(robot: Robot) -> None:
+    """Warn when the best of the sampled start candidates is singular: the chain cannot move
+    its tip along some direction of its task anywhere (e.g. a planar arm given 3-D positions)."""
+    task = conditioning_task(robot.dof)
+    s = robot.sigma_min(robot.default_q0, task)
+    if s < SINGULAR_START_THRESHOLD:
+        warnings.warn(
+            f"{robot.name}: the chain to '{robot.tip}' is singular for the {task} task at every one of the "
+            f"{START_CANDIDATES + 2} configurations sampled (best σ_min = {s:.1e}): some {task} direction cannot "
+            "be moved anywhere (a planar chain?). Controllers will miss targets off the reachable set; a task "
+            "of fewer dimensions, or another tip, fits this chain.",
+            ChainWarning,
+            stacklevel=4,
+        )

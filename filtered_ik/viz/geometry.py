@@ -267,6 +267,9 @@ def drawn_geometry(robot: Any, geometry: str = "auto") -> DrawnGeometry:
             "(fix or replace that mesh file, or remove its <visual>/<collision>)"
         ) from exc
     if robot.full_model_lock_ids:
+        from ..robot.model import unclash_locked_joints
+
+        unclash_locked_joints(full, robot.full_model_lock_ids)  # as the robot's own reduction did
         model, (visual, collision) = pin.buildReducedModel(
             full, [visual, collision], list(robot.full_model_lock_ids), robot.full_model_reference
         )
