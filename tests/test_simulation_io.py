@@ -202,7 +202,7 @@ def test_summary_of_a_run_shorter_than_the_settle_time_judges_the_whole_run():
     assert s.settle_time == 0.0 and s.peak_error == 0.05
     assert s.lost == ((0.0, 0.299),)
     text = "\n".join(s.lines())
-    assert "whole run" in text and "1.00–1.00" not in text and "t≥2 s" not in text
+    assert "whole run" in text and "1.00–1.00" not in text and "t>2 s" not in text
 
 
 def test_summary_merges_intervals_and_uses_the_settle_time_given():
@@ -212,7 +212,7 @@ def test_summary_merges_intervals_and_uses_the_settle_time_given():
     e[(t > 6.085) & (t < 14.86)] = 0.02  # 5 ms gap: one episode
     s = _log_with_error(t, e).summary(settle_time=3.0)
     assert len(s.lost) == 1 and s.lost[0][0] == pytest.approx(6.071) and s.lost[0][1] == pytest.approx(14.859)
-    assert "peak error (t≥3 s)" in "\n".join(s.lines())
+    assert "peak error (t>3 s)" in "\n".join(s.lines())
     held = _log_with_error(t, np.zeros_like(t)).summary(settle_time=3.0)
     assert "after t = 3 s" in held.lines()[-1]
 

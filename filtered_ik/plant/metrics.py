@@ -99,6 +99,8 @@ class PlantMetrics:
         saturated_share: Share of ticks with a joint at its torque limit (0 without dynamics).
         flail_time: First flailing tick after the settle time [s], None if none.
         flail_share: Share of ticks after the settle time that flail.
+        settle_time: Start of the window of the "after the settle time" figures [s] (ticks
+            strictly after it); 0 when the run is not longer than it (the whole run counts).
         chatter: Max over joints of the command's sign flips per second [1/s].
     """
 
@@ -116,6 +118,7 @@ class PlantMetrics:
     flail_time: float | None
     flail_share: float
     chatter: float
+    settle_time: float = 0.0
 
     @staticmethod
     def of(log: SimulationLog, lost_threshold: float = 0.01, settle_time: float = 2.0) -> PlantMetrics:
@@ -124,7 +127,8 @@ class PlantMetrics:
             raise ValueError("the log has no plant record (run with plant=...)")
         meta = tr.meta
         label = str(meta.get("plant", "plant")) + (f" ({meta['interface']})" if "interface" in meta else "")
-        after = log.t >= min(settle_time, float(log.t[-1]))
+        settle = settle_time if float(log.t[-1]) > settle_time else 0.0  # a short run counts whole
+        after = log.t > settle if settle > 0 else np.ones(len(log), dtype=bool)
         pose = log.meta.get("task") == "pose"
         e = tr.error[after]
         dyn = tr.tau.shape[0] == len(log) and len(log) > 0
@@ -150,14 +154,16 @@ class PlantMetrics:
             flail_time=float(log.t[first]) if first >= 0 else None,
             flail_share=float(flail_after.sum() / max(int(after.sum()), 1)),
             chatter=float(chatter(log.dq, float(log.meta.get("dt", log.t[1] - log.t[0]))).max()),
+            settle_time=settle,
         )
 
     def lines(self) -> list[str]:
         """Human-readable lines for the summary."""
+        window = f"t>{self.settle_time:g} s" if self.settle_time else "whole run"
         out = [
             f"plant                {self.plant}",
             f"true error           final {self.true_final_error:.3e} m, "
-            f"peak (t≥2 s) {self.true_peak_error:.3e} m, rms {self.true_rms_error:.3e} m",
+            f"peak/rms ({window}) {self.true_peak_error:.3e} m / {self.true_rms_error:.3e} m",
             f"seen − true error    max {self.seen_vs_true_gap:.3e} m",
             f"measured joint speed peak {self.peak_true_joint_speed:.3f} rad/s, rms ‖q̇ − u‖ "
             f"{self.speed_tracking_rms:.3e} rad/s",
@@ -171,7 +177,7 @@ class PlantMetrics:
                 else "no effort limits"
             )
             out.append(
-                f"torque               peak (t≥2 s) {self.peak_torque:.3g} N·m ({r}), saturated "
+                f"torque               peak ({window}) {self.peak_torque:.3g} N·m ({r}), saturated "
                 f"{100 * self.saturated_share:.1f} % of steps"
             )
         if self.flail_time is None:
@@ -207,7 +213,7 @@ class RequiredTorque:
     def line(self) -> str:
         if self.ratio is None:
             return f"required torque      {self.note}"
-        window = f"t≥{self.settle_time:g} s" if self.settle_time else "whole run"
+        window = f"t>{self.settle_time:g} s" if self.settle_time else "whole run"
         return f"required torque      {self.ratio:.2f} × limit ({window}; inverse dynamics of the logged motion)"
 
     def to_meta(self) -> dict[str, Any]:
@@ -251,7 +257,7 @@ def required_torque(robot: Robot, log: SimulationLog, settle_time: float = 2.0) 
     peak = np.zeros(robot.dof)
     if float(log.t[-1]) <= settle_time:  # a run no longer than the transient: all of it counts
         settle_time = 0.0
-    start = int(np.searchsorted(log.t, settle_time))
+    start = int(np.searchsorted(log.t, settle_time, side="right")) if settle_time > 0 else 0
     for k in range(start, len(log)):
         tau = pin.rnea(model, data, robot.to_pinocchio(log.q[k]), log.dq[k], qdd[k])
         np.maximum(peak, np.abs(tau), out=peak)

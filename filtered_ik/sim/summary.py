@@ -93,7 +93,9 @@ class Summary:
             )  # fmt: skip
         duration = float(log.t[-1])
         settle = settle_time if duration > settle_time else 0.0
-        after = log.t >= settle
+        # strictly after: the tick at t = settle is still the start transient (trajectory II's
+        # peak error sat exactly at t = 2 s)
+        after = log.t > settle if settle > 0 else np.ones(n, dtype=bool)
         e = log.error[after]
         lost_mask = np.zeros(n, dtype=bool)
         lost_mask[after] = e > lost_threshold
@@ -126,7 +128,7 @@ class Summary:
 
     def lines(self) -> list[str]:
         """Human-readable lines."""
-        window = f"t≥{self.settle_time:g} s" if self.settle_time else "whole run"
+        window = f"t>{self.settle_time:g} s" if self.settle_time else "whole run"
 
         def row(label: str, text: str) -> str:
             return f"{label:<20} {text}"
