@@ -547,6 +547,9 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> tuple[Any,
         from .viz.scene import check_replayable
 
         check_replayable(robot, duration)  # a replay that cannot be drawn fails before the run
+    from .estimator.jit_cache import compile_notice
+
+    compile_notice()  # one line on stderr when the first step will compile the kernels
     for ctrl, label in zip(controllers, labels, strict=True):
         plant = _plant(args, robot, ctrl.dt)  # built first: the message below means the run starts
         if duration is not None:

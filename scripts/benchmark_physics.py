@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """The singularity benchmark on the MuJoCo physics plant: the README's "On the physics plant" table.
 
-    python scripts/benchmark_physics.py [--out docs/benchmark_physics] [--jobs 2]
+    python scripts/benchmark_physics.py [--out results/benchmark_physics] [--jobs 2]
+       (the README's table: --out docs/benchmark_physics)
 
 Runs filtered, DLS, pinv, SDLS and Pink on the stretch and wrist scenarios, clean (q̇ = u)
 and on the physics plant (``--variants clean,physics``, what ``filtered-ik benchmark`` runs),
@@ -10,7 +11,6 @@ and prints the RMS-error and peak-speed tables with the machine and the code pat
 """
 
 import argparse
-from pathlib import Path
 
 from filtered_ik.experiments.benchmark.suite import run_benchmark
 
@@ -19,7 +19,7 @@ SCENARIOS = ("panda:stretch", "kinova:stretch", "ur5:wrist-pass")
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs" / "benchmark_physics"))
+    ap.add_argument("--out", default="results/benchmark_physics", help="output folder [results/benchmark_physics]")
     ap.add_argument("--jobs", type=int, default=2)
     a = ap.parse_args()
     paths = run_benchmark(a.out, METHODS, SCENARIOS, jobs=a.jobs, variants=("clean", "physics"), with_map=False)

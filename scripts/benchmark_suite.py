@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """The singularity benchmark's default suite, into docs/benchmark/, and its table into the README.
 
-python scripts/benchmark_suite.py [--out docs/benchmark] [--jobs 2] [--no-readme] [--report-only]
+python scripts/benchmark_suite.py [--out results/benchmark] [--jobs 2] [--readme] [--report-only]
+(the README's figures: --out docs/benchmark --readme)
 
 Runs every installed method on the default scenarios (clean, noise, delay) plus the Γ × dt
 map, through the public API (``filtered_ik.experiments.benchmark.suite.run_benchmark``, what
@@ -46,9 +47,11 @@ def readme_block(out: Path) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "benchmark")
+    ap.add_argument(
+        "--out", type=Path, default=Path("results/benchmark"), help="output folder [results/benchmark]"
+    )
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--no-readme", action="store_true")
+    ap.add_argument("--readme", action="store_true", help="also rewrite the README's table block (source tree)")
     ap.add_argument(
         "--report-only", action="store_true", help="re-render table.md/plots/README from saved results"
     )
@@ -57,7 +60,7 @@ def main() -> int:
         write_report(a.out.resolve())
     else:
         run_benchmark(a.out.resolve(), jobs=a.jobs)
-    if not a.no_readme:
+    if a.readme:
         readme = ROOT / "README.md"
         text = readme.read_text(encoding="utf-8")
         if START not in text or END not in text:

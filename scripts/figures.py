@@ -2,7 +2,7 @@
 """Regenerate the README's figures: the paper's trajectories II and III, filtered inverse vs
 DLS (docs/trajectory_2.png, docs/trajectory_3.png), with filtered_ik.viz.plotting.plot_logs.
 
-    python scripts/figures.py [--out-dir docs]
+    python scripts/figures.py [--out-dir results]
 
 Prints the code path (compiled numba kernel or numpy) and the machine, and the headline
 numbers each figure shows.
@@ -20,7 +20,7 @@ from filtered_ik.viz.plotting import plot_logs
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out-dir", default=str(Path(__file__).resolve().parents[1] / "docs"))
+    ap.add_argument("--out-dir", default="results", help="output folder [results] (docs for the README)")
     a = ap.parse_args()
     out = Path(a.out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -30,7 +30,7 @@ def main() -> None:
         png = out / f"trajectory_{number}.png"
         plot_logs(logs, png, PAPER_TITLES[number])
         for log in logs:
-            after = log.t >= 2.0
+            after = log.t > 2.0
             print(
                 f"  trajectory {number} {log.meta['controller']}: "
                 f"peak ‖e‖ after 2 s {log.error[after].max():.2g} m, "

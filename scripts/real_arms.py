@@ -219,7 +219,7 @@ def stretch_table() -> list[str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0)
-    ap.add_argument("--out", default="real_arms.md")
+    ap.add_argument("--out", default="results/real_arms.md")
     args = ap.parse_args()
     warnings.simplefilter("ignore", fi.errors.FilteredIKWarning)
     steps = round(args.duration / DT) + 1
@@ -287,6 +287,7 @@ def main() -> None:
         f"≥ {min_speed_unchecked:.1f}× with `step_unchecked`.",
     ]
     lines += stretch_table()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {args.out}")
 

@@ -7,7 +7,7 @@
 * ``docs/viewer_panda_singular.png``: Panda full stretch (``--trajectory singular``), filtered
   inverse, DLS and pseudoinverse, at the moment of least manipulability of the filtered run.
 
-    python scripts/screenshot.py [--out-dir docs]
+    python scripts/screenshot.py [--out-dir results]
 
 Prints the code path (compiled numba kernel or numpy) and the machine. Needs chromium.
 """
@@ -38,7 +38,7 @@ def _shoot(logs, out: Path, at: float, width: int = 1000, height: int = 620) -> 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out-dir", default=str(Path(__file__).resolve().parents[1] / "docs"))
+    ap.add_argument("--out-dir", default="results", help="output folder [results] (docs for the README)")
     a = ap.parse_args()
     out = Path(a.out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -106,3 +106,44 @@ def clear_disk_cache() -> None:
     if _DIR is not None:
         shutil.rmtree(_DIR, ignore_errors=True)
         _writable(_DIR)
+
+
+#: Rough first-compile time of all kernels on a laptop core [s] (for the notice only).
+COMPILE_ESTIMATE_S = 120
+_NOTICE_SHOWN = False
+
+
+def cold_kernel_dirs(sources: tuple[str, ...] = ("estimator", "controllers", "limits")) -> list[str]:
+    """The package folders whose kernels have no cache entry (numba ``.nbi`` index) in this
+    environment's cache: their first call compiles (numba keys its cache subfolder by the
+    source folder: ``<name>_<sha1 of its path>``). All of them when nothing is cached."""
+    package = Path(__file__).resolve().parent.parent
+    if _DIR is None:
+        return list(sources)
+    cold = []
+    for name in sources:
+        folder = package / name
+        sub = _DIR / f"{name}_{hashlib.sha1(str(folder).encode()).hexdigest()}"
+        if not any(sub.glob("*.nbi")):
+            cold.append(name)
+    return cold
+
+
+def compile_notice(stream: Any = None) -> bool:
+    """Print one line (once per process) when kernels are about to be compiled because the
+    cache has no entry for them: the first run otherwise sits silent for minutes. Returns
+    whether the notice was printed."""
+    global _NOTICE_SHOWN
+    if _NOTICE_SHOWN or os.environ.get("FILTERED_IK_JIT", "1") == "0":
+        return False
+    cold = cold_kernel_dirs()
+    if not cold:
+        return False
+    _NOTICE_SHOWN = True
+    where = f"cached in {_DIR}" if _DIR is not None else "no writable cache folder: every run compiles"
+    print(
+        f"filtered-ik: compiling kernels once for this environment (~{COMPILE_ESTIMATE_S // 60} min; {where})…",
+        file=stream if stream is not None else sys.stderr,
+        flush=True,
+    )
+    return True

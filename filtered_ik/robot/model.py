@@ -14,6 +14,7 @@ workspace used by the convenience methods :meth:`Robot.fk`, :meth:`Robot.jacobia
 from __future__ import annotations
 
 import contextlib
+import itertools
 import math
 import os
 import re
@@ -392,7 +393,7 @@ class Robot:
         pin.framesForwardKinematics(self.model, data, self.to_pinocchio(self.default_q0.copy()))
         points = [data.oMi[j].translation.copy() for j in range(1, self.model.njoints)]
         points.append(data.oMf[self.tip_frame_id].translation.copy())
-        radius = sum(float(np.linalg.norm(b - a)) for a, b in zip(points[:-1], points[1:], strict=True))
+        radius = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(points))
         for j in self.joints:
             if j.kind == "prismatic":
                 radius += j.upper - j.lower
