@@ -121,7 +121,7 @@ def _number(lo: float, hi: float, unit: str = "", *, lo_open: bool = True) -> Ca
 def _count(lo: int, hi: int) -> Callable[[str], int]:
     def parse(text: str) -> int:
         try:
-            if not re.fullmatch(r"\s*[+-]?\d{1,30}\s*", text):
+            if not re.fullmatch(r"\s*[+-]?[0-9]{1,30}\s*", text):  # ASCII digits, no 1_000
                 raise ValueError(text)
             k = int(text)
         except ValueError:

@@ -16,7 +16,9 @@ MIN_DT, MAX_DT = 1e-6, 1.0
 MAX_LATENCY_TICKS = 1_000_000
 #: Longest number text parsed [characters]: a 400-digit literal is refused, not printed in full.
 MAX_NUMBER_CHARS = 64
-_DECIMAL = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
+_DECIMAL = re.compile(  # ASCII digits only: float() also takes '١' and '１'
+    r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?|[+-]?(?:inf|infinity|nan)", re.IGNORECASE
+)
 _LONG_DIGITS = re.compile(r"\d{25,}")
 
 
@@ -91,8 +93,10 @@ def as_real_array(value: object, what: str) -> np.ndarray:
         raise InvalidParameterError(f"{what} must hold real numbers, got {_describe(value)}")
     if isinstance(value, (list, tuple)) and _has_non_real(value):
         raise InvalidParameterError(f"{what} must hold real numbers only (no True/False, text or complex)")
-    arr = np.asarray(value, dtype=float)
-    return arr
+    try:
+        return np.asarray(value, dtype=float)
+    except OverflowError:  # an int of hundreds of digits
+        raise InvalidParameterError(f"{what}: a number too large for a float ({_describe(value)})") from None
 
 
 def control_period(dt: object, what: str = "dt (control period)") -> float:

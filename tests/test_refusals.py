@@ -62,7 +62,11 @@ def _signature_count() -> int:
     import importlib
 
     total = 0
-    for name in ("filtered_ik.estimator.compiled", "filtered_ik.controllers.compiled", "filtered_ik.limits.compiled"):
+    for name in (
+        "filtered_ik.estimator.compiled",
+        "filtered_ik.controllers.compiled",
+        "filtered_ik.limits.compiled",
+    ):
         mod = importlib.import_module(name)
         for obj in vars(mod).values():
             sigs = getattr(obj, "signatures", None)
@@ -87,7 +91,9 @@ def test_a_strided_q_runs_the_already_compiled_kernel(ur5):
     assert _signature_count() == before
 
 
-@pytest.mark.parametrize("clone", [copy.deepcopy, lambda c: pickle.loads(pickle.dumps(c))], ids=["deepcopy", "pickle"])
+@pytest.mark.parametrize(
+    "clone", [copy.deepcopy, lambda c: pickle.loads(pickle.dumps(c))], ids=["deepcopy", "pickle"]
+)
 def test_a_controller_can_be_copied_and_pickled(ur5, clone):
     c = fi.FilteredInverseController(ur5, 1e-3, task="pose")
     q = ur5.default_q0.copy()
