@@ -533,6 +533,10 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> tuple[Any,
     )
     logs = []
     duration = args.duration if args.duration is not None else traj.duration
+    if getattr(args, "html", None) or getattr(args, "view", False):
+        from .viz.scene import check_replayable
+
+        check_replayable(robot, duration)  # a replay that cannot be drawn fails before the run
     if duration is not None and math.isfinite(duration):
         share, radius = unreachable_share(robot, traj.position(np.linspace(0.0, duration, 1001)))
         if share > 0:
@@ -543,10 +547,6 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> tuple[Any,
                 FilteredIKWarning,
                 stacklevel=2,
             )
-    if getattr(args, "html", None) or getattr(args, "view", False):
-        from .viz.scene import check_replayable
-
-        check_replayable(robot, duration)  # a replay that cannot be drawn fails before the run
     from .estimator.jit_cache import compile_notice
 
     compile_notice()  # one line on stderr when the first step will compile the kernels

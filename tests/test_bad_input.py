@@ -14,6 +14,7 @@ import pytest
 import filtered_ik as fi
 from filtered_ik import errors as E  # noqa: N812 (E.Error reads well in the table)
 from filtered_ik.atomic import check_distinct
+from filtered_ik.plant import make_plant
 from filtered_ik.sim.io import load_npz, save_csv, save_npz
 from filtered_ik.trajectories.base import Trajectory, WithOrientation
 from filtered_ik.trajectories.waypoints import Waypoints, load_waypoints
@@ -460,6 +461,57 @@ NEW_CASES = {
         E.TrajectoryError,
         r"nested too deeply",
     ),
+    # strict numbers, bounded sizes (issue 22)
+    "waypoints-csv-underscore": (
+        lambda t: load_waypoints(write(t, "u.csv", "t,x,y,z\n0,0_4,0,0\n1,0,0,0\n")),
+        E.TrajectoryError,
+        r"'0_4' is not a number",
+    ),
+    "waypoints-json-bool": (
+        lambda t: load_waypoints(write(t, "b.json", '[{"t": 0, "p": [true, 0, 0]}, {"t": 1, "p": [0, 0, 0]}]')),
+        E.TrajectoryError,
+        r"p must be a real number, got True",
+    ),
+    "waypoints-json-text-number": (
+        lambda t: load_waypoints(write(t, "s.json", '[{"t": "1e5", "p": [0, 0, 0]}, {"t": 2e5, "p": [0, 0, 0]}]')),
+        E.TrajectoryError,
+        r"t must be a real number, got '1e5'",
+    ),
+    "waypoints-json-huge-int": (
+        lambda t: load_waypoints(write(t, "i.json", '[{"t": 0, "p": [%s, 0, 0]}]' % ("9" * 400))),
+        E.TrajectoryError,
+        r"a number of 400 characters",
+    ),
+    "waypoints-csv-huge-field": (
+        lambda t: load_waypoints(write(t, "f.csv", "t,x,y,z\n0," + "1" * 200_000 + ",0,0\n")),
+        E.TrajectoryError,
+        r"field larger than field limit",
+    ),
+    "api-bool-number": (
+        lambda t: make_plant("kinematic", fi.load_robot("zebra_zero"), 1e-3, noise=True),
+        E.InvalidParameterError,
+        r"must be a number >= 0, got True \(bool\)",
+    ),
+    "api-complex-vector": (
+        lambda t: fi.load_robot("zebra_zero").fk(np.array([0.1 + 1j, 0.0, 0.0])),
+        E.InvalidParameterError,
+        r"must hold real numbers, got an array of dtype complex128",
+    ),
+    "api-bool-array": (
+        lambda t: fi.load_robot("zebra_zero").fk(np.array([True, False, True])),
+        E.InvalidParameterError,
+        r"must hold real numbers, got an array of dtype bool",
+    ),
+    "plant-latency-huge": (
+        lambda t: make_plant("kinematic", fi.load_robot("zebra_zero"), 1e-3, latency=10**8),
+        E.InvalidParameterError,
+        r"latency must be a whole number of ticks in \[0, 1000000\]",
+    ),
+    "plant-dt-over-1s": (
+        lambda t: make_plant("kinematic", fi.load_robot("zebra_zero"), 10.0),
+        E.InvalidParameterError,
+        r"dt must be in \[1e-06, 1\] s",
+    ),
     # thread safety
     "concurrent-step": (
         concurrent_step,
@@ -608,7 +660,7 @@ CLI_CASES = {
     "cli-limits-yes": (["run", "--limits", "yes"], "expected on or off, got 'yes'"),
     "cli-q0-space": (["run", "--q0", "1 2,0,0"], "comma-separated numbers"),
     "cli-center-length": (["run", "--trajectory", "circle", "--center", "-1,2"], "expected 3 comma-separated"),
-    "cli-dt-subnormal": (["run", "--dt", "1e-320"], "--dt: must be a finite number in (1e-06, 1] [s]"),
+    "cli-dt-subnormal": (["run", "--dt", "1e-320"], "--dt: must be a finite number in [1e-06, 1] [s]"),
     "cli-duration-huge": (["run", "--duration", "1e308"], "--duration: must be a finite number in (0, 1e+07]"),
     "cli-period-huge": (["run", "--trajectory", "circle", "--period", "1e308"], "--period: must be a finite"),
     "cli-gamma-inf": (["run", "--gamma", "inf"], "--gamma: must be a finite number"),
@@ -630,6 +682,25 @@ CLI_CASES = {
     "cli-controllers-syntax": (["compare", "--controllers", "filtered:gamma"], "options are key=value"),
     "cli-controllers-option": (["compare", "--controllers", "filtered:gama=1"], "Did you mean 'gamma'"),
     "cli-controllers-value": (["compare", "--controllers", "dls:alpha0=big"], "dls:alpha0=big: expected a number"),
+    "cli-seed-negative": (["run", "--seed", "-1", "--noise", "0.01"], "--seed: must be a whole number in [0,"),
+    "cli-latency-huge": (["run", "--latency", "100000000"], "--latency: must be a whole number in [0, 1000000]"),
+    "cli-latency-longer-than-run": (
+        ["run", "--plant", "kinematic", "--latency", "1000"],
+        "no command would reach",
+    ),
+    "cli-q0-underscore": (["run", "--q0", "0_4,1,1"], "comma-separated numbers"),
+    "cli-dt-300-digits": (["run", "--dt", "9" * 300], "…(300 digits)"),
+    "cli-csv-trailing-slash": (["run", "--csv", "newdir/"], "names a folder"),
+    "cli-host-multicast": (["run", "--view", "--host", "224.0.0.1"], "multicast or broadcast"),
+    "cli-benchmark-out-under-file": (
+        ["benchmark", "--out", "FILE/sub", "--methods", "dls", "--scenarios", "zebra_zero:paper-2", "--no-map"],
+        "is a file, not a folder",
+    ),
+    "cli-benchmark-second-scenario": (
+        ["benchmark", "--out", "o", "--scenarios", "ur5:wrist-pass,nosuch:stretch", "--no-map"],
+        "nosuch",
+    ),
+    "cli-scheduler-empty": (["benchmark", "--out", "o", "--scheduler", ""], "--scheduler is empty"),
 }
 
 

@@ -187,7 +187,7 @@ def test_help_lists_every_registered_controller_and_the_scenarios():
     from filtered_ik.experiments.benchmark.scenarios import DEFAULT_SCENARIOS, KINDS
 
     parser = build_parser()
-    sub = {a.dest: a for a in parser._actions if a.dest == "command"}["command"]  # noqa: SLF001
+    sub = {a.dest: a for a in parser._actions if a.dest == "command"}["command"]
     run_help = " ".join(sub.choices["run"].format_help().split())
     bench_help = " ".join(sub.choices["benchmark"].format_help().split())
     assert all(name in run_help for name in REGISTRY)

@@ -110,3 +110,11 @@ def test_the_api_keeps_the_control_period_rule_of_the_cli(ur5, dt):
     refuses --dt 10, the API must too (it accepted dt = 10)."""
     with pytest.raises(InvalidParameterError, match="dt"):
         fi.DLSController(ur5, dt)
+
+
+@pytest.mark.parametrize("gamma", [True, 1 + 0j, np.array([[True, False], [False, True]])])
+def test_the_filter_gain_is_a_real_number(gamma):
+    """Γ = True was taken as 1.0, a complex Γ lost its imaginary part: the estimator's gain
+    goes through filtered_ik.validation.as_real_array / real_number like every other number."""
+    with pytest.raises(InvalidParameterError):
+        FilteredInverse(2, 2, gamma)
