@@ -106,7 +106,7 @@ def test_api_numbers_are_real_numbers_or_one_specific_error(value):
 
 @pytest.mark.parametrize("value", [True, "1e5", 1 + 0j, np.array([True, False, True]), np.array([1 + 2j, 0, 0])])
 def test_bool_text_and_complex_are_not_numbers(value):
-    with pytest.raises(InvalidParameterError, match="real number|positive number"):
+    with pytest.raises(InvalidParameterError, match=r"real number|positive number"):
         validation.as_finite_vector(value, 3, "q") if np.ndim(value) else validation.positive(value, "gain")
 
 

@@ -23,7 +23,8 @@ def arm(lo="-3", hi="3", inertial="", extra="", tool_joint="tool_fixed", tool="t
     """A 3-DoF arm (base yaw, shoulder, elbow) with a 0.25 m tool offset; well-conditioned."""
     lim = LIM.format(lo=lo, hi=hi)
     return f"""<robot name="arm">
-  <link name="base"/><link name="l1">{inertial}</link><link name="l2"/><link name="l3"/><link name="{tool}"/>{finger}
+  <link name="base"/><link name="l1">{inertial}</link><link name="l2"/><link name="l3"/>
+  <link name="{tool}"/>{finger}
   <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/><limit {lim}/></joint>
   <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.3"/>
     <axis xyz="0 1 0"/><limit {lim}/></joint>
@@ -114,7 +115,8 @@ def planar_3r() -> str:
     for i, x in enumerate((0.0, 0.3, 0.3), start=1):
         rows.append(
             f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
-            f'<origin xyz="{x} 0 0"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" velocity="1" effort="1"/></joint>'
+            f'<origin xyz="{x} 0 0"/><axis xyz="0 0 1"/>'
+            '<limit lower="-3" upper="3" velocity="1" effort="1"/></joint>'
         )
     rows.append(
         '<joint name="t" type="fixed"><parent link="l3"/><child link="tip"/><origin xyz="0.2 0 0"/></joint>'
