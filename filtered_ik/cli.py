@@ -647,21 +647,35 @@ def _print_summary(log: Any) -> None:
 
 
 def _write_outputs(logs: list[Any], args: argparse.Namespace) -> None:
+    """Write every output, then say so (a stdout that fails — a closed pipe — cannot cost
+    the files)."""
     from .sim.io import save_csv, save_npz
     from .viz.plotting import plot_logs
 
     log = logs[0]
+    wrote: list[str] = []
     if getattr(args, "csv", None):
-        print(f"wrote {save_csv(log, args.csv)}")
+        wrote.append(str(save_csv(log, args.csv)))
     if getattr(args, "npz", None):
-        print(f"wrote {save_npz(log, args.npz)}")
+        wrote.append(str(save_npz(log, args.npz)))
     if getattr(args, "plot", None):
         plot_logs(logs, args.plot, str(log.meta["trajectory"]))
-        print(f"wrote {args.plot}")
+        wrote.append(str(args.plot))
     if getattr(args, "html", None):
         from .viz.viewer import export_html
 
-        print(f"wrote {export_html(logs, args.html)}")
+        wrote.append(str(export_html(logs, args.html)))
+    for path in wrote:
+        print(f"wrote {path}")
+
+
+def _report(logs: list[Any], args: argparse.Namespace) -> None:
+    """The summaries, then the outputs — written even when printing the summaries fails."""
+    try:
+        for log in logs:
+            _print_summary(log)
+    finally:
+        _write_outputs(logs, args)
 
 
 _OUTPUT_OPTIONS = ("csv", "npz", "plot", "html", "json")
@@ -723,8 +737,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         _save_partial(exc.log, args)
         print(f"filtered-ik: error: {exc} (log up to that step saved)", file=sys.stderr)
         return EXIT_RUN
-    _print_summary(logs[0])
-    _write_outputs(logs, args)
+    _report(logs, args)
     status = _unreachable_failure(robot, logs[0])
     if args.view:
         from .viz.viewer import play_live
@@ -778,9 +791,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         raise InvalidParameterError("--controllers needs at least one name, e.g. filtered,dls")
     _check_outputs(args, _run_inputs(args))
     robot, logs = _simulate_runs(args, names)
-    for log in logs:
-        _print_summary(log)
-    _write_outputs(logs, args)
+    _report(logs, args)
     status = _unreachable_failure(robot, logs[0])  # one target for all runs
     if args.view:
         from .viz.viewer import play_live

@@ -217,7 +217,8 @@ def test_ctrl_c_saves_partial_log_and_exits_130(tmp_path):
     proc.send_signal(signal.SIGINT)
     _out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    assert "partial log saved" in err and len(err.strip().splitlines()) == 1
+    said = [ln for ln in err.strip().splitlines() if "warning:" not in ln]  # (paper-2 past 30 s leaves the reach)
+    assert "partial log saved" in err and len(said) == 1
     text = (tmp_path / "o.csv").read_text()
     assert text.rstrip().splitlines()[-1].startswith("# partial: interrupted at t = ")
     log = load_npz(tmp_path / "o.npz")

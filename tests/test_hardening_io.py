@@ -246,3 +246,20 @@ def test_all_errors_are_filtered_ik_errors():
     for exc in (GeometryError, ViewerError, OutputError, TrajectoryError, LogSizeError):
         assert issubclass(exc, FilteredIKError)
     assert math.isfinite(sim_io.MAX_LOG_BYTES)
+
+
+def test_outputs_are_written_even_when_printing_the_summary_fails(tmp_path, monkeypatch):
+    """A stdout that fails mid-summary (the reader of a pipe left; an encoding error before
+    the streams were made tolerant) cannot cost the run's files."""
+    import io
+
+    class Failing(io.StringIO):
+        def write(self, s: str) -> int:
+            if "steps" in s:  # the first summary line
+                raise BrokenPipeError(32, "Broken pipe")
+            return super().write(s)
+
+    monkeypatch.setattr(sys, "stdout", Failing())
+    code = cli(["run", "--duration", "0.01", "--csv", str(tmp_path / "o.csv"), "--npz", str(tmp_path / "o.npz")])
+    assert code == 141
+    assert (tmp_path / "o.csv").read_text().startswith("t,q1") and (tmp_path / "o.npz").stat().st_size > 0
