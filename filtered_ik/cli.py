@@ -808,6 +808,10 @@ def cmd_view(args: argparse.Namespace) -> int:
     _check_outputs(args, [("log", p) for p in args.logs])
     logs = [load_npz(p) for p in args.logs]
     if args.html:
+        from .viz.scene import robot_for
+
+        for log in logs[:1]:  # runs side by side share one robot: its URDF and meshes are inputs too
+            _check_outputs_against_robot(args, robot_for(log))
         from .viz.viewer import export_html
 
         print(f"wrote {export_html(logs, args.html, speed=args.speed)}")

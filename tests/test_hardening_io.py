@@ -263,3 +263,20 @@ def test_outputs_are_written_even_when_printing_the_summary_fails(tmp_path, monk
     code = cli(["run", "--duration", "0.01", "--csv", str(tmp_path / "o.csv"), "--npz", str(tmp_path / "o.npz")])
     assert code == 141
     assert (tmp_path / "o.csv").read_text().startswith("t,q1") and (tmp_path / "o.npz").stat().st_size > 0
+
+
+def test_view_html_onto_the_logs_own_mesh_file_is_refused(tmp_path, capsys):
+    from test_hardening_robot import arm
+
+    text = arm().replace('<link name="base"/>', '<link name="base"><visual><geometry><mesh filename="m.stl"/>'
+                         "</geometry></visual></link>")  # fmt: skip
+    (tmp_path / "arm.urdf").write_text(text)
+    (tmp_path / "m.stl").write_bytes(b"solid x\nendsolid x\n")
+    assert (
+        cli(["run", "--urdf", str(tmp_path / "arm.urdf"), "--duration", "0.01", "--npz", str(tmp_path / "a.npz")])
+        == 0
+    )
+    capsys.readouterr()
+    assert cli(["view", str(tmp_path / "a.npz"), "--html", str(tmp_path / "m.stl")]) == 2
+    assert "mesh of arm.urdf" in one_line_error(capsys)
+    assert (tmp_path / "m.stl").read_bytes() == b"solid x\nendsolid x\n"

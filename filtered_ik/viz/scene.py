@@ -62,15 +62,21 @@ def robot_for(log: SimulationLog) -> Any:
     """The :class:`~filtered_ik.robot.model.Robot` a log was recorded with."""
     from ..robot.bundled import BUNDLED_ARMS, load_robot
 
+    import warnings
+
+    from ..errors import ChainWarning
+
     name = str(log.meta.get("robot", ""))
     tip = log.meta.get("tip")
-    if name in BUNDLED_ARMS:
-        robot = load_robot(name, tip=tip)
-    else:
-        urdf = log.meta.get("urdf")
-        if not urdf:
-            raise ViewerError(f"the log does not say which robot it is (robot = {name!r})")
-        robot = load_robot(str(urdf), tip=tip)
+    with warnings.catch_warnings():  # said when the run was made; a replay only draws it
+        warnings.simplefilter("ignore", ChainWarning)
+        if name in BUNDLED_ARMS:
+            robot = load_robot(name, tip=tip)
+        else:
+            urdf = log.meta.get("urdf")
+            if not urdf:
+                raise ViewerError(f"the log does not say which robot it is (robot = {name!r})")
+            robot = load_robot(str(urdf), tip=tip)
     n = log.q.shape[1] if log.q.ndim == 2 else -1
     if n != robot.dof:
         raise ViewerError(
