@@ -60,11 +60,10 @@ class Scene:
 
 def robot_for(log: SimulationLog) -> Any:
     """The :class:`~filtered_ik.robot.model.Robot` a log was recorded with."""
-    from ..robot.bundled import BUNDLED_ARMS, load_robot
-
     import warnings
 
     from ..errors import ChainWarning
+    from ..robot.bundled import BUNDLED_ARMS, load_robot
 
     name = str(log.meta.get("robot", ""))
     tip = log.meta.get("tip")
