@@ -547,9 +547,7 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> tuple[Any,
                 FilteredIKWarning,
                 stacklevel=2,
             )
-    from .estimator.jit_cache import compile_notice
-
-    compile_notice()  # one line on stderr when the first step will compile the kernels
+    _compile_notice()
     for ctrl, label in zip(controllers, labels, strict=True):
         plant = _plant(args, robot, ctrl.dt)  # built first: the message below means the run starts
         if duration is not None:
@@ -608,6 +606,13 @@ def _unreachable_failure(robot: Any, log: Any) -> int:
         return EXIT_RUN
     print(f"  {line}")
     return 0
+
+
+def _compile_notice() -> None:
+    """One line on stderr when the first step will compile the kernels (a cold cache)."""
+    from .estimator.jit_cache import compile_notice
+
+    compile_notice()
 
 
 def _plant(args: argparse.Namespace, robot: Any, dt: float) -> Any:
@@ -764,6 +769,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     positive(args.dt, "dt", "s")
     t0 = time.perf_counter()
     choice(args.plant, ("ideal", "mujoco"), "plant")
+    _compile_notice()
     paths = run_paper(args.out, dt=args.dt, html=not args.no_html, plant=args.plant)
     for p in paths:
         print(f"wrote {p}")
@@ -834,6 +840,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_benchmark(args: argparse.Namespace) -> int:
     from .experiments.benchmark.suite import run_benchmark
 
+    _compile_notice()
     paths = run_benchmark(
         args.out,
         methods=args.methods,
