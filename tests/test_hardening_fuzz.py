@@ -44,7 +44,7 @@ def _npy(shape: tuple[int, ...], dtype: str, claim: tuple[int, ...] | None = Non
         st.none(),
         st.just({"robot": "zebra_zero", "controller": "c", "task": "position", "trajectory": "x", "dt": 1e-3}),
         st.text(max_size=5),
-    ),  # fmt: skip
+    ),
 )
 def test_npz_loader_gives_a_log_or_one_specific_error(tmp_path_factory, members, meta):
     path = tmp_path_factory.mktemp("npz") / "x.npz"
