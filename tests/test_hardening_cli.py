@@ -244,3 +244,12 @@ def test_plant_summary_of_a_short_run_says_whole_run(capsys):
 
 def test_resource_module_is_available():
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss > 0
+
+
+def test_an_ipv4_mapped_host_is_its_ipv4_address():
+    from filtered_ik.viz.server import check_host
+
+    assert check_host("::ffff:127.0.0.1") == "127.0.0.1"
+    for bad in ("224.0.0.1", "ff02::1", "255.255.255.255"):
+        with pytest.raises(InvalidParameterError, match="multicast or broadcast"):
+            check_host(bad)
