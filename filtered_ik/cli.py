@@ -901,7 +901,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     raw = list(sys.argv[1:] if argv is None else argv)
     try:
-        args = parser.parse_args(join_negative_values(raw, value_options(parser)))
+        try:
+            args = parser.parse_args(join_negative_values(raw, value_options(parser)))
+        except SystemExit as exc:  # --help, --version, or a refused argument (its line is printed)
+            return exc.code if isinstance(exc.code, int) else EXIT_INPUT
         _check_environment()
         with warnings.catch_warnings():
             warnings.simplefilter("always", FilteredIKWarning)

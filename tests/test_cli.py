@@ -253,11 +253,9 @@ def test_run_with_negative_q0_end_to_end(tmp_path):
 def test_version_and_help_have_no_raw_rst_and_show_examples_and_defaults(capsys):
     from filtered_ik import __version__
 
-    with pytest.raises(SystemExit) as info:
-        main(["--version"])
-    assert info.value.code == 0 and capsys.readouterr().out.strip() == f"filtered-ik {__version__}"
-    with pytest.raises(SystemExit):
-        main(["run", "--help"])
+    assert main(["--version"]) == 0  # argparse's exits are return codes of main()
+    assert capsys.readouterr().out.strip() == f"filtered-ik {__version__}"
+    assert main(["run", "--help"]) == 0
     text = capsys.readouterr().out
     assert "``" not in text and "examples:" in text and "filtered-ik run --q0 -0.5" in text
     flat = " ".join(text.split())
