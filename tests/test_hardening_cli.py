@@ -253,3 +253,16 @@ def test_an_ipv4_mapped_host_is_its_ipv4_address():
     for bad in ("224.0.0.1", "ff02::1", "255.255.255.255"):
         with pytest.raises(InvalidParameterError, match="multicast or broadcast"):
             check_host(bad)
+
+
+def test_scripts_do_not_write_into_the_source_tree_by_default():
+    """Every output default of scripts/ is relative to the working directory (./results/...);
+    the source tree (docs/, README.md) is written only when asked (--out docs/..., --readme)."""
+    import re
+
+    for script in sorted((ROOT / "scripts").glob("*.py")):
+        text = script.read_text(encoding="utf-8")
+        for m in re.finditer(r'add_argument\(\s*"--(out|out-dir|json)"[^)]*\)', text, re.S):
+            call = m.group(0)
+            assert "parents[" not in call and "ROOT" not in call and '"docs' not in call, (script.name, call)
+        assert "readme.write_text" not in text or 'add_argument("--readme"' in text, script.name
