@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """The singularity benchmark's default suite, into docs/benchmark/, and its tables into docs/benchmark.md.
 
-python scripts/benchmark_suite.py [--out docs/benchmark] [--jobs 2] [--page docs/benchmark.md] [--no-page]
-                                  [--report-only]
+python scripts/benchmark_suite.py [--out results/benchmark] [--jobs 2] [--page PAGE] [--report-only]
+(the docs' tables and figures: --out docs/benchmark --page docs/benchmark.md)
 
 Runs every installed method on the default scenarios (clean, noise, delay) plus the Γ × dt
 map, through the public API (``filtered_ik.experiments.benchmark.suite.run_benchmark``, what
@@ -49,10 +49,14 @@ def page_block(out: Path, page: Path) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=DOCS / "benchmark", help="results folder")
+    ap.add_argument(
+        "--out", type=Path, default=Path("results/benchmark"), help="output folder [results/benchmark]"
+    )
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--page", type=Path, default=DOCS / "benchmark.md", help="docs page with the markers")
-    ap.add_argument("--no-page", "--no-readme", dest="no_page", action="store_true", help="leave the page alone")
+    ap.add_argument("--page", type=Path, default=None, help=f"page with the markers, e.g. {DOCS / 'benchmark.md'}")
+    ap.add_argument(
+        "--no-page", "--no-readme", dest="no_page", action="store_true", help="leave the page alone (the default)"
+    )
     ap.add_argument(
         "--report-only", action="store_true", help="re-render table.md/plots/the page from saved results"
     )
@@ -61,7 +65,7 @@ def main() -> int:
         write_report(a.out.resolve())
     else:
         run_benchmark(a.out.resolve(), jobs=a.jobs)
-    if not a.no_page:
+    if a.page is not None and not a.no_page:
         try:
             replace_block(a.page, BLOCK, page_block(a.out.resolve(), a.page))
         except MissingBlockError as exc:

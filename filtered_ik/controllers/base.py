@@ -34,7 +34,7 @@ from ..linalg import add_null_space
 from ..robot.model import Robot
 from ..settings import profile_for
 from ..tasks import Task, as_task, builtin_kernel_applies
-from ..validation import non_negative, positive
+from ..validation import control_period, non_negative, positive
 
 _frame_jacobian = pin.computeFrameJacobian
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -126,7 +126,7 @@ class Controller(ABC):
         lam = profile.lam if lam is None else lam
         posture_gain = profile.posture_gain if posture_gain is None else posture_gain
         limit_damping = profile.limit_damping if limit_damping is None else limit_damping
-        self.dt = positive(dt, "dt (control period)", "s")
+        self.dt = control_period(dt)  # the one rule (1 µs … 1 s), as the CLI
         self.task_space = as_task(task)
         self.task = self.task_space.name
         self.m = self.task_space.m
@@ -324,6 +324,8 @@ class Controller(ABC):
                 f"{self.name} controller stepped from two threads at once; use one per thread"
             )
         try:
+            if type(q) is np.ndarray and not q.flags.c_contiguous:  # a column slice: one copy here,
+                q = np.ascontiguousarray(q)  # not a second compiled specialisation of every kernel
             if self._kernel is not None:  # input checked inside the compiled tick
                 if self.m == 3:
                     report = self._fast_tick(q, p_des, self._eye3, v_des)

@@ -32,10 +32,12 @@ import numpy as np
 
 from ..errors import InvalidParameterError, ShapeError, UnstableStepError
 from ..linalg import add_null_space, singular_values, svd_full
-from ..validation import as_finite_matrix, choice, positive
+from ..validation import as_finite_matrix, as_real_array, choice, positive
 from . import compiled as kernels
 
 LAWS: tuple[str, ...] = ("composite", "right", "left")
+MAX_GAIN_ENTRY = 1e150
+"""Largest |K_ij| :meth:`FilteredInverse.update` takes: beyond it K Kᵀ overflows."""
 INTEGRATORS: tuple[str, ...] = ("exact", "euler")
 
 
@@ -105,7 +107,7 @@ class FilteredInverse:
 
     # -- gain --------------------------------------------------------------------------------
     def _set_gain(self, gamma: float | np.ndarray) -> None:
-        g = np.asarray(gamma, dtype=float)
+        g = as_real_array(gamma, "gamma (Γ)")  # True, "1e5", complex: refused, not converted
         if g.ndim == 0:
             self.gamma_scalar: float | None = positive(float(g), "gamma (Γ)")
             self.gamma = self.gamma_scalar
@@ -176,6 +178,12 @@ class FilteredInverse:
         Returns the updated Θ (the estimator's own buffer, read-only view).
         """
         K = as_finite_matrix(K, (self.m, self.n), "K")  # lists accepted; shape and NaN refused
+        big = float(np.abs(K).max()) if K.size else 0.0
+        if big > MAX_GAIN_ENTRY:  # K Kᵀ would overflow: the code paths would disagree on inf
+            raise InvalidParameterError(
+                f"K has an entry of magnitude {big:.3g} > {MAX_GAIN_ENTRY:g}: K Kᵀ overflows double "
+                "precision. A Jacobian in SI units is O(1); rescale K"
+            )
         dt = positive(dt, "dt", "s")
         self._advance(K, dt)
         return self.theta

@@ -129,7 +129,10 @@ def _run(
         raise InvalidParameterError("log_every must be 1 on a plant that records its trace (it keeps every tick)")
     rows = _logged_rows(steps, every)
     _check_log_memory(rows, robot.dof, max_log_bytes)
-    plant.check_trace_memory(steps)  # before anything is allocated
+    # the plant's trace too (and the targets a recording plant's errors need), before anything
+    # is allocated
+    targets_bytes = steps * 8 * (3 + 9) if plant.records else 0
+    plant.check_run(steps, rows * log_bytes_per_row(robot.dof) + targets_bytes)
     pose = controller.task_space.uses_rotation
     if pose and not trajectory.has_orientation:
         trajectory = WithOrientation(trajectory, robot.pose(q0a).rotation.copy())
