@@ -41,6 +41,7 @@ nav:
       - Performance: performance.md
   - Architecture: architecture.md
   - Adding a controller: adding-a-controller.md
+  - Extending (controller, task, limit): extending.md
   - Bad input: bad_input.md
   - Hardening: hardening.md
   - Testing: testing.md

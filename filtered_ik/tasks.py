@@ -125,8 +125,9 @@ def builtin_kernel_applies(task: Task) -> bool:
 
 
 def as_task(task: str | Task) -> Task:
-    """A :class:`Task` from a task object (any subclass, any name) or the name of a built-in
-    one (``"position"`` or ``"pose"``)."""
+    """A :class:`Task` from a task object (any subclass, any name), the name of a built-in one
+    (``"position"`` or ``"pose"``), or the name of a user's :class:`Task` class (a dotted path
+    ``pkg.module.Class`` or an entry point of ``filtered_ik.tasks``, built without arguments)."""
     if isinstance(task, Task):
         m = getattr(task, "m", None)
         if not isinstance(m, int) or isinstance(m, bool) or not 1 <= m <= 6:
@@ -134,10 +135,14 @@ def as_task(task: str | Task) -> Task:
                 f"task {task!r} must declare m, its number of rows of the 6×n frame Jacobian (1…6), got {m!r}"
             )
         return task
-    cls = TASKS.get(task) if isinstance(task, str) else None
-    if cls is None:
+    if not isinstance(task, str):
         raise InvalidParameterError(f"unknown task {task!r}. Valid: {', '.join(TASKS)}, or a Task object")
-    return cls()
+    cls = TASKS.get(task)
+    if cls is None:  # a user's task: an entry point of filtered_ik.tasks or pkg.module.Class
+        from .plugins import load_class
+
+        cls = load_class(task, "filtered_ik.tasks", Task, "task", tuple(TASKS))
+    return as_task(cls())
 
 
 def task_dimension(task: str | Task) -> int:

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..errors import InvalidParameterError
-from .base import Controller
+from ..plugins import load_class
+from .base import Controller, controller_options
 from .dls import DLSController
 from .dls_constant import ConstantDLSController
 from .filtered import FilteredInverseController
@@ -80,11 +80,17 @@ FALLBACK_COLOURS: tuple[str, ...] = ("#e69919", "#b333e6", "#19cccc", "#8c564b",
 
 
 def spec(name: str) -> ControllerSpec:
-    """The registry entry of controller ``name``, or an error listing the registered ones."""
-    try:
-        return REGISTRY[name]
-    except KeyError:
-        raise InvalidParameterError(f"unknown controller '{name}'. Valid: {', '.join(REGISTRY)}") from None
+    """The registry entry of controller ``name``; for a name not registered, a user's
+    :class:`~filtered_ik.controllers.base.Controller` subclass — a dotted path
+    ``pkg.module.Class`` or an entry point of ``filtered_ik.controllers`` — with its
+    constructor's keyword options (:func:`~filtered_ik.controllers.base.controller_options`);
+    else an error listing the registered ones."""
+    entry = REGISTRY.get(name)
+    if entry is not None:
+        return entry
+    cls = load_class(name, "filtered_ik.controllers", Controller, "controller", tuple(REGISTRY))
+    colour = FALLBACK_COLOURS[sum(map(ord, name)) % len(FALLBACK_COLOURS)]
+    return ControllerSpec(name, cls, name.rpartition(".")[2], colour, "-", controller_options(cls))
 
 
 def run_style(name: str, index: int, seen: int = 0) -> tuple[str, str, str]:

@@ -10,13 +10,12 @@ module's code: the same trust as the user's own Python environment (docs/threat-
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Sequence
-from importlib import metadata
 
 from ..errors import InvalidParameterError
+from ..plugins import load_class
 from ..robot.model import Robot
-from ..validation import named_options, unknown_name_message
+from ..validation import named_options
 from .base import Limit
 from .joint import AccelerationLimit, PositionLimit, VelocityLimit
 
@@ -28,32 +27,11 @@ BUILTIN_KINDS: dict[str, type[Limit]] = {
 ENTRY_POINT_GROUP = "filtered_ik.limits"
 
 
-def plugin_kinds() -> dict[str, str]:
-    """Kinds registered by installed packages: {name: "module:attr"}."""
-    return {ep.name: ep.value for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
-
-
 def limit_kind(name: str) -> type[Limit]:
     """The :class:`Limit` subclass a spec's KIND names (see the module)."""
     if name in BUILTIN_KINDS:
         return BUILTIN_KINDS[name]
-    plugins = plugin_kinds()
-    target = plugins.get(name)
-    if target is not None:
-        module, _, attr = target.partition(":")
-    elif "." in name:
-        module, _, attr = name.rpartition(".")
-    else:
-        raise InvalidParameterError(
-            unknown_name_message("limit kind", name, [*BUILTIN_KINDS, *plugins], valid="Valid kinds")
-            + " (or a dotted path pkg.module.Class of a Limit subclass)"
-        )
-    try:
-        cls = getattr(importlib.import_module(module), attr)
-    except (ImportError, AttributeError, ValueError) as exc:
-        raise InvalidParameterError(f"limit kind '{name}': cannot import {module}.{attr} ({exc})") from None
-    if not (isinstance(cls, type) and issubclass(cls, Limit)):
-        raise InvalidParameterError(f"limit kind '{name}' is {cls!r}, not a filtered_ik.limits.Limit subclass")
+    cls: type[Limit] = load_class(name, ENTRY_POINT_GROUP, Limit, "limit kind", tuple(BUILTIN_KINDS))
     return cls
 
 

@@ -27,6 +27,7 @@ import numpy as np
 
 from ...controllers.base import Controller
 from ...controllers.registry import REGISTRY
+from ...controllers.registry import spec as controller_spec
 from ...errors import InvalidParameterError
 from ...limits.spec import build_limit, build_limits
 from ...settings import REAL_ARM
@@ -142,13 +143,12 @@ def default_specs(
     entries = [named_options(m, "--methods") for m in (available_methods() if methods is None else methods)]
     scenario_ids = list(scenarios.DEFAULT_SCENARIOS if scenario_ids is None else scenario_ids)
     for m, opts in entries:
-        if m not in REGISTRY:
-            raise InvalidParameterError(unknown_name_message("method", m, list(REGISTRY)))
+        entry = controller_spec(m)  # registered, or a user's class (pkg.module.Class, entry point)
         if m in OPTIONAL_METHODS and m not in available_methods():
             raise InvalidParameterError(
                 f"method '{m}' needs the package {OPTIONAL_METHODS[m]}: pip install it, or leave '{m}' out"
             )
-        allowed = (*REGISTRY[m].options, "lam", "posture_gain", "limit_damping")
+        allowed = (*entry.options, "lam", "posture_gain", "limit_damping")
         for key in opts:
             if key not in allowed:
                 raise InvalidParameterError(
@@ -204,7 +204,7 @@ def _downsample(t: np.ndarray, *arrays: np.ndarray) -> dict[str, list[float]]:
 def run_one(spec: RunSpec) -> RunResult:
     """Build the scenario and controller of ``spec``, run it and compute its metrics."""
     sc = scenarios.build(spec.scenario, None, spec.scenario_params)
-    cls = spec.controller if spec.controller is not None else REGISTRY[spec.method].cls
+    cls = spec.controller if spec.controller is not None else controller_spec(spec.method).cls
     options: dict[str, Any] = dict(spec.params)
     if spec.limits == ("on",):  # the robot's profile defaults (URDF position and velocity limits)
         options.setdefault("position_limits", True)
