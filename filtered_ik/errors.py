@@ -73,6 +73,17 @@ class TaskDimensionWarning(FilteredIKWarning):
     """The task has more dimensions than the arm has joints: it cannot be tracked in general."""
 
 
+class KernelCacheWarning(FilteredIKWarning):
+    """The compiled kernels' disk cache folder is not private to this user (owned by someone
+    else, writable by others, a symbolic link, or not a folder): it is not used, and the
+    kernels are compiled in memory for this process only."""
+
+
+class UnsafePathError(RobotModelError, PermissionError):
+    """A file named by a robot description (a mesh) lies outside the folders that description
+    may read: its package roots and its own folder. Refused before anything opens it."""
+
+
 class ConcurrentUseError(FilteredIKError, RuntimeError):
     """A controller was stepped from two threads at once (controllers are not thread-safe:
     give each thread its own controller)."""

@@ -123,3 +123,200 @@ def test_every_kernel_is_cached_per_environment():
         and re.search(r"numba\.njit|from numba import njit", p.read_text(encoding="utf-8"))
     ]
     assert not offenders, f"kernels compiled outside jit_cache.njit_cached: {offenders}"
+
+
+# --- the cache folder is private, or not used (numba unpickles its index files) -------------
+
+NOBODY = 65534
+needs_root = pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() != 0, reason="chown needs root")
+
+
+def _private_setup(monkeypatch, tmp_path):
+    """NUMBA_CACHE_DIR = tmp_path/'base'; the temporary fallback also inside tmp_path."""
+    base = tmp_path / "base"
+    base.mkdir(mode=0o700)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(base))
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    tmp.chmod(0o1777)
+    monkeypatch.setattr(jit_cache.tempfile, "tempdir", str(tmp))
+    return base, base / "filtered-ik", base / "filtered-ik" / jit_cache.environment_key()
+
+
+def test_every_folder_the_package_creates_is_private(monkeypatch, tmp_path):
+    _base, top, keyed = _private_setup(monkeypatch, tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert jit_cache.cache_dir() == keyed
+    for folder in (top, keyed):
+        st = folder.lstat()
+        assert oct(st.st_mode & 0o777) == "0o700" and st.st_uid == os.geteuid(), folder
+
+
+def test_an_own_folder_from_an_older_version_is_tightened_to_0700(monkeypatch, tmp_path):
+    _base, top, keyed = _private_setup(monkeypatch, tmp_path)
+    keyed.mkdir(parents=True)
+    top.chmod(0o755)
+    keyed.chmod(0o755)
+    assert jit_cache.cache_dir() == keyed
+    assert keyed.stat().st_mode & 0o777 == 0o700 and top.stat().st_mode & 0o777 == 0o700
+
+
+def _hostile_world_writable(top, keyed):
+    keyed.mkdir(parents=True)
+    keyed.chmod(0o777)
+
+
+def _hostile_other_owner(top, keyed):
+    keyed.mkdir(parents=True, mode=0o700)
+    os.chown(top, NOBODY, NOBODY)
+
+
+def _hostile_symlink(top, keyed):
+    elsewhere = top.parent.parent / "elsewhere"
+    (elsewhere / keyed.name).mkdir(parents=True, mode=0o700)
+    top.symlink_to(elsewhere)
+
+
+def _hostile_file_for_folder(top, keyed):
+    top.parent.mkdir(exist_ok=True)
+    top.write_bytes(b"\x80\x04planted")
+
+
+def _hostile_planted_inside(top, keyed):
+    (keyed / "sub").mkdir(parents=True, mode=0o700)
+    planted = keyed / "sub" / "kernel.nbi"
+    planted.write_bytes(b"\x80\x04planted")
+    os.chown(planted, NOBODY, NOBODY)
+
+
+def _hostile_link_inside(top, keyed):
+    keyed.mkdir(parents=True, mode=0o700)
+    (keyed / "kernel.nbi").symlink_to("/etc/passwd")
+
+
+def _hostile_group_writable_key(top, keyed):
+    keyed.mkdir(parents=True, mode=0o700)
+    keyed.chmod(0o770)
+
+
+@needs_root
+@pytest.mark.parametrize(
+    "plant",
+    [
+        _hostile_world_writable,
+        _hostile_other_owner,
+        _hostile_symlink,
+        _hostile_file_for_folder,
+        _hostile_planted_inside,
+        _hostile_link_inside,
+        _hostile_group_writable_key,
+    ],
+)
+def test_a_folder_that_is_not_private_is_never_used(monkeypatch, tmp_path, plant):
+    _base, top, keyed = _private_setup(monkeypatch, tmp_path)
+    plant(top, keyed)
+    with pytest.warns(jit_cache.KernelCacheWarning, match="kernel cache not used"):
+        assert jit_cache.cache_dir() is None  # no cache, and no fallback either: one warning
+
+
+@needs_root
+@pytest.mark.parametrize("sticky", [False, True])
+def test_a_folder_above_the_cache_others_can_write_is_refused_unless_sticky(monkeypatch, tmp_path, sticky):
+    base, _top, _keyed = _private_setup(monkeypatch, tmp_path)
+    shared = base / "shared"
+    shared.mkdir()
+    shared.chmod(0o1777 if sticky else 0o777)  # others could rename our folder away (not if sticky)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(shared))
+    if sticky:
+        assert jit_cache.cache_dir() == shared / "filtered-ik" / jit_cache.environment_key()
+    else:
+        with pytest.warns(jit_cache.KernelCacheWarning, match="not sticky"):
+            assert jit_cache.cache_dir() is None
+
+
+@needs_root
+def test_the_temporary_fallback_is_verified_private(monkeypatch, tmp_path):
+    _base, _top, _keyed = _private_setup(monkeypatch, tmp_path)
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(blocker))
+    planted = Path(jit_cache.tempfile.gettempdir()) / f"filtered-ik-{os.geteuid()}"  # predictable name
+    planted.mkdir(mode=0o700)
+    os.chown(planted, NOBODY, NOBODY)  # another user made it first
+    with pytest.warns(jit_cache.KernelCacheWarning, match=f"uid {NOBODY}"):
+        assert jit_cache.cache_dir() is None
+    planted.rmdir()
+    d = jit_cache.cache_dir()
+    assert d is not None and d.is_relative_to(planted) and planted.stat().st_mode & 0o777 == 0o700
+
+
+@needs_root
+def test_the_folder_is_checked_again_on_every_use(monkeypatch, tmp_path):
+    base, _top, keyed = _private_setup(monkeypatch, tmp_path)
+    place = (base, ("filtered-ik", jit_cache.environment_key()))
+    assert jit_cache._walk_private(*place, create=True) == keyed
+    monkeypatch.setattr(jit_cache, "_PLACE", place)
+    monkeypatch.setattr(jit_cache, "_REFUSED", [])
+    assert jit_cache._verified() == keyed
+    os.chown(keyed, NOBODY, NOBODY)  # swapped after import
+    with pytest.warns(jit_cache.KernelCacheWarning):
+        assert jit_cache._verified() is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # warned once per place, not per kernel
+        assert jit_cache._verified() is None
+        jit_cache.njit_cached(lambda x: x + 1)  # compiled in memory, not cached
+
+
+_PWD_GONE = "import pwd\ndef _gone(uid): raise KeyError(uid)\npwd.getpwuid = _gone\n"
+
+
+def test_no_home_and_no_passwd_entry_does_not_crash_the_import(tmp_path):
+    """docker --user / OpenShift: HOME unset and a uid without a passwd entry (Path.home raises)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("HOME", "XDG_CACHE_HOME", "NUMBA_CACHE_DIR")}
+    env["TMPDIR"] = str(tmp_path)
+    code = _PWD_GONE + "import sys\nfrom filtered_ik.cli import main\nsys.exit(main(['--help']))\n"
+    child = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert child.returncode == 0 and "usage" in child.stdout, child.stderr[-2000:]
+    assert "Traceback" not in child.stderr
+
+
+_BUILD = "from filtered_ik.estimator import compiled\nassert compiled.phi1_scalar(0.5) > 1.0\n"
+
+
+@needs_root
+@pytest.mark.slow
+def test_a_pickle_planted_by_another_user_never_runs(tmp_path):
+    """End to end: numba really unpickles an index file found in the cache (the control, in a
+    private folder of ours), and the same file owned by another user is never opened."""
+    base = tmp_path / "base"
+    base.mkdir(mode=0o700)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(base)}
+    run = lambda: subprocess.run(  # noqa: E731
+        [sys.executable, "-c", _BUILD], env=env, capture_output=True, text=True, timeout=600
+    )
+    first = run()
+    assert first.returncode == 0, first.stderr[-2000:]
+    index = [p for p in base.rglob("*.nbi") if "phi1_scalar" in p.name]
+    assert index, list(base.rglob("*"))
+    marker = tmp_path / "pwned"
+    import pickle
+
+    class Evil:
+        def __reduce__(self):
+            return (os.system, (f"touch {marker}",))
+
+    for p in index:
+        p.write_bytes(pickle.dumps(Evil()))
+    control = run()  # our own private cache: numba loads it, so the payload runs
+    assert marker.exists(), "control failed: numba did not unpickle the planted index"
+    marker.unlink()
+    for p in index:
+        p.write_bytes(pickle.dumps(Evil()))
+    for dirpath, _dirnames, filenames in os.walk(base / "filtered-ik"):
+        for name in (".", *filenames):
+            os.chown(os.path.join(dirpath, name), NOBODY, NOBODY)
+    hostile = run()
+    assert hostile.returncode == 0, hostile.stderr[-2000:]
+    assert not marker.exists() and "kernel cache not used" in hostile.stderr
+    del control
