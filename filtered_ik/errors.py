@@ -79,9 +79,10 @@ class KernelCacheWarning(FilteredIKWarning):
     kernels are compiled in memory for this process only."""
 
 
-class UnsafePathError(RobotModelError, PermissionError):
-    """A file named by a robot description (a mesh) lies outside the folders that description
-    may read: its package roots and its own folder. Refused before anything opens it."""
+class UnsafeMeshPathError(RobotModelError, PermissionError):
+    """A URDF names a mesh file outside its package roots (its own folder, the package folders
+    given or found next to it), or in a refused form (``model://``, ``file://``, an absolute
+    path, a NUL). Refused before anything opens it."""
 
 
 class ConcurrentUseError(FilteredIKError, RuntimeError):

@@ -189,18 +189,6 @@ def load_robot(name_or_path: str | Path, tip: str | None = None, *, q0: Sequence
         )
     path = Path(key).expanduser()
     if path.suffix.lower() == ".urdf" or path.exists() or "/" in key:
-        return build_robot(path, tip=tip, package_dirs=_guess_package_dirs(path), default_q0=q0)
+        return build_robot(path, tip=tip, default_q0=q0)
     msg = unknown_name_message("robot", key, tuple(BUNDLED_ARMS), valid="Available")
     raise UnknownRobotError(f"{msg}; or give a .urdf path")
-
-
-def _guess_package_dirs(path: Path) -> tuple[str, ...]:
-    """Folders where ``package://NAME/...`` of a URDF probably resolve: its parents (a ROS
-    package's ``NAME/urdf/x.urdf`` resolves from two levels up; example-robot-data's from
-    five)."""
-    dirs = []
-    p = path.resolve().parent
-    for _ in range(6):
-        dirs.append(str(p))
-        p = p.parent
-    return tuple(dirs)

@@ -5,16 +5,15 @@ meshcat node ``<root>/<group>/<name>`` whose transform is the object's world pla
 ``oMg`` (Pinocchio ``updateGeometryPlacements``); the shape sits on a child node ``shape``
 whose fixed transform holds the mesh scale, so the animated node stays rigid.
 Primitives (box, sphere, cylinder, capsule) are drawn as meshcat primitives; meshes (STL,
-OBJ, COLLADA) as the triangles Pinocchio loaded from them, but only from inside the URDF's folder or one
-of the package folders its ``package://`` URIs name: an absolute path elsewhere or a
-``package://pkg/../..`` escape is refused
-with :class:`UnsafeMeshPathError` (a replay would otherwise embed any file on the machine).
+OBJ, COLLADA) as the triangles Pinocchio loaded from them, but only from inside the URDF's
+package roots (:mod:`filtered_ik.robot.meshes`): anything else is refused with
+:class:`UnsafeMeshPathError` before any file is opened (a replay would otherwise embed any
+file on the machine).
 """
 
 from __future__ import annotations
 
 import os
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,17 +21,14 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import RobotModelError
+from ..errors import RobotModelError, UnsafeMeshPathError
+from ..robot.meshes import confined_urdf
 from ..validation import choice
 
 GEOMETRIES = ("auto", "visual", "collision")
 #: Bytes of mesh files per robot above which ``geometry="auto"`` draws the collision shapes.
 VISUAL_MESH_BUDGET = 2_000_000
 _MESH_FORMATS = {".stl": "stl", ".obj": "obj", ".dae": "dae"}
-
-
-class UnsafeMeshPathError(RobotModelError):
-    """A URDF names a mesh file outside its own folder and its package folders."""
 
 
 class GeometryError(RobotModelError):
@@ -71,24 +67,6 @@ class DrawnGeometry:
         return np.array([gdata.oMg[i].homogeneous for i in range(len(self.names))])
 
 
-def allowed_mesh_roots(urdf_path: Path, package_dirs: Sequence[str]) -> list[Path]:
-    """Folders mesh files may come from: the URDF's own folder, and each package folder a
-    ``package://NAME/...`` URI of the URDF names (``<package_dir>/NAME``), resolved."""
-    roots = [urdf_path.resolve().parent]
-    try:
-        text = urdf_path.read_text(encoding="utf-8", errors="replace")
-    except OSError:
-        text = ""
-    for name in sorted(set(re.findall(r"package://([^/\"'<>\s]+)", text))):
-        if name in (".", ".."):
-            continue
-        for d in package_dirs:
-            candidate = Path(d) / name
-            if candidate.is_dir():
-                roots.append(candidate.resolve())
-    return roots
-
-
 def check_mesh_path(mesh: str, roots: Sequence[Path]) -> Path:
     """``mesh`` resolved (symlinks followed) if it lies inside one of ``roots``, else
     :class:`UnsafeMeshPathError` naming the file and the folders allowed."""
@@ -101,31 +79,6 @@ def check_mesh_path(mesh: str, roots: Sequence[Path]) -> Path:
         f"mesh file '{mesh}' lies outside the URDF's folder and package folders ({allowed}); "
         "refusing to embed it. Put the mesh under one of them or pass its folder in package_dirs"
     )
-
-
-def check_urdf_meshes(urdf_path: Path, package_dirs: Sequence[str], roots: Sequence[Path]) -> None:
-    """Every ``<mesh filename=...>`` of the URDF, resolved as Pinocchio would (``package://NAME/``
-    against ``package_dirs``, ``file://`` and absolute paths as they are, others against the
-    URDF's folder), must lie inside ``roots`` — checked on the XML *before* Pinocchio opens any
-    mesh file, so a hostile URDF cannot make it read (or a replay embed) a file elsewhere."""
-    import xml.etree.ElementTree as ET
-
-    try:
-        tree = ET.parse(urdf_path)
-    except (ET.ParseError, OSError):
-        return  # the loader reports a broken URDF itself
-    base = urdf_path.resolve().parent
-    for mesh in tree.iter("mesh"):
-        name = mesh.get("filename", "")
-        if name.startswith("package://"):
-            package, _, rest = name[len("package://") :].partition("/")
-            candidates = [Path(d) / package / rest for d in package_dirs] or [base / package / rest]
-            found = [c for c in candidates if c.exists()]
-            for c in found or candidates:
-                check_mesh_path(str(c), roots)
-        else:
-            path = Path(name[len("file://") :] if name.startswith("file://") else name)
-            check_mesh_path(str(path if path.is_absolute() else base / path), roots)
 
 
 def mesh_bytes(geom_model: Any) -> int:
@@ -191,10 +144,13 @@ def drawn_geometry(robot: Any, geometry: str = "auto") -> DrawnGeometry:
     import pinocchio as pin
 
     choice(geometry, GEOMETRIES, "geometry")
-    roots = allowed_mesh_roots(Path(robot.urdf_path), robot.package_dirs)
-    check_urdf_meshes(Path(robot.urdf_path), robot.package_dirs, roots)  # before Pinocchio reads any
+    # every mesh resolved and confined on the XML first: Pinocchio gets absolute checked paths
+    # only (it searches no folder itself), so assimp never opens a file outside the roots
+    text, roots = confined_urdf(robot.urdf_path, robot.package_dirs)
     try:
-        full, collision, visual = pin.buildModelsFromUrdf(str(robot.urdf_path), list(robot.package_dirs))
+        full = pin.buildModelFromUrdf(str(robot.urdf_path))
+        visual = pin.buildGeomFromUrdfString(full, text, pin.GeometryType.VISUAL, package_dirs=[])
+        collision = pin.buildGeomFromUrdfString(full, text, pin.GeometryType.COLLISION, package_dirs=[])
     except (ValueError, RuntimeError, OSError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise GeometryError(f"cannot load the geometry of '{robot.urdf_path}': {first}") from exc
