@@ -13,6 +13,16 @@
 * A **named FIFO**, a socket or a block device is refused: a FIFO write blocks until a
   reader appears, and a block device is a disk.
 
+Names the *tool* picks inside an output folder (``benchmark --out``'s ``table.csv``,
+``paper --out``'s figures, ``plots/``) are different: whoever can write into that folder could
+plant ``table.csv -> ~/.bashrc``. Given ``inside=<the folder the user named>``, every
+component below it is opened through a directory file descriptor with ``O_NOFOLLOW``: a
+symbolic link (or anything but a regular file / folder) planted there is refused with one
+:class:`~filtered_ik.errors.OutputError`, never followed; the temporary file is created with
+``O_CREAT | O_EXCL | O_NOFOLLOW`` in that folder, written through its own descriptor
+(``/proc/self/fd/N`` on Linux, so a swapped name cannot redirect it) and renamed over the
+name (a rename replaces a link planted meanwhile, never its target).
+
 :func:`check_distinct` refuses an output that is one of the inputs or another output (same
 resolved path or same inode), before anything runs.
 """
@@ -100,13 +110,156 @@ def _tmp_prefix(name: str) -> str:
     return "." + os.fsdecode(raw) + "."  # a cut multibyte character round-trips as surrogates
 
 
+_DIR_FLAGS = os.O_RDONLY | getattr(os, "O_DIRECTORY", 0) | getattr(os, "O_CLOEXEC", 0)
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
+
+
+def _below(path: Path, inside: Path) -> tuple[str, ...]:
+    """The components of ``path`` below the folder ``inside`` (compared as written, then
+    absolute), else :class:`OutputError`."""
+    for a, b in ((path, inside), (Path(os.path.abspath(path)), Path(os.path.abspath(inside)))):
+        try:
+            parts = a.relative_to(b).parts
+        except ValueError:
+            continue
+        if parts and ".." not in parts:
+            return parts
+    raise OutputError(f"'{path}' is not inside the output folder '{inside}'")
+
+
+def _planted(where: Path, st: os.stat_result, what: str) -> OutputError:
+    kind = "a symbolic link" if stat.S_ISLNK(st.st_mode) else "not a regular file"
+    target = f" (to '{os.readlink(where)}')" if stat.S_ISLNK(st.st_mode) else ""
+    return OutputError(
+        f"cannot write {what} '{where}': it is {kind}{target}, and names filtered-ik picks inside an "
+        "output folder are never followed; remove it, or choose a folder only you can write"
+    )
+
+
+def open_folder(inside: str | Path, parts: Iterable[str] = (), *, create: bool = False) -> int:
+    """A directory descriptor for ``inside/parts...``: ``inside`` (the folder the user named)
+    as it is, each of ``parts`` (names the tool picks) with ``O_NOFOLLOW``, created (mode
+    ``0777 & ~umask``) if missing when ``create``. A symbolic link or a non-folder among
+    ``parts`` is refused (:class:`OutputError`). The caller closes the descriptor."""
+    base = Path(inside)
+    try:
+        fd = os.open(base, _DIR_FLAGS)
+    except OSError as exc:
+        raise OutputError(f"cannot open output folder '{base}': {exc.strerror}") from None
+    where = base
+    try:
+        for part in parts:
+            where = where / part
+            if create:
+                with contextlib.suppress(FileExistsError):
+                    os.mkdir(part, 0o777, dir_fd=fd)
+            try:
+                child = os.open(part, _DIR_FLAGS | _NOFOLLOW, dir_fd=fd)
+            except OSError as exc:
+                try:
+                    st = os.stat(part, dir_fd=fd, follow_symlinks=False)
+                except OSError:
+                    raise OutputError(f"cannot open output folder '{where}': {exc.strerror}") from None
+                raise _planted(where, st, "into") from None
+            os.close(fd)
+            fd = child
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
+def check_names(inside: str | Path, names: Iterable[str], what: str = "output") -> None:
+    """Before any work: refuse (:class:`OutputError`) a symbolic link, or anything but a
+    regular file or a folder, at any of ``names`` in the output folder ``inside`` (the names
+    the tool will pick there). A folder that does not exist yet holds nothing."""
+    base = Path(inside)
+    if not base.is_dir():
+        return
+    for name in names:
+        try:
+            st = os.lstat(base / name)
+        except FileNotFoundError:
+            continue
+        except OSError as exc:
+            raise OutputError(f"cannot inspect {what} '{base / name}': {exc.strerror}") from None
+        if not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+            raise _planted(base / name, st, what)
+
+
+def make_folder(inside: str | Path, path: str | Path) -> Path:
+    """Create the folder ``path`` below the output folder ``inside`` (each component the
+    tool picks, :func:`open_folder`), refusing planted links; returns ``path``."""
+    os.close(open_folder(inside, _below(Path(path), Path(inside)), create=True))
+    return Path(path)
+
+
 @contextlib.contextmanager
-def atomic_path(path: str | Path, what: str = "output") -> Iterator[Path]:
+def _atomic_inside(p: Path, inside: Path, what: str) -> Iterator[Path]:
+    """:func:`atomic_path` for a name the tool picks inside ``inside`` (see the module doc)."""
+    parts = _below(p, inside)
+    name = parts[-1]
+    if len(os.fsencode(name)) > NAME_MAX:
+        raise OutputError(f"{what} file name '{name[:40]}…' is longer than {NAME_MAX} bytes")
+    dfd = open_folder(inside, parts[:-1])
+    try:
+        try:
+            st: os.stat_result | None = os.stat(name, dir_fd=dfd, follow_symlinks=False)
+        except FileNotFoundError:
+            st = None
+        if st is not None and not stat.S_ISREG(st.st_mode):
+            raise _planted(p, st, what)
+        mode = stat.S_IMODE(st.st_mode) if st is not None else 0o666 & ~_umask()
+        flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | _NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
+        for _ in range(100):
+            tmp = f"{_tmp_prefix(name)}{os.urandom(4).hex()}{_TMP_SUFFIX}"
+            try:
+                fd = os.open(tmp, flags, 0o600, dir_fd=dfd)
+                break
+            except FileExistsError:
+                continue
+        else:  # pragma: no cover - 100 collisions of 32 random bits
+            raise OutputError(f"cannot create a temporary file in '{p.parent}'")
+        try:
+            proc = Path(f"/proc/self/fd/{fd}")
+            yield proc if proc.exists() else p.parent / tmp
+            ours, now = os.fstat(fd), os.stat(tmp, dir_fd=dfd, follow_symlinks=False)
+            if (ours.st_dev, ours.st_ino) != (now.st_dev, now.st_ino):
+                raise OutputError(
+                    f"cannot write {what} '{p}': the temporary file was replaced while it was written "
+                    "(someone else writes into this folder); choose a folder only you can write"
+                )
+            os.fchmod(fd, mode)
+            os.close(fd)
+            fd = -1
+            os.replace(tmp, name, src_dir_fd=dfd, dst_dir_fd=dfd)
+        except BaseException:
+            if fd >= 0:
+                os.close(fd)
+            with contextlib.suppress(OSError):
+                os.unlink(tmp, dir_fd=dfd)
+            raise
+    except OSError as exc:
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError(f"cannot write {what} '{p}': {exc.strerror or exc}") from None
+    finally:
+        os.close(dfd)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path, what: str = "output", *, inside: str | Path | None = None) -> Iterator[Path]:
     """Yield a temporary path to write; on success it replaces ``path`` (see the module doc).
 
     On any error the temporary file is removed and ``path`` is left as it was. For a
     character device the written bytes are copied into the device instead of renaming.
+    ``inside``: the output folder the user named, when ``path``'s name below it was picked by
+    the tool: no symbolic link below ``inside`` is followed (see the module doc).
     """
+    if inside is not None:
+        with _atomic_inside(Path(path), Path(inside), what) as inner:
+            yield inner
+        return
     p = check_writable(path, what)
     kind, real = _target_kind(p)
     folder = real.parent if str(real.parent) else Path(".")
@@ -153,9 +306,12 @@ def _umask() -> int:
     return mask
 
 
-def write_atomic(path: str | Path, writer: Callable[[Path], object], what: str = "output") -> Path:
-    """Call ``writer(tmp)`` and move ``tmp`` onto ``path`` atomically; returns ``path``."""
-    with atomic_path(path, what) as tmp:
+def write_atomic(
+    path: str | Path, writer: Callable[[Path], object], what: str = "output", *, inside: str | Path | None = None
+) -> Path:
+    """Call ``writer(tmp)`` and move ``tmp`` onto ``path`` atomically; returns ``path``.
+    ``inside``: see :func:`atomic_path` (names the tool picks inside an output folder)."""
+    with atomic_path(path, what, inside=inside) as tmp:
         try:
             writer(tmp)
         except OSError as exc:

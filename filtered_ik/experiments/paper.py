@@ -105,18 +105,18 @@ def _simulate_and_save(
     number: int, method: str, folder: Path, dt: float, duration: float, plant: str = "ideal"
 ) -> tuple[SimulationLog, Path]:
     log = run_method(number, method, dt, duration, plant)
-    return log, save_csv(log, folder / f"trajectory_{number}_{method}.csv")
+    return log, save_csv(log, folder / f"trajectory_{number}_{method}.csv", inside=folder)
 
 
 def _output(run: PaperRun, folder: Path, kind: str) -> Path:
     """Write one output of a trajectory: its figure (``png``) or its HTML replay (``html``)."""
     stem = f"trajectory_{run.number}"
     if kind == "png":
-        plot_logs([run.filtered, run.dls], folder / f"{stem}.png", PAPER_TITLES[run.number])
+        plot_logs([run.filtered, run.dls], folder / f"{stem}.png", PAPER_TITLES[run.number], inside=folder)
         return folder / f"{stem}.png"
     from ..viz.viewer import export_html
 
-    return export_html([run.filtered, run.dls], folder / f"{stem}.html")
+    return export_html([run.filtered, run.dls], folder / f"{stem}.html", inside=folder)
 
 
 def _preload(html: bool) -> None:
@@ -167,14 +167,17 @@ def run_paper(
     Returns the paths written."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from ..atomic import check_writable
+    from ..atomic import check_names
 
     folder = Path(out)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"cannot create output folder '{folder}': {exc}") from exc
-    check_writable(folder / "summary.md", "summary")
+    names = [f"trajectory_{k}{tail}" for k in (1, 2, 3) for tail in ("_filtered.csv", "_dls.csv", ".png", ".html")]
+    check_names(folder, [*names, "summary.md"], "paper output")  # a planted link refused before any run
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"cannot write into output folder '{folder}': not writable")
     workers = workers or min(3, os.cpu_count() or 1)
     _preload(html)  # imported once here, inherited by the forked workers
     jobs = [(k, method) for k in (1, 2, 3) for method in ("filtered", "dls")]
@@ -207,5 +210,9 @@ def run_paper(
             "the Zebra's inertias and efforts are plausible values, not measured (see its URDF).\n\n"
         )
     text += summary_table(rows)
-    written.append(write_atomic(folder / "summary.md", lambda p: p.write_text(text, encoding="utf-8"), "summary"))
+    written.append(
+        write_atomic(
+            folder / "summary.md", lambda p: p.write_text(text, encoding="utf-8"), "summary", inside=folder
+        )
+    )
     return written

@@ -92,8 +92,10 @@ def log_table(log: SimulationLog) -> np.ndarray:
     return np.hstack(parts)
 
 
-def save_csv(log: SimulationLog, path: str | Path) -> Path:
-    """Write the log as CSV with a header row (atomically). A partial run gets a comment line."""
+def save_csv(log: SimulationLog, path: str | Path, *, inside: str | Path | None = None) -> Path:
+    """Write the log as CSV with a header row (atomically). A partial run gets a comment line.
+    ``inside``: the output folder the user named, when this file name was picked by the tool
+    (no symbolic link below it is followed, :func:`filtered_ik.atomic.atomic_path`)."""
     cols = csv_columns(log)
     table = log_table(log)
     n = log.dof
@@ -110,7 +112,7 @@ def save_csv(log: SimulationLog, path: str | Path) -> Path:
             if log.partial:
                 fh.write(f"# partial: {log.stop_reason}\n")
 
-    return write_atomic(path, writer, "CSV log")
+    return write_atomic(path, writer, "CSV log", inside=inside)
 
 
 def save_npz(log: SimulationLog, path: str | Path) -> Path:

@@ -64,19 +64,24 @@ def export_html(
     fps: float = 30.0,
     speed: float = 1.0,
     geometry: str = "auto",
+    *,
+    inside: str | Path | None = None,
 ) -> Path:
-    """Write a self-contained HTML replay of ``logs`` (side by side) to ``path``, atomically.
+    """Write a self-contained HTML replay of ``logs`` (side by side) to ``path``, atomically
+    (``inside``: the output folder the user named, when the tool picked the file name: no
+    symbolic link below it is followed).
 
     ``fps`` [1/s]: animation frame rate; ``speed``: sim seconds per playback second;
     ``geometry``: ``"auto"``, ``"visual"`` or ``"collision"`` (see
     :func:`filtered_ik.viz.geometry.drawn_geometry`)."""
-    check_writable(path, "HTML replay")
+    if inside is None:
+        check_writable(path, "HTML replay")
     page = scene_html(build_scene(logs, fps, speed, geometry=geometry))
 
     def writer(tmp: Path) -> None:
         tmp.write_text(page, encoding="utf-8")
 
-    return write_atomic(path, writer, "HTML replay")
+    return write_atomic(path, writer, "HTML replay", inside=inside)
 
 
 def preload() -> None:

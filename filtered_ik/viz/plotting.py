@@ -55,14 +55,21 @@ def envelope(t: np.ndarray, y: np.ndarray, max_points: int = 4000) -> tuple[np.n
     return tt, yy
 
 
-def plot_logs(logs: Sequence[SimulationLog], path: str | Path | None = None, title: str = "") -> Any:
+def plot_logs(
+    logs: Sequence[SimulationLog],
+    path: str | Path | None = None,
+    title: str = "",
+    *,
+    inside: str | Path | None = None,
+) -> Any:
     """Three stacked panels, all runs on each: tracking error ‖e‖ [m] (log axis), manipulability
     w [m³ for position tasks] (log axis, the near-singular threshold dotted), peak joint speed
     max_i |q̇_i| [rad/s] (log axis); intervals where a run is near singular
     (:func:`~filtered_ik.viz.singular.singular_threshold`) shaded grey.
 
     Returns the matplotlib ``Figure``; when ``path`` is given it is also written there,
-    atomically, in the format of its suffix (:func:`check_figure_format`).
+    atomically, in the format of its suffix (:func:`check_figure_format`); ``inside``: the
+    output folder the user named when the tool picked the file name (no link below it followed).
     """
     from matplotlib.figure import Figure
     from matplotlib.patches import Patch
@@ -100,5 +107,5 @@ def plot_logs(logs: Sequence[SimulationLog], path: str | Path | None = None, tit
         ax_e.set_title(title)
     fig.tight_layout()
     if path is not None:
-        write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format=fmt), "figure")
+        write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format=fmt), "figure", inside=inside)
     return fig

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ...atomic import write_atomic
+from ...atomic import make_folder, write_atomic
 from ...controllers.registry import REGISTRY, run_style
 
 #: The tables of table.md: (column, title, scale, format, variants) — lower is better.
@@ -112,15 +112,23 @@ def _safe_name(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")[:80] or "scenario"
 
 
-def _save(fig: Any, path: Path) -> None:
+def _save(fig: Any, path: Path, inside: Path | None) -> None:
     def write(p: Path) -> None:
         fig.savefig(p, dpi=110, format="png")
 
-    write_atomic(path, write, "benchmark figure")
+    write_atomic(path, write, "benchmark figure", inside=inside)
 
 
-def plot_scenarios(series: dict[str, dict[str, list[float]]], out: Path) -> list[Path]:
-    """One figure per scenario: tip error and peak joint speed vs time, every method (clean)."""
+def _make(out: Path, inside: Path | None) -> None:
+    if inside is None:
+        out.mkdir(parents=True, exist_ok=True)
+    else:
+        make_folder(inside, out)  # plots/ picked by the tool: a planted link is refused
+
+
+def plot_scenarios(series: dict[str, dict[str, list[float]]], out: Path, inside: Path | None = None) -> list[Path]:
+    """One figure per scenario: tip error and peak joint speed vs time, every method (clean).
+    ``inside``: the output folder the user named, above ``out`` (no link below it followed)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -132,7 +140,7 @@ def plot_scenarios(series: dict[str, dict[str, list[float]]], out: Path) -> list
         if variant == "clean":
             by_scenario.setdefault(scenario, []).append((method, s))
     paths = []
-    out.mkdir(parents=True, exist_ok=True)
+    _make(out, inside)
     for scenario, runs in by_scenario.items():
         fig, (ax_e, ax_u) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
         for i, (method, s) in enumerate(runs):
@@ -147,13 +155,13 @@ def plot_scenarios(series: dict[str, dict[str, list[float]]], out: Path) -> list
         ax_e.legend(fontsize=7, ncol=2)
         fig.tight_layout()
         path = out / f"{_safe_name(scenario)}.png"
-        _save(fig, path)
+        _save(fig, path, inside)
         plt.close(fig)
         paths.append(path)
     return paths
 
 
-def plot_gamma_dt_map(df: Any, out: Path) -> list[Path]:
+def plot_gamma_dt_map(df: Any, out: Path, inside: Path | None = None) -> list[Path]:
     """Per map scenario: log₁₀(RMS error filtered / RMS error DLS) over Γ × dt; < 0 (blue)
     where the filtered inverse tracks better; cells marked ✓ where its peak joint speed is also
     no higher."""
@@ -164,7 +172,7 @@ def plot_gamma_dt_map(df: Any, out: Path) -> list[Path]:
 
     m = df[df["group"] == "map"]
     paths: list[Path] = []
-    out.mkdir(parents=True, exist_ok=True)
+    _make(out, inside)
     for scenario in dict.fromkeys(m["scenario"]):
         sub = m[m["scenario"] == scenario]
         f = sub[sub["method"] == "filtered"]
@@ -208,7 +216,7 @@ def plot_gamma_dt_map(df: Any, out: Path) -> list[Path]:
         fig.colorbar(im, ax=ax, label="log₁₀ ratio (< 0: filtered better)")
         fig.tight_layout()
         path = out / f"gamma_dt_{_safe_name(scenario)}.png"
-        _save(fig, path)
+        _save(fig, path, inside)
         plt.close(fig)
         paths.append(path)
     return paths

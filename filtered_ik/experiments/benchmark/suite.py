@@ -7,6 +7,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from ...atomic import check_names
 from ...errors import InvalidParameterError
 from . import report
 from .sweep import default_specs, run_sweep, write_results, write_text
@@ -34,6 +35,7 @@ def run_benchmark(
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidParameterError(f"--out '{out}' exists and is not a folder; give a folder to write into")
+    check_names(out, OUTPUT_NAMES, "benchmark output")  # a planted link refused before the sweep
     kwargs = {} if variants is None else {"variants": tuple(variants)}
     specs = default_specs(methods, scenario_ids, with_map=with_map, **kwargs)
     if not specs:
@@ -43,6 +45,10 @@ def run_benchmark(
     elapsed = time.perf_counter() - start
     paths = write_results(results, out, elapsed)
     return paths | write_report(out)
+
+
+#: What :func:`run_benchmark` writes into its folder (names it picks: never followed if links).
+OUTPUT_NAMES = ("table.csv", "table.parquet", "series.json", "run.json", "table.md", "plots")
 
 
 def write_report(out: str | Path) -> dict[str, Path]:
@@ -57,8 +63,9 @@ def write_report(out: str | Path) -> dict[str, Path]:
         series = json.loads((out / "series.json").read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise InvalidParameterError(f"'{out}' holds no complete benchmark results: {exc}") from None
-    paths = {"table": write_text(out / "table.md", report.table_markdown(df, info), "table.md")}
-    plots = report.plot_scenarios(series, out / "plots") + report.plot_gamma_dt_map(df, out / "plots")
+    paths = {"table": write_text(out / "table.md", report.table_markdown(df, info), "table.md", inside=out)}
+    plots = report.plot_scenarios(series, out / "plots", inside=out)
+    plots += report.plot_gamma_dt_map(df, out / "plots", inside=out)
     for i, p in enumerate(plots):
         paths[f"plot{i}"] = p
     return paths

@@ -295,14 +295,15 @@ def tidy(results: Sequence[RunResult]) -> Any:
     return pd.DataFrame([r.row for r in results])
 
 
-def write_text(path: Path, text: str, what: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
+def write_text(path: Path, text: str, what: str, inside: Path | None = None) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically (``inside``: the output folder the name was
+    picked in: no symbolic link below it is followed, :func:`filtered_ik.atomic.atomic_path`)."""
     from ...atomic import write_atomic
 
     def write(p: Path) -> None:
         p.write_text(text, encoding="utf-8")
 
-    return write_atomic(path, write, what)
+    return write_atomic(path, write, what, inside=inside)
 
 
 def write_results(results: Sequence[RunResult], out: Path, elapsed_s: float | None = None) -> dict[str, Path]:
@@ -317,14 +318,14 @@ def write_results(results: Sequence[RunResult], out: Path, elapsed_s: float | No
         "series": out / "series.json",
         "run": out / "run.json",
     }
-    write_atomic(paths["csv"], lambda p: df.to_csv(p, index=False), "benchmark CSV")
-    write_atomic(paths["parquet"], lambda p: df.to_parquet(p, index=False), "benchmark Parquet")
+    write_atomic(paths["csv"], lambda p: df.to_csv(p, index=False), "benchmark CSV", inside=out)
+    write_atomic(paths["parquet"], lambda p: df.to_parquet(p, index=False), "benchmark Parquet", inside=out)
     series = {
         f"{r.row['scenario']}|{r.row['method']}|{r.row['variant']}": r.series
         for r in results
         if r.series is not None
     }
     info = machine() | {"runs": len(results), "elapsed_s": elapsed_s}
-    write_text(paths["series"], json.dumps(series), "benchmark series")
-    write_text(paths["run"], json.dumps(info, indent=2), "benchmark run info")
+    write_text(paths["series"], json.dumps(series), "benchmark series", inside=out)
+    write_text(paths["run"], json.dumps(info, indent=2), "benchmark run info", inside=out)
     return paths
