@@ -280,7 +280,7 @@ def test_live_server_listens_on_loopback_only():
     try:
         port = _port(server.web_url)
         assert server.web_url.startswith("http://127.0.0.1:")
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}/static/", timeout=10) as r:
+        with urllib.request.urlopen(server.web_url, timeout=10) as r:  # the URL carries the token
             assert r.status == 200
         # bound to 127.0.0.1 only: another loopback address of this machine is refused
         with pytest.raises(OSError), socket.create_connection(("127.0.0.2", port), timeout=3):
@@ -349,7 +349,8 @@ def test_live_view_stops_server_on_ctrl_c_with_exit_130(paper2_logs, tmp_path):
         assert "meshcat viewer: http://127.0.0.2:" in line, proc.stderr.read()
         assert "this machine only (loopback)" in line  # 127.0.0.0/8 is loopback
         port = _port(line.split()[2])
-        with urllib.request.urlopen(f"http://127.0.0.2:{port}/static/", timeout=10) as r:
+        assert port and "?token=" in line
+        with urllib.request.urlopen(line.split()[2], timeout=10) as r:
             page = r.read().decode()
         assert 'id="fik-overlay"' in page and "filtered-ik-data" in page  # legend/overlay live too
         proc.send_signal(signal.SIGINT)

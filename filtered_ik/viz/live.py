@@ -8,6 +8,7 @@ process, however it ends.
 from __future__ import annotations
 
 import contextlib
+import json
 import signal
 import sys
 import time
@@ -15,8 +16,7 @@ from collections.abc import Iterator, Sequence
 
 from ..sim.log import SimulationLog
 from .meshcat_bridge import OVERLAY_COMMAND
-from .overlay import overlay_html
-from .scene import Scene, build_scene
+from .scene import Scene, ViewerError, build_scene
 from .server import MeshcatServer, check_host
 
 #: Server-side node that keeps the animation; created last, so that a browser connecting later
@@ -26,7 +26,9 @@ ANIMATION_NODE = "/filtered_ik_animation"
 
 def send_scene(server: MeshcatServer, scene: Scene) -> None:
     """Send ``scene`` to a started server: overlay page, static commands, then the animation."""
-    server.send_raw(OVERLAY_COMMAND, overlay_html(scene.overlay).encode("utf-8"))
+    answer = server.send_raw(OVERLAY_COMMAND, json.dumps(scene.overlay, allow_nan=False).encode("utf-8"))
+    if answer != b"ok":
+        raise ViewerError(f"the meshcat server refused the overlay: {answer.decode(errors='replace')}")
     server.send({"type": "delete", "path": ""})
     for command in scene.commands:
         server.send(command)
@@ -65,7 +67,7 @@ def play_live(
             if open_browser:
                 import webbrowser
 
-                if not webbrowser.open(server.web_url):
+                if not webbrowser.open(server.browser_url()):  # the secret stays off its command line
                     print("no browser found here; open the URL above yourself")
             sys.stdout.flush()
             while True:

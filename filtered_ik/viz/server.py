@@ -4,21 +4,32 @@ The server (:mod:`filtered_ik.viz.meshcat_bridge`) runs in its own session, so a
 the terminal reaches only the parent, which then stops it. It also watches its stdin, a pipe
 from the parent: when the parent dies for any reason (SIGKILL, SIGHUP, a crash) the pipe
 closes and the server exits at once, so no port is left listening.
+
+Each session has a fresh random secret (:func:`secrets.token_urlsafe`), given to the server in
+its environment (never on a command line, which every local user can read). The command
+channel is an ``ipc://`` socket in a private folder (mode 0700, made by
+:func:`tempfile.mkdtemp`) where the platform has one, and every command carries the secret;
+the web page needs it in its URL (:attr:`MeshcatServer.web_url`).
 """
 
 from __future__ import annotations
 
 import atexit
 import contextlib
+import html
 import ipaddress
 import os
+import secrets
 import select
+import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+from pathlib import Path
 from typing import IO, Any
 
 from ..errors import InvalidParameterError
@@ -84,19 +95,42 @@ class MeshcatServer:
         self.proc: subprocess.Popen[bytes] | None = None
         self.zmq_url = ""
         self.web_url = ""
-        self.visualizer: Any = None
+        self.token = secrets.token_urlsafe(32)
+        self.socket: Any = None
+        self._private: Path | None = None
 
     @property
     def scope(self) -> str:
         return host_scope(self.host)
 
+    def _command_url(self) -> str | None:
+        """An ``ipc://`` address in a fresh private folder, or ``None`` (tcp on loopback)."""
+        import zmq
+
+        if not zmq.has("ipc"):
+            return None
+        self._private = Path(tempfile.mkdtemp(prefix="filtered-ik-viewer-"))  # 0700, unpredictable
+        sock = self._private / "commands"
+        return f"ipc://{sock}" if len(str(sock)) < 100 else None  # AF_UNIX path limit
+
     def start(self) -> Any:
-        """Start the server and return a connected ``meshcat.Visualizer``."""
-        import meshcat
+        """Start the server and return the connected command socket (zmq REQ)."""
+        import zmq
+
+        from .meshcat_bridge import TOKEN_ENV
 
         cmd = [sys.executable, "-u", "-m", "filtered_ik.viz.meshcat_bridge", "--host", self.host, "--watch-stdin"]
+        url = self._command_url()
+        if url is not None:
+            cmd += ["--zmq-url", url]
+        env = {**os.environ, TOKEN_ENV: self.token}
         self.proc = subprocess.Popen(
-            cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+            cmd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            start_new_session=True,
+            env=env,
         )
         atexit.register(self.stop)
         assert self.proc.stdout is not None and self.proc.stderr is not None
@@ -123,25 +157,47 @@ class MeshcatServer:
                 raise ViewerError(f"the meshcat server did not start on '{self.host}': {why}")
         for s in (self.proc.stdout, self.proc.stderr):
             threading.Thread(target=_drain, args=(s,), daemon=True).start()
-        with contextlib.redirect_stdout(None):  # meshcat prints its URL on connect
-            self.visualizer = meshcat.Visualizer(zmq_url=self.zmq_url)
-        return self.visualizer
+        self.socket = zmq.Context.instance().socket(zmq.REQ)
+        self.socket.setsockopt(zmq.LINGER, 0)
+        self.socket.setsockopt(zmq.RCVTIMEO, int(self.timeout * 1000))  # a dead server never hangs us
+        self.socket.connect(self.zmq_url)
+        return self.socket
+
+    def _request(self, frames: list[bytes]) -> bytes:
+        import zmq
+
+        try:
+            self.socket.send_multipart([self.token.encode(), *frames])
+            return bytes(self.socket.recv())
+        except zmq.ZMQError as exc:
+            raise ViewerError(f"the meshcat server stopped answering ({exc})") from None
 
     def send(self, command: dict[str, Any], store_at: str | None = None) -> None:
         """Send one lowered meshcat command (packed with ``msgpack``). ``store_at``: the
         server-side node that keeps it for browsers that connect later (default: its path)."""
         from .packing import packb
 
-        sock = self.visualizer.window.zmq_socket
         path = command.get("path", "") if store_at is None else store_at
-        sock.send_multipart([command["type"].encode(), str(path).encode(), packb(command)])
-        sock.recv()
+        answer = self._request([command["type"].encode(), str(path).encode(), packb(command)])
+        if answer.startswith(b"error"):
+            raise ViewerError(f"the meshcat server refused a command: {answer.decode(errors='replace')}")
 
     def send_raw(self, kind: str, payload: bytes) -> bytes:
         """Send a custom (non-meshcat) command to the bridge; return its answer."""
-        sock = self.visualizer.window.zmq_socket
-        sock.send_multipart([kind.encode(), b"", payload])
-        return bytes(sock.recv())
+        return self._request([kind.encode(), b"", payload])
+
+    def browser_url(self) -> str:
+        """A ``file://`` URL of a private page (mode 0600) that forwards to :attr:`web_url`: a
+        browser started with it does not show the secret on its command line (``ps``)."""
+        folder = self._private or Path(tempfile.mkdtemp(prefix="filtered-ik-viewer-"))
+        self._private = folder
+        page = folder / "open.html"
+        target = html.escape(self.web_url, quote=True)
+        fd = os.open(page, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o600)
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(f'<!DOCTYPE html><meta http-equiv="refresh" content="0; url={target}">')
+            fh.write(f'<a href="{target}">open the viewer</a>')
+        return page.as_uri()
 
     def stop(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
@@ -151,6 +207,12 @@ class MeshcatServer:
         if self.proc is not None and self.proc.stdin is not None:
             with contextlib.suppress(OSError):
                 self.proc.stdin.close()
+        if self.socket is not None:
+            self.socket.close(linger=0)
+            self.socket = None
+        if self._private is not None:
+            shutil.rmtree(self._private, ignore_errors=True)
+            self._private = None
         with contextlib.suppress(Exception):
             atexit.unregister(self.stop)
 
