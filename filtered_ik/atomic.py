@@ -194,6 +194,29 @@ def make_folder(inside: str | Path, path: str | Path) -> Path:
     return Path(path)
 
 
+def move_into(src: str | Path, inside: str | Path, path: str | Path) -> Path:
+    """Rename the file ``src`` to ``path`` below the output folder ``inside`` (e.g. a staged
+    result set published into place): the folders below ``inside`` are created and opened
+    with ``O_NOFOLLOW`` (a planted link refused), and the rename replaces whatever entry is
+    at the name (a planted link is replaced, never followed). Same file system only."""
+    parts = _below(Path(path), Path(inside))
+    fd = open_folder(inside, parts[:-1], create=True)
+    try:
+        st = None
+        with contextlib.suppress(FileNotFoundError):
+            st = os.stat(parts[-1], dir_fd=fd, follow_symlinks=False)
+        if st is not None and stat.S_ISDIR(st.st_mode):
+            raise OutputError(f"cannot write '{path}': it is a folder")
+        os.replace(src, parts[-1], dst_dir_fd=fd)
+    except OSError as exc:
+        if isinstance(exc, OutputError):
+            raise
+        raise OutputError(f"cannot move '{src}' to '{path}': {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+    return Path(path)
+
+
 @contextlib.contextmanager
 def _atomic_inside(p: Path, inside: Path, what: str) -> Iterator[Path]:
     """:func:`atomic_path` for a name the tool picks inside ``inside`` (see the module doc)."""

@@ -62,6 +62,10 @@ def non_negative(value: object, what: str, unit: str = "") -> float:
 
 def choice(value: str, options: tuple[str, ...], what: str) -> str:
     """``value`` if it is one of ``options``, else an error listing them."""
+    if not isinstance(value, str):
+        raise InvalidParameterError(
+            f"{what} must be one of {', '.join(options)} (a name), got {type(value).__name__}"
+        )
     if value not in options:
         raise InvalidParameterError(unknown_name_message(what, str(value), options))
     return value

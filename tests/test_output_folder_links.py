@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from filtered_ik.atomic import check_names, make_folder, write_atomic
+from filtered_ik.atomic import check_names, make_folder, move_into, write_atomic
 from filtered_ik.cli import main
 from filtered_ik.errors import OutputError
 from filtered_ik.experiments import paper
@@ -161,4 +161,33 @@ def test_paper_writers_refuse_a_link_planted_after_the_check(tmp_path, victim, m
     monkeypatch.setattr(atomic, "check_names", lambda *a, **k: None)
     with pytest.raises(OutputError, match="never followed"):
         paper.run_paper(out, duration=0.05, html=name.endswith(".html"), workers=1)
+    assert _unchanged(victim)
+
+
+def test_move_into_never_follows_a_planted_link(tmp_path, victim):
+    out = tmp_path / "out"
+    (out / "sub").mkdir(parents=True)
+    (out / "plots").symlink_to(victim)
+    (out / "sub" / "t.csv").symlink_to(victim / "file")
+    staged = tmp_path / "staged"
+    staged.write_text("result")
+    with pytest.raises(OutputError, match="never followed"):
+        move_into(staged, out, out / "plots" / "x.png")
+    move_into(staged, out, out / "sub" / "t.csv")  # the planted link itself is replaced
+    assert (out / "sub" / "t.csv").read_text() == "result" and not (out / "sub" / "t.csv").is_symlink()
+    assert _unchanged(victim)
+
+
+def test_benchmark_refuses_a_link_planted_during_the_sweep(tmp_path, victim, tiny_results, monkeypatch):
+    """The race: the folder is clean when checked; plots/ becomes a link while the sweep runs."""
+    out = tmp_path / "out"
+    out.mkdir()
+
+    def sweep_and_plant(*args, **kwargs):
+        (out / "plots").symlink_to(victim)
+        return tiny_results
+
+    monkeypatch.setattr(suite, "run_sweep", sweep_and_plant)
+    with pytest.raises(OutputError, match="never followed"):
+        suite.run_benchmark(out, ["dls"], ["zebra_zero:approach"], variants=["clean"], with_map=False)
     assert _unchanged(victim)

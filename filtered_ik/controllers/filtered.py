@@ -6,6 +6,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..errors import InvalidParameterError
 from ..estimator.filtered_inverse import FilteredInverse
 from ..robot.model import Robot
 from . import compiled
@@ -67,6 +68,10 @@ class FilteredInverseController(Controller):
         super().__init__(robot, dt, **kwargs)
         if gamma is None:
             gamma = REAL_ARM_GAMMA_DT / self.dt if robot.real_arm else PAPER_GAMMA
+        if not isinstance(modified, (bool, np.bool_)):
+            raise InvalidParameterError(
+                f"modified (use the modified law 47) must be True or False, got {modified!r}"
+            )
         self.modified = bool(modified)
         self.estimator = FilteredInverse(
             self.m, self.n, gamma, law=law, integrator=integrator, theta0=theta0, jit=jit

@@ -13,6 +13,7 @@ import numpy as np
 from ..errors import InvalidParameterError
 from ..linalg import svd_thin
 from ..robot.model import Robot
+from ..validation import non_negative, positive
 from .base import Controller
 from .spectral import pseudo_inverse
 
@@ -50,10 +51,11 @@ class JParseController(Controller):
             raise InvalidParameterError(
                 "the jparse controller needs the jparse-robotics package: pip install 'filtered-ik[peers]'"
             ) from None
-        if not 0.0 < gamma < 1.0:
+        g = positive(gamma, "gamma (J-PARSE threshold)")
+        if not g < 1.0:
             raise InvalidParameterError(f"gamma (J-PARSE threshold) must be in (0, 1), got {gamma!r}")
-        self.gamma = float(gamma)
-        self.singular_gain = float(singular_gain)
+        self.gamma = g
+        self.singular_gain = non_negative(singular_gain, "singular_gain (J-PARSE singular-direction gain)", "1/s")
         self._core = JParseCore(gamma=self.gamma)
         self._dims = {"position_dimensions": 3, "angular_dimensions": 3} if self.m == 6 else {}
 

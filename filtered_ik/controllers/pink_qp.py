@@ -95,6 +95,10 @@ class PinkController(Controller):
             ) from None
         self.damping = non_negative(damping, "damping (Pink Tikhonov)")
         self.lm_damping = non_negative(lm_damping, "lm_damping (Pink Levenberg–Marquardt)")
+        if not isinstance(limits, (bool, np.bool_)):
+            raise InvalidParameterError(
+                f"limits (Pink's own limits in its QP) must be True or False, got {limits!r}"
+            )
         self.pink_limits = bool(limits)
         """Whether Pink's own configuration and velocity limits are in its QP."""
         self._pink = pink
