@@ -8,12 +8,11 @@ import functools
 import io
 import json
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
 from fuzz_profile import fuzz
-from hypothesis import assume, given
+from hypothesis import given
 from hypothesis import strategies as st
 
 import filtered_ik as fi
