@@ -43,6 +43,7 @@ nav:
   - Adding a controller: adding-a-controller.md
   - Bad input: bad_input.md
   - Hardening: hardening.md
+  - Threat model: threat-model.md
   - Testing: testing.md
   - API:
       - Robots: api/robot.md
