@@ -128,7 +128,13 @@ def _below(path: Path, inside: Path) -> tuple[str, ...]:
 
 
 def _planted(where: Path, st: os.stat_result, what: str) -> OutputError:
-    kind = "a symbolic link" if stat.S_ISLNK(st.st_mode) else "not a regular file"
+    kind = (
+        "a symbolic link"
+        if stat.S_ISLNK(st.st_mode)
+        else "a folder, not a file"
+        if stat.S_ISDIR(st.st_mode)
+        else "not a regular file"
+    )
     target = f" (to '{os.readlink(where)}')" if stat.S_ISLNK(st.st_mode) else ""
     return OutputError(
         f"cannot write {what} '{where}': it is {kind}{target}, and names filtered-ik picks inside an "
@@ -169,10 +175,14 @@ def open_folder(inside: str | Path, parts: Iterable[str] = (), *, create: bool =
     return fd
 
 
-def check_names(inside: str | Path, names: Iterable[str], what: str = "output") -> None:
+def check_names(
+    inside: str | Path, names: Iterable[str], what: str = "output", folders: Iterable[str] = ()
+) -> None:
     """Before any work: refuse (:class:`OutputError`) a symbolic link, or anything but a
-    regular file or a folder, at any of ``names`` in the output folder ``inside`` (the names
-    the tool will pick there). A folder that does not exist yet holds nothing."""
+    regular file (a folder for the names in ``folders``), at any of ``names`` in the output
+    folder ``inside`` (the names the tool will pick there). A folder that does not exist yet
+    holds nothing."""
+    folders = set(folders)
     base = Path(inside)
     if not base.is_dir():
         return
@@ -183,7 +193,7 @@ def check_names(inside: str | Path, names: Iterable[str], what: str = "output") 
             continue
         except OSError as exc:
             raise OutputError(f"cannot inspect {what} '{base / name}': {exc.strerror}") from None
-        if not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+        if not (stat.S_ISDIR(st.st_mode) if name in folders else stat.S_ISREG(st.st_mode)):
             raise _planted(base / name, st, what)
 
 

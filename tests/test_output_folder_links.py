@@ -88,6 +88,15 @@ def test_a_name_swapped_for_a_link_while_writing_never_reaches_the_victim(tmp_pa
     assert _unchanged(victim) and not (out / "series.json").exists()
 
 
+def test_a_folder_planted_where_a_file_goes_is_refused_before_any_work(tmp_path):
+    out = tmp_path / "out"
+    (out / "table.csv").mkdir(parents=True)
+    (out / "plots").mkdir()
+    check_names(out, ["plots"], folders=["plots"])
+    with pytest.raises(OutputError, match="a folder, not a file"):
+        check_names(out, ["table.csv", "plots"], folders=["plots"])
+
+
 def test_check_names_refuses_before_any_work(tmp_path, victim):
     out = tmp_path / "out"
     out.mkdir()

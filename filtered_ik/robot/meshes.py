@@ -42,6 +42,11 @@ MAX_WALK_UP = 4
 _SCHEME = re.compile(r"^([A-Za-z][A-Za-z0-9+.-]*):")
 
 
+def _shown(text: str) -> str:
+    """``text`` on one line, control characters escaped, at most 200 characters."""
+    return text.encode("unicode_escape").decode("ascii")[:200]
+
+
 def _real(p: str | Path) -> Path:
     return Path(os.path.realpath(p))
 
@@ -108,7 +113,7 @@ class MeshResolver:
         return found
 
     def _refuse(self, filename: str, why: str) -> UnsafeMeshPathError:
-        shown = filename.encode("unicode_escape").decode("ascii")[:200]
+        shown = _shown(filename)
         return UnsafeMeshPathError(
             f"mesh file '{shown}' {why}: refusing to embed it (nothing was opened). Meshes must lie "
             f"inside the URDF's folder ('{self.urdf_folder}') or its package folders: give a relative "
@@ -150,7 +155,7 @@ class MeshResolver:
         if not _inside(real, root):
             raise self._refuse(filename, f"resolves to '{real}', outside the URDF's folder and package folders")
         if not real.is_file():
-            raise RobotModelError(f"mesh file '{filename}' not found (looked for '{path}')")
+            raise RobotModelError(f"mesh file '{_shown(filename)}' not found (looked for '{_shown(str(path))}')")
         return real
 
 

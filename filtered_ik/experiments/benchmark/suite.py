@@ -35,7 +35,9 @@ def run_benchmark(
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidParameterError(f"--out '{out}' exists and is not a folder; give a folder to write into")
-    check_names(out, OUTPUT_NAMES, "benchmark output")  # a planted link refused before the sweep
+    check_names(
+        out, OUTPUT_NAMES, "benchmark output", folders=("plots",)
+    )  # a planted link refused before the sweep
     kwargs = {} if variants is None else {"variants": tuple(variants)}
     specs = default_specs(methods, scenario_ids, with_map=with_map, **kwargs)
     if not specs:
