@@ -320,3 +320,23 @@ def test_a_pickle_planted_by_another_user_never_runs(tmp_path):
     assert hostile.returncode == 0, hostile.stderr[-2000:]
     assert not marker.exists() and "kernel cache not used" in hostile.stderr
     del control
+
+
+@needs_root
+def test_a_user_chosen_root_that_resolves_to_another_users_folder_is_refused(monkeypatch, tmp_path):
+    _private_setup(monkeypatch, tmp_path)
+    other = tmp_path / "other"
+    other.mkdir()
+    os.chown(other, NOBODY, NOBODY)
+    (tmp_path / "link").symlink_to(other)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "link"))  # the link is followed, its target checked
+    with pytest.warns(jit_cache.KernelCacheWarning, match=f"uid {NOBODY}"):
+        assert jit_cache.cache_dir() is None
+    evil_tmp = tmp_path / "evil_tmp"
+    evil_tmp.mkdir()
+    evil_tmp.chmod(0o1777)
+    os.chown(evil_tmp, NOBODY, NOBODY)  # a TMPDIR another user owns: they could swap our folder
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/etc/hostname")
+    monkeypatch.setattr(jit_cache.tempfile, "tempdir", str(evil_tmp))
+    with pytest.warns(jit_cache.KernelCacheWarning, match="above the cache"):
+        assert jit_cache.cache_dir() is None
