@@ -29,7 +29,7 @@ def main() -> None:
     for number in (2, 3):
         logs = [run_method(number, method) for method in ("filtered", "dls")]
         png = out / f"trajectory_{number}.png"
-        plot_logs(logs, png, PAPER_TITLES[number])
+        plot_logs(logs, png, PAPER_TITLES[number], inside=out)  # a link planted at the name is refused
         for log in logs:
             after = log.t >= 2.0
             print(

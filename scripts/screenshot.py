@@ -32,7 +32,9 @@ def _shoot(logs, out: Path, at: float, width: int = 1000, height: int = 620) -> 
         t0 = time.perf_counter()
         html = export_html(logs, Path(tmp) / "replay.html")
         took = time.perf_counter() - t0
-        screenshot(html, out, width=width, height=height, budget_ms=4000, fragment=f"t={at:.3f}")
+        screenshot(
+            html, out, width=width, height=height, budget_ms=4000, fragment=f"t={at:.3f}", inside=out.parent
+        )
         print(f"wrote {out} (t = {at:.2f} s; replay {html.stat().st_size / 1e6:.2f} MB, exported in {took:.2f} s)")
 
 

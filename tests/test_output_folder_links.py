@@ -200,3 +200,19 @@ def test_benchmark_refuses_a_link_planted_during_the_sweep(tmp_path, victim, tin
     with pytest.raises(OutputError, match="never followed"):
         suite.run_benchmark(out, ["dls"], ["zebra_zero:approach"], variants=["clean"], with_map=False)
     assert _unchanged(victim)
+
+
+@pytest.mark.skipif(not os.path.exists("/usr/bin/chromium"), reason="chromium not installed")
+def test_a_screenshot_never_writes_through_a_planted_link(tmp_path, victim):
+    from filtered_ik.viz.screenshot import screenshot
+
+    page = tmp_path / "page.html"
+    page.write_text("<html><body style='background:#f00'>x</body></html>")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "viewer.png").symlink_to(victim / "file")
+    with pytest.raises(OutputError, match="never followed"):
+        screenshot(page, out / "viewer.png", inside=out, timeout=60)
+    assert _unchanged(victim)
+    png = screenshot(page, tmp_path / "plain.png", timeout=60)  # Chromium writes in private, then moved
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -95,8 +95,11 @@ def test_tip_override_and_urdf_path_with_package_meshes(tmp_path):
     path = bundled_urdf_path(BUNDLED_ARMS["panda"])
     r = fi.load_robot(str(path), tip="panda_link8")
     assert r.dof == 7 and r.tip == "panda_link8"
-    _, _, visual = pin.buildModelsFromUrdf(str(path), list(r.package_dirs))
-    assert visual.ngeoms > 5  # package://example-robot-data/... meshes resolved
+    from filtered_ik.viz.geometry import drawn_geometry
+
+    # package://example-robot-data/... resolved by the bounded walk up from the URDF (no
+    # guessed package_dirs any more: those reached '/', see docs/threat-model.md)
+    assert r.package_dirs == () and len(drawn_geometry(r, "visual").names) > 5
 
 
 def test_unknown_robot_lists_available():

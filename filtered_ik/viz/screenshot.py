@@ -8,6 +8,7 @@ ANGLE on SwiftShader (``--use-angle=swiftshader --enable-unsafe-swiftshader``). 
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import signal
@@ -45,6 +46,10 @@ def chromium() -> str:
     return exe
 
 
+def _copy(src: Path, dst: Path) -> None:
+    shutil.copyfile(src, dst)
+
+
 def screenshot(
     target: str | Path,
     png: str | Path,
@@ -55,41 +60,50 @@ def screenshot(
     timeout: float = 60.0,
     retries: int = 1,
     fragment: str = "",
+    inside: str | Path | None = None,
 ) -> Path:
     """Screenshot ``target`` (a file path or URL, plus ``#fragment``) after ``budget_ms`` of
-    virtual page time [ms].
+    virtual page time [ms] into ``png``.
 
     Chromium runs in its own process group with a fresh profile; both are removed afterwards,
-    also on timeout or Ctrl-C.
+    also on timeout or Ctrl-C. It writes into that private folder; the image is then moved to
+    ``png`` atomically (:func:`filtered_ik.atomic.write_atomic`; ``inside``: the output folder
+    the user named when the tool picked the name: no link below it is followed), so a failed
+    shot leaves an existing ``png`` as it was and Chromium never writes through a planted link.
     """
+    from ..atomic import check_writable, write_atomic
+
     url = str(target) if "://" in str(target) else Path(target).resolve().as_uri()
     if fragment:
         url += "#" + fragment
     out = Path(png)
+    if inside is None:
+        check_writable(out, "screenshot")
     for attempt in range(retries + 1):
-        out.unlink(missing_ok=True)
         profile = tempfile.mkdtemp(prefix="filtered-ik-chromium-")
+        shot = Path(profile) / "shot.png"
         cmd = [
             chromium(),
             *FLAGS,
             f"--user-data-dir={profile}",
             f"--window-size={width},{height}",
             f"--virtual-time-budget={budget_ms}",
-            f"--screenshot={out}",
+            f"--screenshot={shot}",
             url,
         ]
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
         try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            if attempt == retries:
-                raise BrowserError(f"chromium timed out after {timeout} s on {url}") from None
-            continue
+            try:
+                proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                if attempt == retries:
+                    raise BrowserError(f"chromium timed out after {timeout} s on {url}") from None
+                continue
+            if shot.is_file() and not shot.is_symlink():
+                return write_atomic(out, functools.partial(_copy, shot), "screenshot", inside=inside)
         finally:
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
             shutil.rmtree(profile, ignore_errors=True)
-        if out.is_file():
-            return out
     raise BrowserError(f"chromium wrote no screenshot of {url}")
