@@ -6,6 +6,8 @@ from pathlib import Path
 import pytest
 from doc_examples import python_examples, run
 
+pytestmark = pytest.mark.slow  # runs the README's examples
+
 README = Path(__file__).resolve().parents[1] / "README.md"
 EXAMPLES = python_examples(README)
 

@@ -4,6 +4,7 @@ import warnings
 
 import numpy as np
 import pytest
+from numeric import close
 
 import filtered_ik as fi
 from filtered_ik.cli import main
@@ -61,8 +62,8 @@ def test_bundled_default_poses_are_well_conditioned(name):
 
 def test_zebra_keeps_the_papers_start():
     zebra = fi.load_robot("zebra_zero")
-    assert np.allclose(zebra.default_q0, [0.0, np.pi / 2, -np.pi])
-    assert zebra.sigma_min(zebra.default_q0, "position") == pytest.approx(0.1849, abs=1e-4)
+    assert close(zebra.default_q0, [0.0, np.pi / 2, -np.pi], 1e-9)
+    assert zebra.sigma_min(zebra.default_q0, "position") == pytest.approx(0.1849, rel=5e-4)  # a 4-digit figure
 
 
 @pytest.mark.parametrize(("urdf", "tip"), SINGULAR_AT_ZERO)
@@ -74,7 +75,7 @@ def test_urdf_default_start_is_inside_limits_and_well_conditioned(urdf, tip):
     robot.check_configuration(q0)
     span = np.where(np.isfinite(robot.upper - robot.lower), robot.upper - robot.lower, np.inf)
     finite = np.isfinite(span)
-    assert np.all(np.minimum(q0 - robot.lower, robot.upper - q0)[finite] >= 0.25 * span[finite] - 1e-9)
+    assert np.all(np.minimum(q0 - robot.lower, robot.upper - q0)[finite] >= 0.25 * span[finite] * (1 - 1e-9))
     assert _sigma_min_fd(robot, q0, 6) >= 1e-2
     again = fi.load_robot(ERD / urdf, tip=tip)
     assert np.array_equal(again.default_q0, q0)  # deterministic

@@ -20,10 +20,19 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ConcurrentUseError, InvalidParameterError, NonFiniteError, ShapeError
-from ..limits import Limit, LimitStatus, PositionLimit, VelocityLimit, combine_bounds, enforce
-from ..limits.compiled import OTHER_VIOLATED, POSITION_VIOLATED, fused_box
+from ..limits import (
+    Limit,
+    LimitStatus,
+    PositionLimit,
+    VelocityLimit,
+    combine_bounds,
+    combine_constraints,
+    enforce,
+)
+from ..limits.compiled import fused_box, limit_bit
 from ..linalg import add_null_space
 from ..robot.model import Robot
+from ..settings import profile_for
 from ..tasks import Task, as_task, builtin_kernel_applies
 from ..validation import non_negative, positive
 
@@ -66,12 +75,14 @@ class Controller(ABC):
         dt: Control period [s].
         task: ``"position"`` (m = 3, the paper's), ``"pose"`` (m = 6), or a
             :class:`~filtered_ik.tasks.Task`.
-        lam: Cartesian gain λ of Eq. (8) [1/s].
+        lam: Cartesian gain λ of Eq. (8) [1/s]; default the robot's profile
+            (:mod:`filtered_ik.settings`: 5).
         posture_gain: Gain k₀ of the null-space posture pull q̇₀ = k₀ (q_rest − q) used for
-            redundant arms (n > m) in Eq. (9) [1/s]; 0 disables it.
+            redundant arms (n > m) in Eq. (9) [1/s]; 0 disables it; default the profile's (1).
         rest: Rest configuration of the posture pull [rad or m]; default ``robot.default_q0``.
         position_limits: Enforce the URDF position limits (:class:`~filtered_ik.limits.PositionLimit`);
-            ``None`` (default): on when ``robot.real_arm`` (every arm but the paper's Zebra).
+            ``None`` (default): the robot's profile (:func:`~filtered_ik.settings.profile_for`:
+            on for every arm but the paper's Zebra).
         velocity_limits: Enforce the URDF velocity limits (:class:`~filtered_ik.limits.VelocityLimit`);
             ``None``: as ``position_limits``.
         limits: The limit objects to enforce (:mod:`filtered_ik.limits`), instead of the two
@@ -101,15 +112,20 @@ class Controller(ABC):
         dt: float = 1e-3,
         *,
         task: str | Task = "position",
-        lam: float = 5.0,
-        posture_gain: float = 1.0,
+        lam: float | None = None,
+        posture_gain: float | None = None,
         rest: np.ndarray | None = None,
         position_limits: bool | None = None,
         velocity_limits: bool | None = None,
         limits: Sequence[Limit] | None = None,
-        limit_damping: float = 1e-5,
+        limit_damping: float | None = None,
     ) -> None:
         self.robot = robot
+        self.profile = profile = profile_for(robot)
+        """The default settings this controller started from (:mod:`filtered_ik.settings`)."""
+        lam = profile.lam if lam is None else lam
+        posture_gain = profile.posture_gain if posture_gain is None else posture_gain
+        limit_damping = profile.limit_damping if limit_damping is None else limit_damping
         self.dt = positive(dt, "dt (control period)", "s")
         self.task_space = as_task(task)
         self.task = self.task_space.name
@@ -119,7 +135,7 @@ class Controller(ABC):
         self.lam = positive(lam, "lam (Cartesian gain λ)", "1/s")
         self.posture_gain = non_negative(posture_gain, "posture_gain (k₀)", "1/s")
         self.rest = robot.default_q0.copy() if rest is None else robot.check_configuration(rest, what="rest")
-        self.limits = _resolve_limits(robot, limits, position_limits, velocity_limits)
+        self.limits = _resolve_limits(robot, limits, position_limits, velocity_limits, profile.limits)
         """The :class:`~filtered_ik.limits.Limit` objects enforced on every command."""
         self.position_limits = any(isinstance(lim, PositionLimit) for lim in self.limits)
         self.velocity_limits = any(isinstance(lim, VelocityLimit) for lim in self.limits)
@@ -127,6 +143,8 @@ class Controller(ABC):
         """How the limits treated the last command (:class:`~filtered_ik.limits.LimitStatus`)."""
         self.task_scale = 1.0
         """Task scale s of the last command (< 1 where the limits could not keep the task)."""
+        self.limited_by: tuple[str, ...] = ()
+        """Names (:attr:`Limit.name`) of the limits that changed the last command."""
         self._u_prev = np.zeros(self.n)
         self._box = fused_box(self.limits, self.n)  # compiled box of built-in limits, or None
         # the previous command matters to acceleration limits and to user-defined kinds
@@ -232,21 +250,32 @@ class Controller(ABC):
         return report
 
     # -- public API ------------------------------------------------------------------------------
+    #: Constructor options whose value lives under another attribute name (option → attribute).
+    config_attributes: ClassVar[dict[str, str]] = {}
+
     def config(self) -> dict[str, Any]:
         """The settings that determine this controller's commands, JSON-safe (stored in every
-        log's ``meta["config"]``); subclasses add their gains. Units: dt [s], lam and
-        posture_gain [1/s]."""
-        return {
+        log's ``meta["config"]``): the common ones (dt [s], lam and posture_gain [1/s], task,
+        limits, μ, which code path runs the tick) and every keyword option of the subclass's
+        constructor, read from the attribute of the same name (or :attr:`config_attributes`).
+        A subclass adds nothing by hand: a new gain is recorded by being an attribute."""
+        out: dict[str, Any] = {
             "controller": self.name,
             "task": self.task,
             "dt": self.dt,
             "lam": self.lam,
             "posture_gain": self.posture_gain,
+            "rest": self.rest.tolist(),
             "position_limits": self.position_limits,
             "velocity_limits": self.velocity_limits,
             "limits": [repr(lim) for lim in self.limits],
             "limit_damping": self.limit_damping,
+            "path": self.backend,  # "compiled" (numba) or "numpy": recorded, decided in one place
         }
+        for option in controller_options(type(self)):
+            value = getattr(self, self.config_attributes.get(option, option))
+            out[option] = _json_value(value)
+        return out
 
     def reset(self, q0: np.ndarray | None = None) -> None:
         """Reset internal state (e.g. Θ) before a new run starting at ``q0`` [rad or m]."""
@@ -415,7 +444,7 @@ class Controller(ABC):
             if code:
                 u, pl, vl = self._enforce(self.task_space.rows(J), u, lo, hi, code)
             else:
-                self.limit_status, self.task_scale = LimitStatus.FREE, 1.0
+                self.limit_status, self.task_scale, self.limited_by = LimitStatus.FREE, 1.0, ()
                 pl = vl = False
         else:
             u, pl, vl = self._apply_limits(q, u, self.task_space.rows(J))
@@ -432,31 +461,51 @@ class Controller(ABC):
             K, u, lo, hi, damping=self.limit_damping, known_outside=True
         )
         if self.limit_status is LimitStatus.FREE:
+            self.limited_by = ()
             return u, False, False
-        return u_new, bool(code & POSITION_VIOLATED), bool(code & OTHER_VIOLATED)
+        hit = [lim for k, lim in enumerate(self.limits) if code & limit_bit(k)]
+        self.limited_by = tuple(lim.name for lim in hit)
+        return (
+            u_new,
+            any(isinstance(lim, PositionLimit) for lim in hit),
+            any(isinstance(lim, VelocityLimit) for lim in hit),
+        )
 
     def _apply_limits(self, q: np.ndarray, u: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, bool, bool]:
-        """The command inside the box of :attr:`limits` that keeps the task K u where it can
-        (:func:`~filtered_ik.limits.enforce`), for limit kinds without a compiled box; returns
-        (u, position limited, other limits limited): which limits' own boxes the unconstrained
-        command left."""
+        """The command inside the constraints of :attr:`limits` (boxes and G u ≤ h rows) that
+        keeps the task K u where it can (:func:`~filtered_ik.limits.enforce`), for limit kinds
+        without a compiled box; returns (u, a position limit was hit, a velocity limit was
+        hit) and sets :attr:`limited_by` (the names of the limits whose own constraint the
+        unconstrained command left)."""
         lo, hi = combine_bounds(self.limits, q, self._u_prev, self.dt)
-        position_limited = other_limited = False
+        rows = combine_constraints(self.limits, q, self._u_prev, self.dt)
+        hit: list[Limit] = []
         for lim in self.limits:
             l_k, h_k = lim.bounds(q, self._u_prev, self.dt)
-            if (u < l_k - 1e-12).any() or (u > h_k + 1e-12).any():
-                if isinstance(lim, PositionLimit):
-                    position_limited = True
-                else:
-                    other_limited = True
-        u_new, self.task_scale, self.limit_status = enforce(K, u, lo, hi, damping=self.limit_damping)
+            out = bool((u < l_k - 1e-12).any() or (u > h_k + 1e-12).any())
+            c = lim.constraint(q, self._u_prev, self.dt) if rows is not None else None
+            if c is not None:
+                G, h = c
+                out = out or bool((np.asarray(G) @ u > np.asarray(h) + 1e-12 * (1.0 + np.abs(h))).any())
+            if out:
+                hit.append(lim)
+        G_all, h_all = rows if rows is not None else (None, None)
+        u_new, self.task_scale, self.limit_status = enforce(
+            K, u, lo, hi, damping=self.limit_damping, G=G_all, h=h_all
+        )
         if self.limit_status is LimitStatus.FREE:
+            self.limited_by = ()
             return u, False, False
-        return u_new, position_limited, other_limited
+        self.limited_by = tuple(lim.name for lim in hit)
+        return (
+            u_new,
+            any(isinstance(lim, PositionLimit) for lim in hit),
+            any(isinstance(lim, VelocityLimit) for lim in hit),
+        )
 
 
 def _resolve_limits(
-    robot: Robot, limits: Sequence[Limit] | None, position: bool | None, velocity: bool | None
+    robot: Robot, limits: Sequence[Limit] | None, position: bool | None, velocity: bool | None, default: bool
 ) -> list[Limit]:
     """The limit objects a controller enforces, from ``limits`` or the two booleans."""
     if limits is not None:
@@ -472,7 +521,6 @@ def _resolve_limits(
                 f"AccelerationLimit, ...), got {bad[0]!r}"
             )
         return out
-    default = robot.real_arm
     out = []
     if default if position is None else position:
         out.append(PositionLimit(robot))
@@ -484,3 +532,30 @@ def _resolve_limits(
 def _wrap(a: np.ndarray) -> np.ndarray:
     """Angles wrapped to (−π, π] [rad]."""
     return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def controller_options(cls: type[Controller]) -> tuple[str, ...]:
+    """The keyword options a controller class adds to :class:`Controller`'s (its gains),
+    from its constructor's signature (every class in the MRO up to :class:`Controller`)."""
+    import inspect
+
+    common = set(inspect.signature(Controller.__init__).parameters)
+    names: list[str] = []
+    for klass in cls.__mro__:
+        if klass is Controller or not issubclass(klass, Controller) or "__init__" not in vars(klass):
+            continue
+        for p in inspect.signature(klass.__init__).parameters.values():
+            if p.kind is p.KEYWORD_ONLY and p.name not in common and p.name not in names:
+                names.append(p.name)
+    return tuple(names)
+
+
+def _json_value(value: Any) -> Any:
+    """``value`` as JSON-safe data (arrays as lists, numpy scalars as numbers)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return [_json_value(v) for v in value]
+    return value

@@ -9,14 +9,15 @@ import numpy as np
 from ..errors import InvalidParameterError
 from ..estimator.filtered_inverse import FilteredInverse
 from ..robot.model import Robot
+from ..settings import PAPER, REAL_ARM
 from . import compiled
 from .base import Controller
 
-PAPER_GAMMA = 1.5e5
-"""The paper's Γ = 15 cm⁻²s⁻¹ in SI [1/(m²·s)] (Section V)."""
+PAPER_GAMMA = PAPER.filter_gain(1.0)
+"""The paper's Γ = 15 cm⁻²s⁻¹ in SI [1/(m²·s)] (Section V); :data:`filtered_ik.settings.PAPER`."""
 
-REAL_ARM_GAMMA_DT = 10.0
-"""Γ·dt of the default Γ on real arms [1/m²]: Γ = 10/dt, i.e. 1e4 at dt = 1 ms."""
+REAL_ARM_GAMMA_DT = REAL_ARM.gamma_dt
+"""Γ·dt of the default Γ on real arms [1/m²] (:data:`filtered_ik.settings.REAL_ARM`)."""
 
 
 class FilteredInverseController(Controller):
@@ -67,12 +68,13 @@ class FilteredInverseController(Controller):
     ) -> None:
         super().__init__(robot, dt, **kwargs)
         if gamma is None:
-            gamma = REAL_ARM_GAMMA_DT / self.dt if robot.real_arm else PAPER_GAMMA
+            gamma = self.profile.filter_gain(self.dt)
         if not isinstance(modified, (bool, np.bool_)):
             raise InvalidParameterError(
                 f"modified (use the modified law 47) must be True or False, got {modified!r}"
             )
         self.modified = bool(modified)
+        self.jit = bool(jit)
         self.estimator = FilteredInverse(
             self.m, self.n, gamma, law=law, integrator=integrator, theta0=theta0, jit=jit
         )
@@ -97,19 +99,26 @@ class FilteredInverseController(Controller):
         """Current estimate Θ of K⁺ (n×m), read-only."""
         return self.estimator.theta
 
-    def config(self) -> dict[str, Any]:
-        """:meth:`Controller.config` plus Γ [1/(m²·s)], the law, the integrator, ``modified``
-        and which code path runs the tick (``compiled`` numba kernel or ``numpy``)."""
+    @property
+    def gamma(self) -> float | list[list[float]]:
+        """Γ [1/(m²·s)]: the scalar, or the SPD matrix as nested lists."""
         est = self.estimator
-        gamma = est.gamma_scalar if est.gamma_scalar is not None else np.asarray(est.gamma).tolist()
-        return {
-            **super().config(),
-            "gamma": gamma,
-            "law": est.law,
-            "integrator": est.integrator,
-            "modified": self.modified,
-            "path": self.backend,  # "compiled" (numba) or "numpy"
-        }
+        return est.gamma_scalar if est.gamma_scalar is not None else np.asarray(est.gamma).tolist()
+
+    @property
+    def law(self) -> str:
+        """The update law: ``"composite"`` (34), ``"right"`` (29) or ``"left"`` (32)."""
+        return self.estimator.law
+
+    @property
+    def integrator(self) -> str:
+        """``"exact"`` (zero-order hold) or ``"euler"``."""
+        return self.estimator.integrator
+
+    @property
+    def theta0(self) -> np.ndarray:
+        """Θ(0), the value :meth:`reset` restores (n×m)."""
+        return self.estimator.theta0
 
     def _reset_state(self) -> None:
         self.estimator.reset()
