@@ -13,6 +13,7 @@ import pytest
 from fuzz_profile import fuzz
 from hypothesis import given
 from hypothesis import strategies as st
+from numeric import assert_close
 
 import filtered_ik as fi
 from filtered_ik.controllers.registry import REGISTRY
@@ -155,10 +156,8 @@ def test_the_same_numbers_in_another_container_give_the_same_command(case):
         raise AssertionError(f"{name} refused: {type(outcome).__name__}: {outcome}")
     _check_result(outcome, robot(arm).dof)
     expected = b.step(*good)
-    scale = float(np.abs(expected).max()) or 1.0  # the compiled and numpy paths differ in rounding
-    np.testing.assert_allclose(outcome, expected, rtol=1e-9, atol=1e-9 * scale, err_msg=name)
-    nxt_a, nxt_b = a.step(*nxt), b.step(*nxt)
-    np.testing.assert_allclose(nxt_a, nxt_b, rtol=1e-9, atol=1e-9 * (float(np.abs(nxt_b).max()) or 1.0))
+    assert_close(outcome, expected, rtol=1e-9)  # the compiled and numpy paths differ in rounding only
+    assert_close(a.step(*nxt), b.step(*nxt), rtol=1e-9)
 
 
 def _refused_and_untouched(table, case):
