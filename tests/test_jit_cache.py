@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from filtered_ik import DLSController, load_robot
 from filtered_ik.estimator import compiled, jit_cache
@@ -341,3 +343,40 @@ def test_a_user_chosen_root_that_resolves_to_another_users_folder_is_refused(mon
     monkeypatch.setattr(jit_cache.tempfile, "tempdir", str(evil_tmp))
     with pytest.warns(jit_cache.KernelCacheWarning, match="above the cache"):
         assert jit_cache.cache_dir() is None
+
+
+@needs_root
+@settings(
+    max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    where=st.sampled_from(["top", "keyed", "inside"]),
+    defect=st.sampled_from(["mode", "owner", "symlink", "file", "fifo"]),
+    bits=st.sampled_from([0o002, 0o020, 0o022, 0o777, 0o1777, 0o2775]),
+)
+def test_generated_hostile_layouts_are_never_used(monkeypatch, tmp_path_factory, where, defect, bits):
+    tmp_path = tmp_path_factory.mktemp("layout")
+    with monkeypatch.context() as m:
+        _base, top, keyed = _private_setup(m, tmp_path)
+        keyed.mkdir(parents=True, mode=0o700)
+        target = {"top": top, "keyed": keyed, "inside": keyed / "sub"}[where]
+        if where == "inside":
+            target.mkdir(mode=0o700)
+        if defect == "mode" and where != "inside":
+            target.chmod(bits)
+        elif defect in ("mode", "owner"):
+            os.chown(target, NOBODY, NOBODY)
+        else:  # replace the folder by a symlink, a file or a FIFO
+            shutil.rmtree(target)
+            if defect == "symlink":
+                (tmp_path / "elsewhere").mkdir(exist_ok=True)
+                target.symlink_to(tmp_path / "elsewhere")
+            else:
+                if defect == "file":
+                    target.write_bytes(b"\x80\x04planted")
+                else:
+                    os.mkfifo(target)
+                if where == "inside":  # inside the cache: planted by another user
+                    os.chown(target, NOBODY, NOBODY)
+        with pytest.warns(jit_cache.KernelCacheWarning):
+            assert jit_cache.cache_dir() is None
