@@ -123,8 +123,12 @@ def test_a_sibling_ros_package_is_a_root_only_with_its_package_xml(tmp_path):
     with pytest.raises(UnsafeMeshPathError):
         confined_urdf(urdf)
     (sibling / "package.xml").write_text("<package/>")
-    text, roots = confined_urdf(urdf)
-    assert sibling.resolve() in roots and str((sibling / "box.stl").resolve()) in text
+    text, roots, meshes = confined_urdf(urdf)
+    assert (
+        meshes == [(sibling / "box.stl").resolve()]
+        and sibling.resolve() in roots
+        and str((sibling / "box.stl").resolve()) in text
+    )
 
 
 def test_comments_and_text_admit_nothing(tmp_path):
@@ -139,7 +143,7 @@ def test_comments_and_text_admit_nothing(tmp_path):
 
 def test_the_explicit_package_dirs_are_roots_and_bound_the_walk(tmp_path):
     urdf = _urdf(_layout(tmp_path), "package://pkg/meshes/box.stl")
-    text, roots = confined_urdf(urdf, [str(tmp_path / "ws")])
+    text, roots, _ = confined_urdf(urdf, [str(tmp_path / "ws")])
     assert (tmp_path / "ws").resolve() in roots and str((tmp_path / "ws/pkg/meshes/box.stl").resolve()) in text
     # a walk never climbs above a package_dirs folder the user gave
     r = MeshResolver(urdf, [str(tmp_path / "ws" / "pkg")])

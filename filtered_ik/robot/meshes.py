@@ -33,6 +33,7 @@ import re
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 from ..errors import RobotModelError, UnsafeMeshPathError
 
@@ -159,9 +160,20 @@ class MeshResolver:
         return real
 
 
-def confined_urdf(urdf_path: str | Path, package_dirs: Sequence[str | Path] = ()) -> tuple[str, list[Path]]:
-    """(URDF text with every ``<mesh filename>`` replaced by its checked absolute real path and
-    ``<texture>`` elements dropped, the package roots). Raises
+class ConfinedUrdf(NamedTuple):
+    """A URDF with its meshes checked (see :func:`confined_urdf`)."""
+
+    text: str
+    """The URDF, every ``<mesh filename>`` an absolute checked real path, no ``<texture>``."""
+    roots: list[Path]
+    """The package roots the meshes were confined to."""
+    meshes: list[Path]
+    """Each distinct mesh file, checked (for size caps: stat these, resolve nothing again)."""
+
+
+def confined_urdf(urdf_path: str | Path, package_dirs: Sequence[str | Path] = ()) -> ConfinedUrdf:
+    """The URDF with every ``<mesh filename>`` replaced by its checked absolute real path and
+    ``<texture>`` elements dropped, its package roots and its mesh files. Raises
     :class:`~filtered_ik.errors.UnsafeMeshPathError` for the first mesh that is refused."""
     path = Path(urdf_path)
     try:
@@ -174,9 +186,13 @@ def confined_urdf(urdf_path: str | Path, package_dirs: Sequence[str | Path] = ()
         m = re.match(r"package://([^/]*)/", mesh.get("filename", ""), re.IGNORECASE)
         if m and m.group(1) not in resolver.packages:
             resolver.packages.append(m.group(1))
+    files: list[Path] = []
     for mesh in meshes:
-        mesh.set("filename", str(resolver.resolve(mesh.get("filename", ""))))
+        real = resolver.resolve(mesh.get("filename", ""))
+        mesh.set("filename", str(real))
+        if real not in files:
+            files.append(real)
     for parent in root.iter():
         for tex in parent.findall("texture"):
             parent.remove(tex)
-    return ET.tostring(root, encoding="unicode"), resolver.roots(resolver.packages)
+    return ConfinedUrdf(ET.tostring(root, encoding="unicode"), resolver.roots(resolver.packages), files)

@@ -146,7 +146,7 @@ def drawn_geometry(robot: Any, geometry: str = "auto") -> DrawnGeometry:
     choice(geometry, GEOMETRIES, "geometry")
     # every mesh resolved and confined on the XML first: Pinocchio gets absolute checked paths
     # only (it searches no folder itself), so assimp never opens a file outside the roots
-    text, roots = confined_urdf(robot.urdf_path, robot.package_dirs)
+    text, roots, _meshes = confined_urdf(robot.urdf_path, robot.package_dirs)  # _meshes: for size caps
     try:
         full = pin.buildModelFromUrdf(str(robot.urdf_path))
         visual = pin.buildGeomFromUrdfString(full, text, pin.GeometryType.VISUAL, package_dirs=[])
