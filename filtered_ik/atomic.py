@@ -142,12 +142,27 @@ def _planted(where: Path, st: os.stat_result, what: str) -> OutputError:
     )
 
 
+def _check_named_folder(base: Path) -> None:
+    """The output folder the user named may be a symbolic link, but not one another user made
+    (a link ``/tmp/results -> ~victim/...`` planted before the victim names ``/tmp/results``)."""
+    try:
+        st = os.lstat(base)
+    except OSError:
+        return  # opening it reports the problem
+    if stat.S_ISLNK(st.st_mode) and hasattr(os, "geteuid") and st.st_uid not in (0, os.geteuid()):
+        raise OutputError(
+            f"output folder '{base}' is a symbolic link (to '{os.readlink(base)}') owned by uid {st.st_uid}, "
+            "another user: refused; give the real folder"
+        )
+
+
 def open_folder(inside: str | Path, parts: Iterable[str] = (), *, create: bool = False) -> int:
     """A directory descriptor for ``inside/parts...``: ``inside`` (the folder the user named)
     as it is, each of ``parts`` (names the tool picks) with ``O_NOFOLLOW``, created (mode
     ``0777 & ~umask``) if missing when ``create``. A symbolic link or a non-folder among
     ``parts`` is refused (:class:`OutputError`). The caller closes the descriptor."""
     base = Path(inside)
+    _check_named_folder(base)
     try:
         fd = os.open(base, _DIR_FLAGS)
     except OSError as exc:
@@ -184,6 +199,7 @@ def check_names(
     holds nothing."""
     folders = set(folders)
     base = Path(inside)
+    _check_named_folder(base)
     if not base.is_dir():
         return
     for name in names:

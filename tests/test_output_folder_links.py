@@ -216,3 +216,14 @@ def test_a_screenshot_never_writes_through_a_planted_link(tmp_path, victim):
     assert _unchanged(victim)
     png = screenshot(page, tmp_path / "plain.png", timeout=60)  # Chromium writes in private, then moved
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() != 0, reason="lchown to another uid needs root")
+def test_an_output_folder_that_is_another_users_link_is_refused(tmp_path, victim):
+    (tmp_path / "results").symlink_to(victim)
+    os.lchown(tmp_path / "results", 65534, 65534)  # planted in /tmp by another user
+    with pytest.raises(OutputError, match="owned by uid 65534"):
+        write_atomic(tmp_path / "results" / "summary.md", _text("x"), inside=tmp_path / "results")
+    with pytest.raises(OutputError, match="owned by uid 65534"):
+        check_names(tmp_path / "results", ["summary.md"])  # before any run
+    assert _unchanged(victim)
