@@ -5,7 +5,8 @@
   file stays 600); a new file gets the usual ``0666 & ~umask``.
 * A **symbolic link** is followed: its (final) target is written as above and the link stays
   a link. A dangling link is refused (:class:`~filtered_ik.errors.OutputError`): writing it
-  would create a file somewhere the user did not name.
+  would create a file somewhere the user did not name; so is a link owned by another user
+  (not root), the classic ``/tmp`` trap.
 * A **character device** (``/dev/null``, a terminal) and a stream alias (``/dev/stdout``,
   ``/dev/stderr``, ``/dev/fd/N``, even when it is a pipe) are *written through*: opened and
   appended to in place (never truncated, never replaced), so ``--csv /dev/null`` discards
@@ -83,11 +84,26 @@ def _target_kind(p: Path) -> tuple[str, Path]:
     return "file", p.resolve()  # a symbolic link's final target: the link stays a link
 
 
+def _check_foreign_link(p: Path, what: str) -> None:
+    """A symbolic link the user names is followed, unless another user made it (``/tmp/x.csv ->
+    ~victim/.bashrc`` planted before the victim writes ``--csv /tmp/x.csv``)."""
+    try:
+        st = os.lstat(p)
+    except OSError:
+        return
+    if stat.S_ISLNK(st.st_mode) and hasattr(os, "geteuid") and st.st_uid not in (0, os.geteuid()):
+        raise OutputError(
+            f"{what} '{p}' is a symbolic link (to '{os.readlink(p)}') owned by uid {st.st_uid}, another "
+            "user: refused, it could point anywhere; give another path"
+        )
+
+
 def check_writable(path: str | Path, what: str = "output") -> Path:
     """``path`` as a Path that can be written (see the module doc), else :class:`OutputError`."""
     p = Path(path).expanduser()
     if len(os.fsencode(p.name)) > NAME_MAX:
         raise OutputError(f"{what} file name '{p.name[:40]}…' is longer than {NAME_MAX} bytes")
+    _check_foreign_link(p, what)
     kind, real = _target_kind(p)
     if kind == "through":
         if not os.access(p, os.W_OK):

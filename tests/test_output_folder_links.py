@@ -227,3 +227,16 @@ def test_an_output_folder_that_is_another_users_link_is_refused(tmp_path, victim
     with pytest.raises(OutputError, match="owned by uid 65534"):
         check_names(tmp_path / "results", ["summary.md"])  # before any run
     assert _unchanged(victim)
+
+
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() != 0, reason="lchown to another uid needs root")
+def test_a_user_named_output_that_is_another_users_link_is_refused(tmp_path, victim, capsys):
+    trap = tmp_path / "x.csv"
+    trap.symlink_to(victim / "file")
+    os.lchown(trap, 65534, 65534)
+    argv = ["run", "--trajectory", "circle", "--duration", "0.02", "--csv", str(trap)]
+    assert main(argv) == 2
+    assert "owned by uid 65534" in capsys.readouterr().err and _unchanged(victim)
+    os.lchown(trap, os.geteuid(), os.getegid())  # the user's own link: followed, as documented
+    write_atomic(trap, _text("mine"))
+    assert (victim / "file").read_text() == "mine" and trap.is_symlink()
