@@ -5,7 +5,8 @@
   the whole folder stays under ~20 s.
 * ``pytest -m fuzz tests/fuzz``: ``long``: many examples (every test here carries the
   ``fuzz`` marker), still derandomized. ``FILTERED_IK_FUZZ=random`` draws fresh examples
-  instead (a hunting run; a failure prints the ``@reproduce_failure`` blob).
+  instead (a hunting run; a failure prints the ``@reproduce_failure`` blob), and
+  ``FILTERED_IK_FUZZ_SCALE=5`` multiplies the long example counts.
 """
 
 from __future__ import annotations
@@ -28,8 +29,9 @@ def fuzz(quick: int = 10, long: int = 300) -> Any:
     """The ``@settings`` of one fuzz test: ``quick`` or ``long`` examples (see the module doc)."""
     is_long = _PROFILE[0] == "long"
     random = is_long and os.environ.get("FILTERED_IK_FUZZ") == "random"
+    scale = float(os.environ.get("FILTERED_IK_FUZZ_SCALE", "1")) if is_long else 1.0
     return settings(
-        max_examples=long if is_long else quick,
+        max_examples=max(1, int((long * scale) if is_long else quick)),
         deadline=None,
         derandomize=not random,
         database=None,
