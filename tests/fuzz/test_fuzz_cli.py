@@ -1,6 +1,6 @@
 """The CLI argument space, in process (``main(argv)``): generated argv for ``run``,
-``compare``, ``view`` and ``benchmark`` exits 0, 1 or 2; on 2 exactly one line on stderr;
-never a traceback. Runs are kept short (``--duration`` ≤ 0.05 s) and the benchmark's sweep
+``compare``, ``view`` and ``benchmark`` exits 0, 1 or 2; on 2 exactly one error line on
+stderr (after any one-line warnings); never a traceback. Runs are kept short (``--duration`` ≤ 0.05 s) and the benchmark's sweep
 is stubbed (the argument checks before it are what is fuzzed)."""
 
 from __future__ import annotations
@@ -69,9 +69,12 @@ def _call(argv: list[str], capsys) -> tuple[int, str, str]:
 def _check(argv: list[str], code: int, out: str, err: str) -> None:
     assert "Traceback" not in err and "Traceback" not in out, (argv, err[-2000:])
     assert code in (0, 1, 2), (argv, code, err[-500:])
-    if code == 2:
+    if (
+        code == 2
+    ):  # one error line; one-line warnings given before it (e.g. a pose task on 3 joints) may precede it
         lines = [ln for ln in err.strip().splitlines() if ln.strip()]
-        assert len(lines) == 1, (argv, err)
+        errors = [ln for ln in lines if not ln.startswith("filtered-ik: warning:")]
+        assert len(errors) == 1 and errors[0].startswith("filtered-ik"), (argv, err)
 
 
 @fuzz(quick=6, long=200)
