@@ -1,7 +1,8 @@
 """The CLI argument space, in process (``main(argv)``): generated argv for ``run``,
 ``compare``, ``view`` and ``benchmark`` exits 0, 1 or 2; on 2 exactly one error line on
-stderr (after any one-line warnings); never a traceback. Runs are kept short (``--duration`` ≤ 0.05 s) and the benchmark's sweep
-is stubbed (the argument checks before it are what is fuzzed)."""
+stderr (after any one-line warnings); never a traceback. Runs are kept short
+(``--duration`` ≤ 0.05 s) and the benchmark's sweep is stubbed (the argument checks before
+it are what is fuzzed)."""
 
 from __future__ import annotations
 
