@@ -44,6 +44,7 @@ nav:
   - Extending (controller, task, limit): extending.md
   - Bad input: bad_input.md
   - Hardening: hardening.md
+  - Threat model: threat-model.md
   - Testing: testing.md
   - API:
       - Robots: api/robot.md

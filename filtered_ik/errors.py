@@ -76,6 +76,18 @@ class TaskDimensionWarning(FilteredIKWarning):
     """The task has more dimensions than the arm has joints: it cannot be tracked in general."""
 
 
+class KernelCacheWarning(FilteredIKWarning):
+    """The compiled kernels' disk cache folder is not private to this user (owned by someone
+    else, writable by others, a symbolic link, or not a folder): it is not used, and the
+    kernels are compiled in memory for this process only."""
+
+
+class UnsafeMeshPathError(RobotModelError, PermissionError):
+    """A URDF names a mesh file outside its package roots (its own folder, the package folders
+    given or found next to it), or in a refused form (``model://``, ``file://``, an absolute
+    path, a NUL). Refused before anything opens it."""
+
+
 class ConcurrentUseError(FilteredIKError, RuntimeError):
     """A controller was stepped from two threads at once (controllers are not thread-safe:
     give each thread its own controller)."""

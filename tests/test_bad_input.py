@@ -102,7 +102,7 @@ CASES = {
     "controller-dt": (
         lambda t: fi.DLSController(zebra(), 0.0),
         E.InvalidParameterError,
-        r"dt \(control period\) must be finite and > 0 \[s\]",
+        r"dt \(control period\) must be in \[1e-06, 1\] s",
     ),
     "controller-lam": (lambda t: fi.DLSController(zebra(), lam=-5), E.InvalidParameterError, r"lam .* > 0"),
     "dls-alpha0": (
@@ -681,7 +681,10 @@ CLI_CASES = {
     "cli-robot-suggest": (["run", "--robot", "zebra"], "Did you mean 'zebra_zero'"),
     "cli-controllers-syntax": (["compare", "--controllers", "filtered:gamma"], "options are key=value"),
     "cli-controllers-option": (["compare", "--controllers", "filtered:gama=1"], "Did you mean 'gamma'"),
-    "cli-controllers-value": (["compare", "--controllers", "dls:alpha0=big"], "dls:alpha0=big: expected a number"),
+    "cli-controllers-value": (
+        ["compare", "--controllers", "dls:alpha0=big"],
+        "alpha0 (α₀) must be a positive number, got 'big'",
+    ),
     "cli-seed-negative": (["run", "--seed", "-1", "--noise", "0.01"], "--seed: must be a whole number in [0,"),
     "cli-latency-huge": (["run", "--latency", "100000000"], "--latency: must be a whole number in [0, 1000000]"),
     "cli-latency-longer-than-run": (

@@ -6,6 +6,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..errors import InvalidParameterError
 from ..estimator.filtered_inverse import FilteredInverse
 from ..robot.model import Robot
 from ..settings import PAPER, REAL_ARM
@@ -68,6 +69,10 @@ class FilteredInverseController(Controller):
         super().__init__(robot, dt, **kwargs)
         if gamma is None:
             gamma = self.profile.filter_gain(self.dt)
+        if not isinstance(modified, (bool, np.bool_)):
+            raise InvalidParameterError(
+                f"modified (use the modified law 47) must be True or False, got {modified!r}"
+            )
         self.modified = bool(modified)
         self.jit = bool(jit)
         self.estimator = FilteredInverse(

@@ -5,16 +5,15 @@ meshcat node ``<root>/<group>/<name>`` whose transform is the object's world pla
 ``oMg`` (Pinocchio ``updateGeometryPlacements``); the shape sits on a child node ``shape``
 whose fixed transform holds the mesh scale, so the animated node stays rigid.
 Primitives (box, sphere, cylinder, capsule) are drawn as meshcat primitives; meshes (STL,
-OBJ, COLLADA) as the triangles Pinocchio loaded from them, but only from inside the URDF's folder or one
-of the package folders its ``package://`` URIs name: an absolute path elsewhere or a
-``package://pkg/../..`` escape is refused
-with :class:`UnsafeMeshPathError` (a replay would otherwise embed any file on the machine).
+OBJ, COLLADA) as the triangles Pinocchio loaded from them, but only from inside the URDF's
+package roots (:mod:`filtered_ik.robot.meshes`): anything else is refused with
+:class:`UnsafeMeshPathError` before any file is opened (a replay would otherwise embed any
+file on the machine).
 """
 
 from __future__ import annotations
 
 import os
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,17 +21,14 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import RobotModelError
+from ..errors import RobotModelError, UnsafeMeshPathError
+from ..robot.meshes import confined_urdf
 from ..validation import choice
 
 GEOMETRIES = ("auto", "visual", "collision")
 #: Bytes of mesh files per robot above which ``geometry="auto"`` draws the collision shapes.
 VISUAL_MESH_BUDGET = 2_000_000
 _MESH_FORMATS = {".stl": "stl", ".obj": "obj", ".dae": "dae"}
-
-
-class UnsafeMeshPathError(RobotModelError):
-    """A URDF names a mesh file outside its own folder and its package folders."""
 
 
 class GeometryError(RobotModelError):
@@ -71,24 +67,6 @@ class DrawnGeometry:
         return np.array([gdata.oMg[i].homogeneous for i in range(len(self.names))])
 
 
-def allowed_mesh_roots(urdf_path: Path, package_dirs: Sequence[str]) -> list[Path]:
-    """Folders mesh files may come from: the URDF's own folder, and each package folder a
-    ``package://NAME/...`` URI of the URDF names (``<package_dir>/NAME``), resolved."""
-    roots = [urdf_path.resolve().parent]
-    try:
-        text = urdf_path.read_text(encoding="utf-8", errors="replace")
-    except OSError:
-        text = ""
-    for name in sorted(set(re.findall(r"package://([^/\"'<>\s]+)", text))):
-        if name in (".", ".."):
-            continue
-        for d in package_dirs:
-            candidate = Path(d) / name
-            if candidate.is_dir():
-                roots.append(candidate.resolve())
-    return roots
-
-
 def check_mesh_path(mesh: str, roots: Sequence[Path]) -> Path:
     """``mesh`` resolved (symlinks followed) if it lies inside one of ``roots``, else
     :class:`UnsafeMeshPathError` naming the file and the folders allowed."""
@@ -103,31 +81,6 @@ def check_mesh_path(mesh: str, roots: Sequence[Path]) -> Path:
     )
 
 
-def check_urdf_meshes(urdf_path: Path, package_dirs: Sequence[str], roots: Sequence[Path]) -> None:
-    """Every ``<mesh filename=...>`` of the URDF, resolved as Pinocchio would (``package://NAME/``
-    against ``package_dirs``, ``file://`` and absolute paths as they are, others against the
-    URDF's folder), must lie inside ``roots`` — checked on the XML *before* Pinocchio opens any
-    mesh file, so a hostile URDF cannot make it read (or a replay embed) a file elsewhere."""
-    import xml.etree.ElementTree as ET
-
-    try:
-        tree = ET.parse(urdf_path)
-    except (ET.ParseError, OSError):
-        return  # the loader reports a broken URDF itself
-    base = urdf_path.resolve().parent
-    for mesh in tree.iter("mesh"):
-        name = mesh.get("filename", "")
-        if name.startswith("package://"):
-            package, _, rest = name[len("package://") :].partition("/")
-            candidates = [Path(d) / package / rest for d in package_dirs] or [base / package / rest]
-            found = [c for c in candidates if c.exists()]
-            for c in found or candidates:
-                check_mesh_path(str(c), roots)
-        else:
-            path = Path(name[len("file://") :] if name.startswith("file://") else name)
-            check_mesh_path(str(path if path.is_absolute() else base / path), roots)
-
-
 #: Largest mesh file drawn [bytes] and largest total per robot: a 100 MB mesh took 233 s and
 #: 1.6 GB to load and would not fit in a replay anyway (the bundled arms' largest is 2.4 MB).
 MAX_MESH_FILE_BYTES = 32 * 2**20
@@ -135,34 +88,22 @@ MAX_MESH_TOTAL_BYTES = 64 * 2**20
 
 
 def urdf_mesh_files(urdf_path: Path, package_dirs: Sequence[str]) -> list[Path]:
-    """The mesh files the URDF's ``<mesh filename=...>`` elements name, resolved as Pinocchio
-    resolves them (see :func:`check_urdf_meshes`), from the XML only (nothing else is read);
-    files that do not exist are left out."""
-    import xml.etree.ElementTree as ET
-
-    try:
-        tree = ET.parse(urdf_path)
-    except (ET.ParseError, OSError):
-        return []
-    base = urdf_path.resolve().parent
-    out: list[Path] = []
-    for mesh in tree.iter("mesh"):
-        name = mesh.get("filename", "")
-        if name.startswith("package://"):
-            package, _, rest = name[len("package://") :].partition("/")
-            candidates = [Path(d) / package / rest for d in package_dirs] or [base / package / rest]
-        else:
-            path = Path(name[len("file://") :] if name.startswith("file://") else name)
-            candidates = [path if path.is_absolute() else base / path]
-        out += [c for c in candidates if c.is_file()][:1]
-    return list(dict.fromkeys(out))
+    """The mesh files the URDF's ``<mesh filename=...>`` elements name, each confined to the
+    URDF's package roots and resolved by real path (:func:`filtered_ik.robot.meshes.confined_urdf`:
+    nothing outside the roots is ever named, let alone opened)."""
+    return list(confined_urdf(urdf_path, package_dirs).meshes)
 
 
 def check_mesh_sizes(urdf_path: Path, package_dirs: Sequence[str]) -> None:
     """Refuse (:class:`GeometryError`) a mesh file over :data:`MAX_MESH_FILE_BYTES`, or meshes
     over :data:`MAX_MESH_TOTAL_BYTES` in all, from their sizes on disk, before any is loaded."""
+    check_mesh_list_sizes(urdf_path, urdf_mesh_files(urdf_path, package_dirs))
+
+
+def check_mesh_list_sizes(urdf_path: Path, meshes: Sequence[Path]) -> None:
+    """:func:`check_mesh_sizes` on an already confined list of mesh files."""
     total = 0
-    for f in urdf_mesh_files(urdf_path, package_dirs):
+    for f in meshes:
         size = f.stat().st_size
         if size > MAX_MESH_FILE_BYTES:
             raise GeometryError(
@@ -256,11 +197,14 @@ def drawn_geometry(robot: Any, geometry: str = "auto") -> DrawnGeometry:
     import pinocchio as pin
 
     choice(geometry, GEOMETRIES, "geometry")
-    roots = allowed_mesh_roots(Path(robot.urdf_path), robot.package_dirs)
-    check_urdf_meshes(Path(robot.urdf_path), robot.package_dirs, roots)  # before Pinocchio reads any
-    check_mesh_sizes(Path(robot.urdf_path), robot.package_dirs)
+    # every mesh resolved and confined on the XML first: Pinocchio gets absolute checked paths
+    # only (it searches no folder itself), so assimp never opens a file outside the roots
+    text, roots, meshes = confined_urdf(robot.urdf_path, robot.package_dirs)
+    check_mesh_list_sizes(Path(robot.urdf_path), meshes)  # from their sizes on disk, before any is loaded
     try:
-        full, collision, visual = pin.buildModelsFromUrdf(str(robot.urdf_path), list(robot.package_dirs))
+        full = pin.buildModelFromUrdf(str(robot.urdf_path))
+        visual = pin.buildGeomFromUrdfString(full, text, pin.GeometryType.VISUAL, package_dirs=[])
+        collision = pin.buildGeomFromUrdfString(full, text, pin.GeometryType.COLLISION, package_dirs=[])
     except (ValueError, RuntimeError, OSError) as exc:
         raise GeometryError(
             f"cannot load the geometry of '{robot.urdf_path}': {native_error_text(exc)} "

@@ -10,6 +10,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from ...atomic import check_names, move_into
 from ...errors import InvalidParameterError, OutputError
 from . import report
 from .sweep import default_specs, parse_scheduler, run_sweep, write_results, write_text
@@ -37,6 +38,7 @@ def run_benchmark(
         limits: Joint limits for every method (:attr:`~filtered_ik.experiments.benchmark.sweep.RunSpec.limits`).
     """
     out = check_out_folder(out)
+    check_names(out, OUTPUT_NAMES, "benchmark output", folders=("plots",))  # a planted link refused first
     kwargs = {} if variants is None else {"variants": tuple(variants)}
     specs = default_specs(methods, scenario_ids, with_map=with_map, limits=limits, **kwargs)  # every name checked
     if not specs:
@@ -95,10 +97,9 @@ def publish(staging: Path, out: Path) -> dict[str, Path]:
     files = sorted(f for f in staging.rglob("*") if f.is_file())
     for f in files:
         rel = f.relative_to(staging)
-        dest = out / rel
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(f, dest)  # a link planted at dest is replaced, not followed
-        moved[rel.as_posix()] = dest
+        # folders below out opened O_NOFOLLOW (a planted plots/ link refused), the entry at the
+        # name replaced by the rename (a planted link replaced, never followed)
+        moved[rel.as_posix()] = move_into(f, out, out / rel)
     names = {
         "table.csv": "csv",
         "table.parquet": "parquet",
@@ -108,6 +109,10 @@ def publish(staging: Path, out: Path) -> dict[str, Path]:
     }
     paths = {names.get(k, f"plot{i}"): v for i, (k, v) in enumerate(moved.items())}
     return paths
+
+
+#: What :func:`run_benchmark` writes into its folder (names it picks: never followed if links).
+OUTPUT_NAMES = ("table.csv", "table.parquet", "series.json", "run.json", "table.md", "plots")
 
 
 def write_report(out: str | Path) -> dict[str, Path]:
@@ -122,8 +127,9 @@ def write_report(out: str | Path) -> dict[str, Path]:
         series = json.loads((out / "series.json").read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise InvalidParameterError(f"'{out}' holds no complete benchmark results: {exc}") from None
-    paths = {"table": write_text(out / "table.md", report.table_markdown(df, info), "table.md")}
-    plots = report.plot_scenarios(series, out / "plots") + report.plot_gamma_dt_map(df, out / "plots")
+    paths = {"table": write_text(out / "table.md", report.table_markdown(df, info), "table.md", inside=out)}
+    plots = report.plot_scenarios(series, out / "plots", inside=out)
+    plots += report.plot_gamma_dt_map(df, out / "plots", inside=out)
     for i, p in enumerate(plots):
         paths[f"plot{i}"] = p
     return paths
