@@ -92,3 +92,20 @@ class UnstableServoError(PlantError, UnstableStepError):
 
 class LogSizeError(OutputError):
     """A log archive is too large, or its headers disagree with its contents."""
+
+
+class ServoError(FilteredIKError):
+    """The servo (:mod:`filtered_ik.servo`) cannot be built or run as asked."""
+
+
+class CommandError(ServoError, ValueError):
+    """A streamed servo command is malformed (wrong shape, unknown frame, not a pose);
+    well-formed commands that are late, out of order or non-finite are dropped, not raised."""
+
+
+class RobotInterfaceError(ServoError):
+    """The robot behind a servo interface is unreachable, dead or answered garbage."""
+
+
+class CommandStreamError(ServoError, ValueError):
+    """A scripted command stream (file or generator) is malformed or too large."""

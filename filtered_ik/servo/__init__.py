@@ -1,0 +1,38 @@
+"""Servo: drive a live arm from streamed commands (twists, pose targets, joint jogs), in real
+time, through singularities (docs/servo.md).
+
+    from filtered_ik.servo import Servo, KinematicRobot, Twist, servo_limits
+"""
+
+from .commands import Command, JointJog, PoseTarget, Twist
+from .interface import KinematicRobot, RobotInterface, RobotState
+from .servo import (
+    DEFAULT_ACCELERATION,
+    DEFAULT_MAX_LEAD,
+    DEFAULT_TIMEOUT,
+    DropCounts,
+    Servo,
+    ServoSnapshot,
+    servo_limits,
+)
+from .stats import RealTimeStats
+from .status import ServoStatus
+
+__all__ = [
+    "DEFAULT_ACCELERATION",
+    "DEFAULT_MAX_LEAD",
+    "DEFAULT_TIMEOUT",
+    "Command",
+    "DropCounts",
+    "JointJog",
+    "KinematicRobot",
+    "PoseTarget",
+    "RealTimeStats",
+    "RobotInterface",
+    "RobotState",
+    "Servo",
+    "ServoSnapshot",
+    "ServoStatus",
+    "Twist",
+    "servo_limits",
+]

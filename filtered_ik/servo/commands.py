@@ -1,0 +1,155 @@
+"""The commands a :class:`~filtered_ik.servo.Servo` takes: a twist, a pose target, a joint jog.
+
+Every command carries a ``stamp`` (the sender's ``time.monotonic()`` [s] when it was made) and
+a ``seq`` (an increasing integer per ``source``, or ``None`` to skip the order check). A
+command is *fresh* while ``now − stamp ≤ timeout``; the servo drops late, out-of-order and
+non-finite commands (:meth:`~filtered_ik.servo.Servo.submit` returns False and counts them).
+
+Commands are checked for shape and kind when built (:class:`~filtered_ik.errors.CommandError`:
+a programming error), not for finiteness: a NaN from a sensor or a network is data the servo
+must survive, so it is counted and dropped at :meth:`~filtered_ik.servo.Servo.submit`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import CommandError
+from ..validation import as_rotation
+
+FRAMES = ("base", "tool")
+"""Frames a :class:`Twist` may be expressed in."""
+
+
+def _vector(value: object, size: int | None, what: str) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise CommandError(f"{what} must be a vector of numbers, got {value!r}") from exc
+    if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
+        want = f"({size},)" if size is not None else "(n,)"
+        raise CommandError(f"{what} must have shape {want}, got shape {arr.shape}")
+    arr.flags.writeable = False
+    return arr
+
+
+def _stamp(value: object) -> float:
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise CommandError(f"stamp must be a number [s, time.monotonic()], got {value!r}") from exc
+
+
+def _seq(value: object) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise CommandError(f"seq must be an integer (increasing per source) or None, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class Twist:
+    """An end-effector twist: hold this velocity until the next command or the timeout.
+
+    Attributes:
+        v: [v_x, v_y, v_z, ω_x, ω_y, ω_z] (6,) [m/s, rad/s]: the tool point's linear velocity
+            and the tool's angular velocity.
+        frame: ``"base"`` (components in the robot's base/world axes) or ``"tool"`` (in the
+            tool frame's axes, rotated into the base at each tick).
+        stamp: Sender's ``time.monotonic()`` when the command was made [s].
+        seq: Increasing integer per ``source`` (``None``: no order check).
+        source: Who sent it; sequence numbers are checked per source.
+    """
+
+    v: np.ndarray
+    frame: str = "base"
+    stamp: float = field(default_factory=time.monotonic)
+    seq: int | None = None
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "v", _vector(self.v, 6, "Twist.v [m/s, rad/s]"))
+        if self.frame not in FRAMES:
+            raise CommandError(f"Twist.frame must be one of {', '.join(FRAMES)}, got {self.frame!r}")
+        object.__setattr__(self, "stamp", _stamp(self.stamp))
+        object.__setattr__(self, "seq", _seq(self.seq))
+
+    @property
+    def finite(self) -> bool:
+        """All numbers finite (the servo drops the command otherwise)."""
+        return math.isfinite(self.stamp) and bool(np.isfinite(self.v).all())
+
+
+@dataclass(frozen=True)
+class PoseTarget:
+    """A tip pose to go to and hold (world frame).
+
+    Attributes:
+        pose: 4×4 homogeneous transform [m] (a ``pinocchio.SE3`` is converted); the rotation
+            must be orthonormal with det 1 (checked when finite).
+        stamp, seq, source: As :class:`Twist`.
+    """
+
+    pose: np.ndarray
+    stamp: float = field(default_factory=time.monotonic)
+    seq: int | None = None
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        value = self.pose
+        if hasattr(value, "homogeneous"):
+            value = value.homogeneous
+        try:
+            T = np.array(value, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise CommandError(f"PoseTarget.pose must be a 4×4 matrix or a pinocchio.SE3, got {value!r}") from exc
+        if T.shape != (4, 4):
+            raise CommandError(f"PoseTarget.pose must be a 4×4 homogeneous matrix, got shape {T.shape}")
+        if np.isfinite(T).all():
+            if np.abs(T[3] - np.array([0.0, 0.0, 0.0, 1.0])).max() > 1e-6:
+                raise CommandError(f"PoseTarget.pose must have bottom row [0, 0, 0, 1], got {T[3].tolist()}")
+            try:
+                as_rotation(T[:3, :3], "the rotation of PoseTarget.pose")
+            except ValueError as exc:
+                raise CommandError(str(exc)) from exc
+        T.flags.writeable = False
+        object.__setattr__(self, "pose", T)
+        object.__setattr__(self, "stamp", _stamp(self.stamp))
+        object.__setattr__(self, "seq", _seq(self.seq))
+
+    @property
+    def finite(self) -> bool:
+        return math.isfinite(self.stamp) and bool(np.isfinite(self.pose).all())
+
+
+@dataclass(frozen=True)
+class JointJog:
+    """Joint velocities to hold: dq (n,) [rad/s or m/s], one per controlled joint.
+
+    Attributes:
+        dq: Joint-velocity command (n,) [rad/s or m/s] (length checked at submit).
+        stamp, seq, source: As :class:`Twist`.
+    """
+
+    dq: np.ndarray
+    stamp: float = field(default_factory=time.monotonic)
+    seq: int | None = None
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "dq", _vector(self.dq, None, "JointJog.dq [rad/s]"))
+        object.__setattr__(self, "stamp", _stamp(self.stamp))
+        object.__setattr__(self, "seq", _seq(self.seq))
+
+    @property
+    def finite(self) -> bool:
+        return math.isfinite(self.stamp) and bool(np.isfinite(self.dq).all())
+
+
+Command = Twist | PoseTarget | JointJog
+"""Any servo command."""

@@ -1,0 +1,136 @@
+"""What the servo drives: one protocol to read the measured state and write a stamped command.
+
+A robot interface is anything with ``robot``, ``dt``, :meth:`RobotInterface.read_state`,
+:meth:`RobotInterface.write_command` and :meth:`RobotInterface.close` — the ideal
+:class:`KinematicRobot` here, :class:`~filtered_ik.servo.mujoco_robot.MujocoRobot` (physics
+against the wall clock), :class:`~filtered_ik.servo.robot_process.RobotProcess` (a plant in
+another process behind ZeroMQ) or an adapter around a real arm's SDK (docs/servo.md).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ..errors import InvalidParameterError
+from ..robot.model import Robot
+from ..validation import positive
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """What the robot measured.
+
+    Attributes:
+        t: Time of the measurement on the robot's clock [s].
+        q: Measured joint configuration (n,) [rad or m].
+        dq: Measured joint velocity (n,) [rad/s or m/s].
+        fault: Empty when the robot is fine; otherwise it is in a protective stop and the text
+            says why (the servo then reports ``FAULT`` and stops commanding motion).
+    """
+
+    t: float
+    q: np.ndarray
+    dq: np.ndarray
+    fault: str = ""
+
+
+@runtime_checkable
+class RobotInterface(Protocol):
+    """A robot the servo can drive (see the module docstring)."""
+
+    robot: Robot
+    dt: float
+
+    def read_state(self) -> RobotState:
+        """The latest measured state (must not block longer than about one period; raise
+        :class:`~filtered_ik.errors.RobotInterfaceError` when the robot is unreachable)."""
+        ...
+
+    def write_command(self, t: float, u: np.ndarray) -> None:
+        """Command joint velocities ``u`` (n,) [rad/s], stamped ``t`` on the servo's clock [s];
+        held until the next command."""
+        ...
+
+    def close(self) -> None:
+        """Release the robot (idempotent)."""
+        ...
+
+
+class KinematicRobot:
+    """The ideal arm q̇ = u.
+
+    Lock-step (default, ``clock=None``): each :meth:`write_command` advances the arm by exactly
+    one period, q ← q + dt·u, as :func:`filtered_ik.simulate` does, so a servo run is
+    deterministic and comparable with an offline simulation. With a ``clock`` (e.g.
+    ``time.monotonic``) the arm integrates the held command over the real time between calls.
+
+    Args:
+        robot: The arm.
+        dt: Period [s] (the servo's).
+        q0: Start configuration [rad or m], default ``robot.default_q0``.
+        clock: ``None`` for lock-step, else a function returning the time [s].
+    """
+
+    name = "kinematic"
+
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float,
+        q0: np.ndarray | None = None,
+        *,
+        clock: Callable[[], float] | None = None,
+    ) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidParameterError(f"KinematicRobot needs a Robot (filtered_ik.load_robot), got {robot!r}")
+        self.robot = robot
+        self.dt = positive(dt, "dt", "s")
+        self._q = robot.check_configuration(robot.default_q0 if q0 is None else q0, what="q0").copy()
+        self._u = np.zeros(robot.dof)
+        self._clock = clock
+        self._t = 0.0 if clock is None else clock()
+        self._t0 = self._t
+
+    def _advance_to(self, now: float) -> None:
+        elapsed = now - self._t
+        if elapsed > 0.0:
+            self._q += elapsed * self._u
+            self._t = now
+
+    def read_state(self) -> RobotState:
+        if self._clock is not None:
+            self._advance_to(self._clock())
+        return RobotState(self._t - self._t0, self._q.copy(), self._u.copy())
+
+    def write_command(self, t: float, u: np.ndarray) -> None:
+        if self._clock is None:
+            self._u[:] = u
+            self._q += self.dt * self._u
+            self._t += self.dt
+        else:
+            self._advance_to(self._clock())
+            self._u[:] = u
+
+    def close(self) -> None:
+        pass
+
+    def settings(self) -> dict[str, object]:
+        """For the log's metadata."""
+        return {"interface": self.name, "clock": "lock-step" if self._clock is None else "wall"}
+
+    def __enter__(self) -> KinematicRobot:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def monotonic() -> float:
+    """The servo's default clock [s] (``time.monotonic``: system-wide on Linux, so stamps of
+    commands from other processes on the same machine compare)."""
+    return time.monotonic()

@@ -1,0 +1,814 @@
+"""The servo: a controller run at a fixed rate against a robot, fed by streamed commands.
+
+Each tick (:meth:`Servo.step_once`, or the real-time thread of :meth:`Servo.start`):
+
+1. read the measured state from the robot interface (a fault or a dead interface → ``FAULT``);
+2. take the newest accepted command; if none is fresh (``now − stamp > timeout``) decelerate to
+   rest within the acceleration limits (``STOPPING_TIMEOUT``), then hold (``STOPPED``);
+3. a :class:`~filtered_ik.servo.commands.Twist` moves the target pose by v·dt, a
+   :class:`~filtered_ik.servo.commands.PoseTarget` sets it; either way the target is clamped to
+   within ``max_lead`` [m] and ``max_lead_angle`` [rad] of the measured tip, so it never runs
+   away from the arm (beyond reach or against a limit, reversing the command moves the arm
+   back at once); the controller computes u from it, with the twist as feed-forward (less its
+   outward part while clamped). A :class:`~filtered_ik.servo.commands.JointJog` is the command
+   itself;
+4. every command goes out inside the position, velocity and acceleration limits (the
+   controller's ``limits``; an :class:`~filtered_ik.limits.AccelerationLimit` of
+   :data:`DEFAULT_ACCELERATION` is added when the controller has none), so switching command
+   kinds, resuming after a stop or switching controllers never makes a jump;
+5. write the command, stamped with the servo's clock; log the tick and its status.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gc
+import logging
+import math
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ..controllers.base import Controller
+from ..errors import CommandError, FilteredIKError, InvalidParameterError, RobotInterfaceError
+from ..limits import AccelerationLimit, Limit, PositionLimit, VelocityLimit, combine_bounds
+from ..robot.model import Robot
+from ..validation import non_negative, positive
+from .commands import Command, JointJog, PoseTarget, Twist
+from .interface import RobotInterface, RobotState
+from .session_log import DEFAULT_LOG_CAPACITY, SessionLog
+from .stats import DEFAULT_CAPACITY, RealTimeStats, TickStats
+from .status import ServoStatus
+
+logger = logging.getLogger("filtered_ik.servo")
+
+DEFAULT_ACCELERATION = 5.0
+"""Default joint acceleration limit of a servo [rad/s² or m/s²], every joint: a third of the
+Panda's weakest datasheet joint (7.5 rad/s² on joint 2; its others 10–20), 2/3 of the UR's and
+Kinova's usual servo settings. From its 2.175 rad/s limit the Panda stops in 0.44 s."""
+DEFAULT_TIMEOUT = 0.1
+"""Command timeout [s] (MoveIt Servo's ``incoming_command_timeout``)."""
+DEFAULT_MAX_LEAD = 0.05
+"""How far the target may lead the measured tip [m]."""
+DEFAULT_MAX_LEAD_ANGLE = 0.3
+"""How far the target's orientation may lead the tip's [rad]."""
+DEFAULT_SINGULAR_SIGMA = 0.02
+"""σ_min of the task Jacobian under which the status is ``NEAR_SINGULAR`` [SI: m/rad rows]."""
+SIGMA_EVERY = 10
+"""Ticks between σ_min evaluations for controllers that do not report their singular values."""
+MAX_SOURCES = 256
+"""Command sources whose sequence numbers are remembered."""
+
+
+def servo_limits(robot: Robot, acceleration: float | np.ndarray = DEFAULT_ACCELERATION) -> list[Limit]:
+    """The limits a servoed controller should enforce: the URDF position and velocity limits and
+    an acceleration limit a_max [rad/s²] (default :data:`DEFAULT_ACCELERATION`), in priority order.
+    Pass them as ``Controller(..., limits=servo_limits(robot))``."""
+    return [PositionLimit(robot), VelocityLimit(robot), AccelerationLimit(robot, acceleration)]
+
+
+@dataclass(frozen=True)
+class DropCounts:
+    """Commands refused by :meth:`Servo.submit`.
+
+    Attributes:
+        late: Stamp older than the newest accepted command, or not within ``timeout`` of now.
+        out_of_order: ``seq`` not above the last accepted one of the same source.
+        non_finite: NaN or infinity anywhere in the command.
+    """
+
+    late: int = 0
+    out_of_order: int = 0
+    non_finite: int = 0
+
+    @property
+    def total(self) -> int:
+        return self.late + self.out_of_order + self.non_finite
+
+
+@dataclass(frozen=True)
+class ServoSnapshot:
+    """The servo at its last tick (arrays are copies of that tick's values).
+
+    Attributes:
+        status: The tick's :class:`ServoStatus`.
+        t: Servo time of the tick [s] (since the first tick).
+        q: Measured configuration (n,) [rad or m].
+        u: Joint-velocity command sent (n,) [rad/s or m/s].
+        tip: Measured tip pose, 4×4 [m].
+        target: Target pose the controller tracked, 4×4 [m] (``None`` when not tracking one).
+        sigma_min: Latest σ_min of the task Jacobian [SI].
+        fault: Why the servo is in ``FAULT`` (empty otherwise).
+        ticks: Ticks run.
+        accepted: Commands accepted.
+        drops: Commands dropped, by reason.
+        stats: Timing over the last 1000 ticks.
+    """
+
+    status: ServoStatus
+    t: float
+    q: np.ndarray
+    u: np.ndarray
+    tip: np.ndarray
+    target: np.ndarray | None
+    sigma_min: float
+    fault: str
+    ticks: int
+    accepted: int
+    drops: DropCounts
+    stats: RealTimeStats
+
+
+_CARTESIAN, _JOG = "cartesian", "jog"
+
+
+class Servo:
+    """Run ``controller`` against ``robot_interface`` at a fixed rate, fed by :meth:`submit`.
+
+    Args:
+        controller: The controller (pose or position task); its ``dt`` is the servo period. Give
+            it ``limits=servo_limits(robot)`` for task-keeping smoothing; the servo enforces the
+            same limits (plus an acceleration limit when missing) on every command it sends.
+        robot_interface: A :class:`~filtered_ik.servo.interface.RobotInterface`.
+        rate: Loop rate [Hz]; must be 1/controller.dt (default).
+        timeout: A command is fresh for this long after its stamp [s]; then the servo stops.
+        max_lead: How far the target may lead the measured tip [m].
+        max_lead_angle: How far the target orientation may lead the tip's [rad].
+        acceleration: a_max [rad/s²] of the servo's own limit when the controller has no
+            :class:`~filtered_ik.limits.AccelerationLimit` (default :data:`DEFAULT_ACCELERATION`).
+        singular_sigma: σ_min threshold of ``NEAR_SINGULAR`` [SI].
+        log_capacity: Logged ticks kept (a ring: flat memory).
+        log_every: Log every k-th tick.
+        stats_capacity: Ticks kept for the timing percentiles.
+        clock: Time source [s] for stamps and freshness (default ``time.monotonic``; a fake
+            clock makes :meth:`step_once` runs deterministic).
+        spin: The real-time loop sleeps until this long before a deadline, then spins [s].
+    """
+
+    def __init__(
+        self,
+        controller: Controller,
+        robot_interface: RobotInterface,
+        *,
+        rate: float | None = None,
+        timeout: float = DEFAULT_TIMEOUT,
+        max_lead: float = DEFAULT_MAX_LEAD,
+        max_lead_angle: float = DEFAULT_MAX_LEAD_ANGLE,
+        acceleration: float | np.ndarray = DEFAULT_ACCELERATION,
+        singular_sigma: float = DEFAULT_SINGULAR_SIGMA,
+        log_capacity: int = DEFAULT_LOG_CAPACITY,
+        log_every: int = 1,
+        stats_capacity: int = DEFAULT_CAPACITY,
+        clock: Callable[[], float] = time.monotonic,
+        spin: float = 5e-4,
+    ) -> None:
+        if not isinstance(controller, Controller):
+            raise InvalidParameterError(f"Servo needs a filtered_ik Controller, got {type(controller).__name__}")
+        for attr in ("read_state", "write_command", "close"):
+            if not callable(getattr(robot_interface, attr, None)):
+                raise InvalidParameterError(
+                    f"robot_interface must have read_state(), write_command(t, u) and close(); "
+                    f"{type(robot_interface).__name__} has no {attr}()"
+                )
+        self.robot = controller.robot
+        iface_robot = getattr(robot_interface, "robot", None)
+        if isinstance(iface_robot, Robot) and iface_robot.dof != self.robot.dof:
+            raise InvalidParameterError(
+                f"the robot interface drives {iface_robot.dof} joints, the controller {self.robot.dof}"
+            )
+        self.dt = controller.dt
+        if rate is not None and abs(positive(rate, "rate", "Hz") * self.dt - 1.0) > 1e-9:
+            raise InvalidParameterError(
+                f"rate {rate:g} Hz does not match the controller's dt = {self.dt:g} s; build the "
+                f"controller with dt = 1/rate = {1.0 / rate:g} s"
+            )
+        self.rate = 1.0 / self.dt
+        self.interface = robot_interface
+        self.timeout = positive(timeout, "timeout", "s")
+        self.max_lead = positive(max_lead, "max_lead", "m")
+        self.max_lead_angle = positive(max_lead_angle, "max_lead_angle", "rad")
+        self.singular_sigma = non_negative(singular_sigma, "singular_sigma", "SI")
+        self.spin = non_negative(spin, "spin", "s")
+        self._clock = clock
+        n = self.robot.dof
+        self._n = n
+        self._acceleration = acceleration
+        self._controller = controller
+        self._configure_limits(controller)
+        # command intake (any thread): guarded by _lock
+        self._lock = threading.Lock()
+        self._pending: Command | None = None
+        self._newest = -math.inf  # stamp of the newest accepted command
+        self._seqs: dict[str, int] = {}
+        self._accepted = 0
+        self._late = self._out_of_order = self._non_finite = 0
+        self._next_controller: Controller | None = None
+        # tick state (the tick's thread only), guarded by _tick_lock against concurrent ticks
+        self._tick_lock = threading.Lock()
+        self._mode: str | None = None
+        self._u = np.zeros(n)
+        self._synced = False  # the controller's previous output is the command last sent
+        self._target_p: np.ndarray | None = None
+        self._target_R: np.ndarray | None = None
+        self._fault = ""
+        self._status = ServoStatus.STOPPED
+        self._sigma = math.inf
+        self._sigma_countdown = 0
+        self._t0: float | None = None
+        self._last_now: float | None = None
+        self._data = self.robot.create_data()
+        self._qpin = pin.neutral(self.robot.model)
+        self._tip_id = self.robot.tip_frame_id
+        self._snap: tuple[Any, ...] | None = None
+        self._stats = TickStats(self.rate, stats_capacity)
+        self._log = SessionLog(n, log_capacity, log_every)
+        self.status_counts = dict.fromkeys(ServoStatus, 0)
+        """Ticks spent in each status (whole run)."""
+        # real-time thread
+        self._thread: threading.Thread | None = None
+        self._stop_event = threading.Event()
+        self._loop_error: BaseException | None = None
+        self.rate_warnings = 0
+        """How many times the loop warned that it could not hold its rate."""
+
+    # -- configuration --------------------------------------------------------------------------
+    def _configure_limits(self, controller: Controller) -> None:
+        limits = list(controller.limits)
+        self._controller_smooths = any(isinstance(lim, AccelerationLimit) for lim in limits)
+        if not self._controller_smooths:
+            limits.append(AccelerationLimit(self.robot, self._acceleration))
+        self._limits = limits
+        acc = next(lim for lim in limits if isinstance(lim, AccelerationLimit))
+        self._a_step = acc.acceleration * self.dt  # per-tick |Δu| bound [rad/s]
+        self._position_limits = [lim for lim in limits if isinstance(lim, PositionLimit)]
+        self._pose_task = controller.m == 6
+        est = getattr(controller, "estimator", None)
+        self._sigma_from = est if est is not None and hasattr(est, "singular_values") else None
+
+    @property
+    def controller(self) -> Controller:
+        """The controller in use."""
+        return self._controller
+
+    @property
+    def acceleration(self) -> np.ndarray:
+        """The acceleration limit every command keeps [rad/s² or m/s²], per joint."""
+        return self._a_step / self.dt
+
+    @property
+    def deceleration_time(self) -> float:
+        """Longest time from the velocity limits to rest at the acceleration limits [s]
+        (v_max / a_max, worst joint): the watchdog's stop takes at most this after the timeout."""
+        vmax = np.full(self._n, np.inf)
+        for lim in self._limits:
+            if isinstance(lim, VelocityLimit):
+                vmax = np.minimum(vmax, lim.limit)
+        return float(np.max(vmax / self.acceleration))
+
+    def set_controller(self, controller: Controller) -> None:
+        """Switch to ``controller`` (same robot and dt) at the next tick, without a jump: it is
+        reset and starts from the current target; the first commands are kept within the
+        acceleration limit of the last one sent."""
+        if not isinstance(controller, Controller):
+            raise InvalidParameterError(f"set_controller needs a Controller, got {type(controller).__name__}")
+        if controller.robot.dof != self._n or abs(controller.dt - self.dt) > 1e-12 * self.dt:
+            raise InvalidParameterError(
+                f"the new controller must drive the same robot at dt = {self.dt:g} s; it has "
+                f"{controller.robot.dof} joints at dt = {controller.dt:g} s"
+            )
+        with self._lock:
+            self._next_controller = controller
+
+    # -- commands (any thread) ------------------------------------------------------------------
+    def submit(self, command: Command) -> bool:
+        """Offer a command; returns True when accepted (applied from the next tick on), False
+        when dropped and counted: non-finite, out of order (``seq`` not increasing for its
+        ``source``), or late (stamp older than the newest accepted one, or more than
+        ``timeout`` away from now). Thread-safe; any rate (the newest accepted command wins).
+
+        Raises :class:`~filtered_ik.errors.CommandError` for something that is not a command,
+        or a :class:`JointJog` of the wrong length."""
+        if not isinstance(command, (Twist, PoseTarget, JointJog)):
+            raise CommandError(
+                f"submit() takes a Twist, PoseTarget or JointJog (filtered_ik.servo), got {type(command).__name__}"
+            )
+        if isinstance(command, JointJog) and command.dq.shape[0] != self._n:
+            raise CommandError(
+                f"JointJog.dq must have {self._n} values (one per joint), got {command.dq.shape[0]}"
+            )
+        now = self._clock()
+        with self._lock:
+            if not command.finite:
+                self._non_finite += 1
+                return False
+            source, seq = command.source, command.seq
+            if seq is not None:
+                last = self._seqs.get(source)
+                if last is not None and seq <= last:
+                    self._out_of_order += 1
+                    return False
+            stamp = command.stamp
+            if stamp < self._newest or abs(now - stamp) > self.timeout:
+                self._late += 1
+                return False
+            if seq is not None:
+                if source not in self._seqs and len(self._seqs) >= MAX_SOURCES:
+                    self._seqs.pop(next(iter(self._seqs)))
+                self._seqs[source] = seq
+            self._pending = command
+            self._newest = stamp
+            self._accepted += 1
+        return True
+
+    @property
+    def drops(self) -> DropCounts:
+        """Commands dropped so far, by reason."""
+        with self._lock:
+            return DropCounts(self._late, self._out_of_order, self._non_finite)
+
+    @property
+    def accepted(self) -> int:
+        """Commands accepted so far."""
+        return self._accepted
+
+    # -- the tick ------------------------------------------------------------------------------
+    def step_once(self, now: float | None = None) -> ServoStatus:
+        """Run one tick at time ``now`` [s, the servo's clock; default ``clock()``] and return
+        its status. Deterministic with a fake clock and a lock-step robot interface; do not
+        mix with :meth:`start`."""
+        if self._thread is not None:
+            raise InvalidParameterError("the real-time loop is running: stop() it before step_once()")
+        now = self._clock() if now is None else float(now)
+        start = time.perf_counter_ns()
+        status = self._tick(now)
+        self._stats.record(round(now * 1e9), time.perf_counter_ns() - start)
+        return status
+
+    def _tick(self, now: float) -> ServoStatus:
+        with self._tick_lock:
+            return self._tick_locked(now)
+
+    def _tick_locked(self, now: float) -> ServoStatus:
+        if self._t0 is None:
+            self._t0 = now
+        t = now - self._t0
+        with self._lock:
+            cmd = self._pending
+            fresh = cmd is not None and now - self._newest <= self.timeout
+            new_controller, self._next_controller = self._next_controller, None
+        if new_controller is not None:
+            self._switch_controller(new_controller)
+        try:
+            state = self.interface.read_state()
+        except RobotInterfaceError as exc:
+            return self._faulted(t, f"robot interface: {exc}", None)
+        except Exception as exc:  # an adapter's own error: report it, never crash the loop
+            return self._faulted(t, f"robot interface raised {type(exc).__name__}: {exc}", None)
+        q = np.asarray(state.q, dtype=float)
+        if q.shape != (self._n,) or not np.isfinite(q).all():
+            return self._faulted(t, f"robot reported a bad configuration {q.tolist()}", None)
+        if state.fault:
+            self._fault = self._fault or f"robot: {state.fault}"
+        tip_p, tip_R = self._forward(q)
+        if self._fault:
+            return self._faulted(t, self._fault, state, tip_p, tip_R)
+        clamped = position_limited = velocity_limited = False
+        error = rot_error = 0.0
+        w = self._log_w()
+        if not fresh:
+            u, status = self._decelerate(q)
+            self._mode = None
+        elif isinstance(cmd, JointJog):
+            if self._mode != _JOG:
+                self._mode = _JOG
+                self._target_p = self._target_R = None
+            u = np.asarray(cmd.dq, dtype=float)
+            u, position_limited = self._clip(q, u)
+            status = ServoStatus.JOINT_LIMITED if position_limited else ServoStatus.TRACKING
+        else:
+            if self._mode != _CARTESIAN:  # (re)enter from the tip: no jump
+                self._mode = _CARTESIAN
+                self._controller.reset()
+                self._synced = False
+                self._target_p, self._target_R = tip_p.copy(), tip_R.copy()
+            assert self._target_p is not None and self._target_R is not None and cmd is not None
+            v = self._target_update(cmd, tip_R)
+            clamped, v = self._clamp(tip_p, tip_R, v)
+            try:
+                report = self._controller.tick(
+                    q,
+                    self._target_p,
+                    self._target_R if self._pose_task else None,
+                    v if self._pose_task else v[:3],
+                )
+            except FilteredIKError as exc:
+                self._fault = f"controller {self._controller.name}: {exc}"
+                return self._faulted(t, self._fault, state, tip_p, tip_R)
+            u = report.u
+            if not (self._synced and self._controller_smooths):
+                u2, pl = self._clip(q, u)
+                self._synced = bool(np.array_equal(u2, u))
+                u = u2
+                position_limited = pl
+            position_limited = position_limited or report.position_limited
+            velocity_limited = report.velocity_limited
+            error, rot_error, w = report.position_error, report.rotation_error, report.manipulability
+            self._update_sigma(q)
+            if position_limited:
+                status = ServoStatus.JOINT_LIMITED
+            elif self._sigma < self.singular_sigma:
+                status = ServoStatus.NEAR_SINGULAR
+            elif clamped:
+                status = ServoStatus.TARGET_CLAMPED
+            else:
+                status = ServoStatus.TRACKING
+        if self._mode != _CARTESIAN:
+            self._update_sigma(q)
+        try:
+            self.interface.write_command(now, u)
+        except RobotInterfaceError as exc:
+            return self._faulted(t, f"robot interface: {exc}", None)
+        except Exception as exc:
+            return self._faulted(t, f"robot interface raised {type(exc).__name__}: {exc}", None)
+        self._u = u
+        p_des = tip_p if self._target_p is None else self._target_p
+        self._finish(t, status, q, u, tip_p, tip_R, p_des, error, rot_error, w, position_limited, velocity_limited)
+        return status
+
+    def _log_w(self) -> float:
+        return float(self._snap[6]) if self._snap is not None and math.isfinite(self._snap[6]) else 0.0
+
+    def _finish(
+        self,
+        t: float,
+        status: ServoStatus,
+        q: np.ndarray,
+        u: np.ndarray,
+        tip_p: np.ndarray,
+        tip_R: np.ndarray,
+        p_des: np.ndarray,
+        error: float,
+        rot_error: float,
+        w: float,
+        position_limited: bool,
+        velocity_limited: bool,
+    ) -> None:
+        if status is not self._status:
+            level = logging.WARNING if status is ServoStatus.FAULT else logging.INFO
+            logger.log(level, "servo t=%.3f s: %s -> %s%s", t, self._status.name, status.name,
+                       f" ({self._fault})" if self._fault else "")  # fmt: skip
+        self._status = status
+        self.status_counts[status] += 1
+        self._log.record(t, q, u, tip_p, p_des, error, rot_error, w, position_limited, velocity_limited, status)
+        target = None
+        if self._target_p is not None and self._target_R is not None:
+            target = (self._target_p.copy(), self._target_R.copy())
+        self._snap = (status, t, q, u, tip_p, tip_R, w, target, self._sigma)
+
+    def _faulted(
+        self,
+        t: float,
+        why: str,
+        state: RobotState | None,
+        tip_p: np.ndarray | None = None,
+        tip_R: np.ndarray | None = None,
+    ) -> ServoStatus:
+        """A fault tick: latch the reason; if the robot is still reachable, bring the command to
+        rest within the acceleration limits (a robot in its own protective stop ignores it)."""
+        self._fault = why
+        self._mode = None
+        u = np.zeros(self._n)
+        if state is not None:
+            q = np.asarray(state.q, dtype=float)
+            u, _ = self._decelerate(q)
+            with contextlib.suppress(Exception):  # already faulted: the reason is kept
+                self.interface.write_command(self._clock() if self._t0 is None else self._t0 + t, u)
+        else:
+            q = self._snap[2] if self._snap is not None else np.zeros(self._n)
+        if tip_p is None or tip_R is None:
+            tip_p, tip_R = self._forward(q)
+        self._u = u
+        self._finish(t, ServoStatus.FAULT, q, u, tip_p, tip_R, tip_p, 0.0, 0.0, 0.0, False, False)
+        return ServoStatus.FAULT
+
+    def recover(self) -> bool:
+        """Clear a latched ``FAULT`` when the robot reads back fine without a fault; the servo
+        is then ``STOPPED`` until the next fresh command. Returns True when recovered."""
+        with self._tick_lock:
+            try:
+                state = self.interface.read_state()
+            except Exception:  # still unreachable
+                return False
+            if state.fault:
+                return False
+            self._fault = ""
+            self._mode = None
+            self._u = np.zeros(self._n)
+            with self._lock:
+                self._pending = None
+            return True
+
+    # -- tick helpers ---------------------------------------------------------------------------
+    def _forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tip pose at q (own Pinocchio workspace: safe while other threads use the Robot)."""
+        robot = self.robot
+        qp = q if robot.model.nq == robot.model.nv else robot.to_pinocchio(q, out=self._qpin)
+        pin.framesForwardKinematics(robot.model, self._data, qp)
+        oMf = self._data.oMf[self._tip_id]
+        return oMf.translation.copy(), oMf.rotation.copy()
+
+    def _update_sigma(self, q: np.ndarray) -> None:
+        est = self._sigma_from
+        if est is not None and self._mode == _CARTESIAN:
+            s = est.singular_values
+            self._sigma = float(min(s)) if len(s) else math.inf
+            return
+        self._sigma_countdown -= 1
+        if self._sigma_countdown > 0:
+            return
+        self._sigma_countdown = SIGMA_EVERY
+        robot = self.robot
+        J = robot.frame_jacobian(self._data, q)[: self._controller.m]
+        self._sigma = float(np.linalg.svd(J, compute_uv=False).min())
+
+    def _target_update(self, cmd: Command, tip_R: np.ndarray) -> np.ndarray:
+        """Move the target by the command; returns the feed-forward twist (6,) in world axes."""
+        assert self._target_p is not None and self._target_R is not None
+        if isinstance(cmd, Twist):
+            v = np.array(cmd.v, dtype=float)
+            if cmd.frame == "tool":
+                v[:3] = tip_R @ v[:3]
+                v[3:] = tip_R @ v[3:]
+            self._target_p = self._target_p + self.dt * v[:3]
+            if self._pose_task:
+                self._target_R = pin.exp3(self.dt * v[3:]) @ self._target_R
+            return v
+        assert isinstance(cmd, PoseTarget)
+        self._target_p = cmd.pose[:3, 3].copy()
+        self._target_R = cmd.pose[:3, :3].copy()
+        return np.zeros(6)
+
+    def _clamp(self, tip_p: np.ndarray, tip_R: np.ndarray, v: np.ndarray) -> tuple[bool, np.ndarray]:
+        """Hold the target within max_lead / max_lead_angle of the tip; drop the outward part of
+        the feed-forward where it was clamped."""
+        assert self._target_p is not None and self._target_R is not None
+        clamped = False
+        d = self._target_p - tip_p
+        dist = math.sqrt(float(d @ d))
+        if dist > self.max_lead:
+            clamped = True
+            d *= self.max_lead / dist
+            self._target_p = tip_p + d
+            out = float(v[:3] @ d) / self.max_lead
+            if out > 0.0:
+                v[:3] -= out * d / self.max_lead
+        if self._pose_task:
+            e = pin.log3(self._target_R @ tip_R.T)
+            angle = math.sqrt(float(e @ e))
+            if angle > self.max_lead_angle:
+                clamped = True
+                e *= self.max_lead_angle / angle
+                self._target_R = pin.exp3(e) @ tip_R
+                out = float(v[3:] @ e) / self.max_lead_angle
+                if out > 0.0:
+                    v[3:] -= out * e / self.max_lead_angle
+        return clamped, v
+
+    def _clip(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, bool]:
+        """u inside the box of the servo's limits around the last command sent; and whether a
+        position limit bound it."""
+        lo, hi = combine_bounds(self._limits, q, self._u, self.dt)
+        out = np.minimum(np.maximum(u, lo), hi)
+        position_limited = False
+        for lim in self._position_limits:
+            plo, phi = lim.bounds(q, self._u, self.dt)
+            if bool(((u < plo - 1e-12) | (u > phi + 1e-12)).any()):
+                position_limited = True
+        return out, position_limited
+
+    def _decelerate(self, q: np.ndarray) -> tuple[np.ndarray, ServoStatus]:
+        """The last command scaled toward zero as fast as the acceleration limit allows, every
+        joint reaching rest together (the joint-space path is kept); STOPPED at rest."""
+        self._synced = False
+        u = self._u
+        mag = np.abs(u)
+        if not bool((mag > 0.0).any()):
+            return np.zeros(self._n), ServoStatus.STOPPED
+        with np.errstate(divide="ignore"):
+            s = max(0.0, float(np.max(1.0 - self._a_step / np.where(mag > 0.0, mag, np.inf))))
+        u = u * s
+        lo, hi = combine_bounds(self._position_limits, q, self._u, self.dt) if self._position_limits else (u, u)
+        u = np.minimum(np.maximum(u, lo), hi)
+        if s == 0.0:
+            return u, ServoStatus.STOPPED if not bool(u.any()) else ServoStatus.STOPPING_TIMEOUT
+        return u, ServoStatus.STOPPING_TIMEOUT
+
+    def _switch_controller(self, controller: Controller) -> None:
+        controller.reset()
+        self._controller = controller
+        self._configure_limits(controller)
+        self._synced = False
+
+    # -- reading ------------------------------------------------------------------------------
+    @property
+    def status(self) -> ServoStatus:
+        """Status of the last tick (``STOPPED`` before the first)."""
+        return self._status
+
+    @property
+    def fault(self) -> str:
+        """Why the servo is in ``FAULT`` (empty otherwise)."""
+        return self._fault
+
+    def snapshot(self) -> ServoSnapshot:
+        """The last tick's :class:`ServoSnapshot` (safe from any thread)."""
+        snap = self._snap
+        if snap is None:
+            q = np.zeros(self._n)
+            return ServoSnapshot(
+                ServoStatus.STOPPED, 0.0, q, q.copy(), np.eye(4), None, math.inf, self._fault, 0,
+                self._accepted, self.drops, self._stats.snapshot(1000),
+            )  # fmt: skip
+        status, t, q, u, tip_p, tip_R, _w, target, sigma = snap
+        tip = np.eye(4)
+        tip[:3, :3], tip[:3, 3] = tip_R, tip_p
+        target_H = None
+        if target is not None:
+            target_H = np.eye(4)
+            target_H[:3, :3], target_H[:3, 3] = target[1], target[0]
+        return ServoSnapshot(
+            status, t, q.copy(), u.copy(), tip, target_H, sigma, self._fault, self._stats.ticks,
+            self._accepted, self.drops, self._stats.snapshot(1000),
+        )  # fmt: skip
+
+    def stats(self, window: int | None = None) -> RealTimeStats:
+        """Timing statistics over the last ``window`` ticks (default: all kept)."""
+        return self._stats.snapshot(window)
+
+    def log(self) -> Any:
+        """The kept ticks as a :class:`~filtered_ik.sim.log.SimulationLog` (copies; safe while
+        running, at the price of one tick's hiccup for the copy). Save it with
+        :func:`filtered_ik.sim.io.save_npz` and replay it with ``filtered-ik view``."""
+        robot, ctrl = self.robot, self._controller
+        with self._tick_lock:
+            meta: dict[str, Any] = {
+                "robot": robot.name,
+                "tip": robot.tip,
+                "urdf": str(robot.urdf_path),
+                "controller": ctrl.name,
+                "task": ctrl.task,
+                "dt": self.dt * self._log.every,
+                "trajectory": "servo",
+                "duration": float(self._snap[1]) if self._snap is not None else 0.0,
+                "log_every": self._log.every,
+                "joint_names": list(robot.joint_names),
+                "lower": robot.lower.tolist(),
+                "upper": robot.upper.tolist(),
+                "velocity_limit": robot.velocity_limit.tolist(),
+                "config": _json_safe(ctrl.config()),
+                "servo": {
+                    "rate": self.rate,
+                    "timeout": self.timeout,
+                    "max_lead": self.max_lead,
+                    "max_lead_angle": self.max_lead_angle,
+                    "acceleration": self.acceleration.tolist(),
+                    "interface": _json_safe(_settings(self.interface)),
+                    "accepted": self._accepted,
+                    "drops": vars(self.drops),
+                    "fault": self._fault,
+                    "stats": vars(self._stats.snapshot()),
+                },
+            }
+            return self._log.to_log(meta)
+
+    # -- real-time loop -------------------------------------------------------------------------
+    def start(self) -> Servo:
+        """Run the loop in a background thread at :attr:`rate` (absolute deadlines; sleep, then
+        a short spin; no garbage collection inside ticks). Returns self."""
+        if self._thread is not None:
+            raise InvalidParameterError("the servo is already running")
+        self._stop_event.clear()
+        self._loop_error = None
+        self._thread = threading.Thread(target=self._loop, name="filtered-ik-servo", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Stop the loop thread (the last command sent stays with the robot interface: stop the
+        arm first with a timeout, or close the interface)."""
+        thread = self._thread
+        if thread is None:
+            return
+        self._stop_event.set()
+        thread.join(timeout)
+        self._thread = None
+        if self._loop_error is not None:
+            err, self._loop_error = self._loop_error, None
+            raise err
+
+    @property
+    def running(self) -> bool:
+        """The real-time loop is running."""
+        return self._thread is not None and self._thread.is_alive()
+
+    def close(self) -> None:
+        """Stop the loop and close the robot interface."""
+        try:
+            self.stop()
+        finally:
+            self.interface.close()
+
+    def __enter__(self) -> Servo:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _loop(self) -> None:
+        period = round(1e9 / self.rate)
+        spin = round(self.spin * 1e9)
+        clock_ns, sleep, stats = time.monotonic_ns, time.sleep, self._stats
+        gc_enabled = gc.isenabled()
+        switch = sys.getswitchinterval()
+        gc.collect()
+        gc.freeze()  # what exists now is never scanned again
+        gc.disable()
+        sys.setswitchinterval(min(switch, 2e-4))  # other threads hand back the GIL within 0.2 ms
+        next_gc = next_check = clock_ns()
+        checked_ticks = checked_misses = 0
+        deadline = clock_ns() + period
+        try:
+            while not self._stop_event.is_set():
+                remaining = deadline - clock_ns()
+                if remaining > spin:
+                    sleep((remaining - spin) * 1e-9)
+                while clock_ns() < deadline:
+                    pass
+                start = clock_ns()
+                late = start - deadline
+                self._tick(start * 1e-9)
+                stats.record(start, clock_ns() - start, late > period)
+                deadline += period
+                now = clock_ns()
+                if now - deadline > 10 * period:  # far behind: skip ticks instead of bursting
+                    skipped = (now - deadline) // period
+                    stats.skipped += int(skipped)
+                    deadline += skipped * period
+                if now >= next_check:  # once a second: can the loop hold its rate?
+                    ticks, misses = stats.ticks - checked_ticks, stats.misses - checked_misses
+                    if ticks and misses > 0.01 * ticks and self.rate_warnings < 1_000_000:
+                        self.rate_warnings += 1
+                        if self.rate_warnings <= 3 or self.rate_warnings % 60 == 0:
+                            s = stats.snapshot(ticks)
+                            logger.warning(
+                                "servo cannot hold %g Hz: %d of %d deadlines missed in the last second "
+                                "(compute p99 %.0f µs, period max %.0f µs); lower the rate or free a CPU core",
+                                self.rate, misses, ticks, s.compute_p99 * 1e6, s.period_max * 1e6,
+                            )  # fmt: skip
+                    checked_ticks, checked_misses = stats.ticks, stats.misses
+                    next_check = now + 1_000_000_000
+                if now >= next_gc and deadline - clock_ns() > period // 2:  # young objects, outside a tick
+                    gc.collect(0)
+                    next_gc = now + 1_000_000_000
+        except BaseException as exc:  # reported by stop()
+            self._loop_error = exc
+            logger.error("servo loop stopped by %s: %s", type(exc).__name__, exc)
+        finally:
+            sys.setswitchinterval(switch)
+            gc.unfreeze()
+            if gc_enabled:
+                gc.enable()
+
+
+def _settings(interface: object) -> dict[str, Any]:
+    settings = getattr(interface, "settings", None)
+    if callable(settings):
+        out = settings()
+        if isinstance(out, dict):
+            return out
+    return {"interface": type(interface).__name__}
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return repr(value)
+
+
+def limit_list(limits: Sequence[Limit]) -> list[str]:
+    """The limits as text (for reports)."""
+    return [repr(lim) for lim in limits]
