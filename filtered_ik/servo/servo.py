@@ -14,8 +14,10 @@ Each tick (:meth:`Servo.step_once`, or the real-time thread of :meth:`Servo.star
    itself;
 4. every command goes out inside the position, velocity and acceleration limits (the
    controller's ``limits``; an :class:`~filtered_ik.limits.AccelerationLimit` of
-   :data:`DEFAULT_ACCELERATION` is added when the controller has none), so switching command
-   kinds, resuming after a stop or switching controllers never makes a jump;
+   :data:`DEFAULT_ACCELERATION` is added when the controller has none) and a
+   :class:`~filtered_ik.servo.braking.BrakingLimit` (slow enough to stop before each position
+   bound), so switching command kinds, resuming after a stop or switching controllers, or a
+   jog into a joint limit never makes a jump;
 5. write the command, stamped with the servo's clock; log the tick and its status.
 """
 
@@ -40,6 +42,7 @@ from ..errors import CommandError, FilteredIKError, InvalidParameterError, Robot
 from ..limits import AccelerationLimit, Limit, PositionLimit, VelocityLimit, combine_bounds
 from ..robot.model import Robot
 from ..validation import non_negative, positive
+from .braking import BrakingLimit
 from .commands import Command, JointJog, PoseTarget, Twist
 from .interface import RobotInterface, RobotState
 from .session_log import DEFAULT_LOG_CAPACITY, SessionLog
@@ -48,10 +51,14 @@ from .status import ServoStatus
 
 logger = logging.getLogger("filtered_ik.servo")
 
-DEFAULT_ACCELERATION = 5.0
-"""Default joint acceleration limit of a servo [rad/s² or m/s²], every joint: a third of the
-Panda's weakest datasheet joint (7.5 rad/s² on joint 2; its others 10–20), 2/3 of the UR's and
-Kinova's usual servo settings. From its 2.175 rad/s limit the Panda stops in 0.44 s."""
+DEFAULT_ACCELERATION = 10.0
+"""Default joint acceleration limit of a servo [rad/s² or m/s²], every joint: 2/3 of the Panda's
+mean datasheet joint acceleration (15/7.5/10/12.5/15/20/20 rad/s²; give a real Panda its
+per-joint values, its joint 2 allows only 7.5). From its 2.175 rad/s limit a Panda joint stops in
+0.22 s. Measured (tests/test_servo.py push-out, 250 Hz, filtered inverse): with 5 rad/s² the
+loop limit-cycles beyond reach (the joint-space gain ~1/σ² outruns the acceleration: |u| swings
+±1.7 rad/s and a reversed command waits for the swing); from 10 rad/s² it settles (|u| < 0.1 rad/s)
+and a reversed command moves the tip back in 1–2 ticks."""
 DEFAULT_TIMEOUT = 0.1
 """Command timeout [s] (MoveIt Servo's ``incoming_command_timeout``)."""
 DEFAULT_MAX_LEAD = 0.05
@@ -213,7 +220,6 @@ class Servo:
         self._tick_lock = threading.Lock()
         self._mode: str | None = None
         self._u = np.zeros(n)
-        self._synced = False  # the controller's previous output is the command last sent
         self._target_p: np.ndarray | None = None
         self._target_R: np.ndarray | None = None
         self._fault = ""
@@ -240,13 +246,19 @@ class Servo:
     # -- configuration --------------------------------------------------------------------------
     def _configure_limits(self, controller: Controller) -> None:
         limits = list(controller.limits)
-        self._controller_smooths = any(isinstance(lim, AccelerationLimit) for lim in limits)
-        if not self._controller_smooths:
-            limits.append(AccelerationLimit(self.robot, self._acceleration))
-        self._limits = limits
-        acc = next(lim for lim in limits if isinstance(lim, AccelerationLimit))
+        acc = next((lim for lim in limits if isinstance(lim, AccelerationLimit)), None)
+        if acc is None:
+            acc = AccelerationLimit(self.robot, self._acceleration)
+            limits.append(acc)
         self._a_step = acc.acceleration * self.dt  # per-tick |Δu| bound [rad/s]
-        self._position_limits = [lim for lim in limits if isinstance(lim, PositionLimit)]
+        # room to brake before each position bound, ranked right after the position limits
+        positions = [(i, lim) for i, lim in enumerate(limits) if isinstance(lim, PositionLimit)]
+        gain = min((lim.gain for _, lim in positions), default=1.0)
+        braking = BrakingLimit(self.robot, acc.acceleration, gain=gain)
+        at = positions[-1][0] + 1 if positions else 0
+        limits.insert(at, braking)
+        self._limits = limits
+        self._position_limits = [lim for lim in limits if isinstance(lim, (PositionLimit, BrakingLimit))]
         self._pose_task = controller.m == 6
         est = getattr(controller, "estimator", None)
         self._sigma_from = est if est is not None and hasattr(est, "singular_values") else None
@@ -395,7 +407,6 @@ class Servo:
             if self._mode != _CARTESIAN:  # (re)enter from the tip: no jump
                 self._mode = _CARTESIAN
                 self._controller.reset()
-                self._synced = False
                 self._target_p, self._target_R = tip_p.copy(), tip_R.copy()
             assert self._target_p is not None and self._target_R is not None and cmd is not None
             v = self._target_update(cmd, tip_R)
@@ -410,12 +421,7 @@ class Servo:
             except FilteredIKError as exc:
                 self._fault = f"controller {self._controller.name}: {exc}"
                 return self._faulted(t, self._fault, state, tip_p, tip_R)
-            u = report.u
-            if not (self._synced and self._controller_smooths):
-                u2, pl = self._clip(q, u)
-                self._synced = bool(np.array_equal(u2, u))
-                u = u2
-                position_limited = pl
+            u, position_limited = self._clip(q, report.u)
             position_limited = position_limited or report.position_limited
             velocity_limited = report.velocity_limited
             error, rot_error, w = report.position_error, report.rotation_error, report.manipulability
@@ -581,8 +587,9 @@ class Servo:
         return clamped, v
 
     def _clip(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, bool]:
-        """u inside the box of the servo's limits around the last command sent; and whether a
-        position limit bound it."""
+        """u inside the box of the servo's limits (the controller's, an acceleration limit and a
+        :class:`~filtered_ik.servo.braking.BrakingLimit`) around the last command sent; and
+        whether a position or braking bound cut it."""
         lo, hi = combine_bounds(self._limits, q, self._u, self.dt)
         out = np.minimum(np.maximum(u, lo), hi)
         position_limited = False
@@ -595,7 +602,6 @@ class Servo:
     def _decelerate(self, q: np.ndarray) -> tuple[np.ndarray, ServoStatus]:
         """The last command scaled toward zero as fast as the acceleration limit allows, every
         joint reaching rest together (the joint-space path is kept); STOPPED at rest."""
-        self._synced = False
         u = self._u
         mag = np.abs(u)
         if not bool((mag > 0.0).any()):
@@ -613,7 +619,6 @@ class Servo:
         controller.reset()
         self._controller = controller
         self._configure_limits(controller)
-        self._synced = False
 
     # -- reading ------------------------------------------------------------------------------
     @property
