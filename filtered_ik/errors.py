@@ -109,3 +109,8 @@ class RobotInterfaceError(ServoError):
 
 class CommandStreamError(ServoError, ValueError):
     """A scripted command stream (file or generator) is malformed or too large."""
+
+
+class ProtocolMessageError(RobotInterfaceError, ValueError):
+    """A message between a servo and a robot process is not msgpack, not a map, carries the wrong
+    session token or malformed fields (it is ignored and counted, never applied)."""
