@@ -14,8 +14,7 @@ from servo_helpers import push_direction
 
 import filtered_ik as fi
 from filtered_ik.errors import ProtocolMessageError, RobotInterfaceError
-from filtered_ik.servo import Servo, ServoStatus, Twist, servo_limits
-from filtered_ik.servo import protocol
+from filtered_ik.servo import Servo, ServoStatus, Twist, protocol, servo_limits
 from filtered_ik.servo.robot_process import RobotProcess
 
 pytestmark = pytest.mark.slow  # each test starts a Python process (a few seconds on a loaded machine)
