@@ -26,6 +26,12 @@ MAX_CATCH_UP = 100
 """Most control periods simulated at one command when the caller fell behind the clock."""
 
 
+def physics_substeps(dt: float) -> int:
+    """Physics steps per control period for a physics step of about 1 ms (the default servo
+    gains are stable there; at 10 ms in one step they are not)."""
+    return max(1, round(dt / 1e-3))
+
+
 class MujocoRobot:
     """The MuJoCo plant behind the :class:`~filtered_ik.servo.interface.RobotInterface` protocol.
 
@@ -35,7 +41,7 @@ class MujocoRobot:
         q0: Start configuration [rad or m], default ``robot.default_q0``.
         clock: Wall clock [s] to step against (default ``time.monotonic``); ``None``: lock-step.
         **plant_options: Options of :class:`~filtered_ik.plant.mujoco.MujocoPlant` (interface,
-            bandwidth, armature, substeps, ...).
+            bandwidth, armature, ...); ``substeps`` defaults to :func:`physics_substeps`.
     """
 
     name = "mujoco"
@@ -50,6 +56,7 @@ class MujocoRobot:
         **plant_options: Any,
     ) -> None:
         self.robot = robot
+        plant_options.setdefault("substeps", physics_substeps(dt))
         self.plant = MujocoPlant(robot, dt, **plant_options)
         self.dt = self.plant.dt
         q0a = robot.check_configuration(robot.default_q0 if q0 is None else q0, what="q0")

@@ -322,8 +322,10 @@ def serve(config: dict[str, Any], out: Any = sys.stdout) -> int:
     dt = float(config["dt"])
     if config["plant"] == "mujoco":
         from ..plant.mujoco import MujocoPlant
+        from .mujoco_robot import physics_substeps
 
-        plant: Any = MujocoPlant(robot, dt, **config.get("plant_options", {}))
+        options = {"substeps": physics_substeps(dt), **config.get("plant_options", {})}
+        plant: Any = MujocoPlant(robot, dt, **options)
     else:
         plant = KinematicPlant(robot, dt)
     stepper = PlantStepper(plant, np.array(config["q0"], dtype=float))
