@@ -606,8 +606,8 @@ class Servo:
         mag = np.abs(u)
         if not bool((mag > 0.0).any()):
             return np.zeros(self._n), ServoStatus.STOPPED
-        with np.errstate(divide="ignore"):
-            s = max(0.0, float(np.max(1.0 - self._a_step / np.where(mag > 0.0, mag, np.inf))))
+        moving = mag > 0.0
+        s = max(0.0, float(np.max(1.0 - self._a_step[moving] / mag[moving])))
         u = u * s
         lo, hi = combine_bounds(self._position_limits, q, self._u, self.dt) if self._position_limits else (u, u)
         u = np.minimum(np.maximum(u, lo), hi)
