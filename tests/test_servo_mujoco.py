@@ -11,7 +11,7 @@ import filtered_ik as fi
 from filtered_ik.servo import Servo, ServoStatus, Twist, servo_limits
 
 pytest.importorskip("mujoco")
-from filtered_ik.servo.mujoco_robot import MujocoRobot  # noqa: E402
+from filtered_ik.servo.mujoco_robot import MujocoRobot
 
 pytestmark = pytest.mark.slow
 
