@@ -371,3 +371,15 @@ def test_bad_input_is_refused_with_a_clear_error(panda):
         PoseTarget(np.ones((4, 4)))
     with pytest.raises(CommandError, match="seq"):
         Twist(np.zeros(6), seq=1.5)  # type: ignore[arg-type]
+
+
+def test_watchdog_stops_a_jog_with_joints_at_rest(panda):
+    """A joint already at rest must not hold the others at speed (the scaling skips it)."""
+    servo, clock, _ = make_servo(panda)
+    dq = np.zeros(7)
+    dq[0] = 1.0
+    run = drive(servo, clock, 60, lambda k, t: JointJog(dq, stamp=t))
+    assert run.U[-1][0] == pytest.approx(1.0) and not run.U[-1][1:].any()
+    drive(servo, clock, int((servo.timeout + 1.0 / A) / DT) + 3, lambda k, t: None, run)
+    assert run.status[-1] is ServoStatus.STOPPED and not run.U[-1].any()
+    assert_within_limits(panda, run, DT, A)
