@@ -33,6 +33,7 @@ nav:
   - Overview: index.md
   - Architecture: architecture.md
   - Adding a controller: adding-a-controller.md
+  - Servo: servo.md
   - Bad input: bad_input.md
   - API:
       - Robots: api/robot.md
@@ -43,6 +44,7 @@ nav:
       - Trajectories: api/trajectories.md
       - Simulation: api/sim.md
       - Plants: api/plant.md
+      - Servo: api/servo.md
       - Figures and viewer: api/viz.md
       - Experiments: api/experiments.md
       - Errors: api/errors.md
