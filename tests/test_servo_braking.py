@@ -54,3 +54,27 @@ def kinova_robot():
     import filtered_ik as fi
 
     return fi.load_robot("kinova")
+
+
+def test_the_servos_one_pass_box_is_the_generic_intersection(panda):
+    """The servo's fast box (usual limits) and the generic combine_bounds path (an extra,
+    redundant limit forces it) send the same commands for the same random jogs."""
+    import filtered_ik as fi
+    from filtered_ik.servo import JointJog, KinematicRobot, Servo
+
+    dt = 4e-3
+    fast_limits = [PositionLimit(panda), VelocityLimit(panda), AccelerationLimit(panda, 10.0)]
+    slow_limits = [*fast_limits, VelocityLimit(panda, scale=1.0)]
+    servos = []
+    for limits in (fast_limits, slow_limits):
+        ctrl = fi.DLSController(panda, dt, task="pose", limits=limits)
+        servos.append(Servo(ctrl, KinematicRobot(panda, dt), clock=lambda: 0.0))
+    rng = np.random.default_rng(1)
+    for k in range(400):
+        dq = rng.uniform(-3, 3, 7) if k % 50 < 40 else np.full(7, 3.0)  # also into the bounds
+        outs = []
+        for servo in servos:
+            servo.submit(JointJog(dq, stamp=0.0))
+            servo.step_once(0.0)
+            outs.append(servo.snapshot().u)
+        np.testing.assert_allclose(outs[0], outs[1], rtol=1e-12, atol=1e-12 * 3.0)

@@ -259,6 +259,24 @@ class Servo:
         limits.insert(at, braking)
         self._limits = limits
         self._position_limits = [lim for lim in limits if isinstance(lim, (PositionLimit, BrakingLimit))]
+        kinds = [type(lim) for lim in limits]
+        self._fast = None  # constants of the one-pass box for the usual limits (see _box)
+        self._qq = np.zeros(2 * self._n)
+        if kinds in ([PositionLimit, BrakingLimit, VelocityLimit, AccelerationLimit],
+                     [PositionLimit, BrakingLimit, AccelerationLimit]):  # fmt: skip
+            pos = positions[0][1]
+            vel = next((lim for lim in limits if isinstance(lim, VelocityLimit)), None)
+            a = acc.acceleration
+            d = a * self.dt
+            self._fast = (
+                np.r_[pos.upper, -pos.lower],  # bounds on [q; −q]
+                pos.gain / self.dt,
+                np.r_[a, a],
+                np.r_[d, d],
+                np.r_[d, d] * self.dt / pos.gain**2,  # start of the geometric stretch x_g
+                np.r_[d, d] / pos.gain,
+                np.full(self._n, np.inf) if vel is None else vel.limit,
+            )
         self._pose_task = controller.m == 6
         est = getattr(controller, "estimator", None)
         self._sigma_from = est if est is not None and hasattr(est, "singular_values") else None
@@ -590,6 +608,8 @@ class Servo:
         """u inside the box of the servo's limits (the controller's, an acceleration limit and a
         :class:`~filtered_ik.servo.braking.BrakingLimit`) around the last command sent; and
         whether a position or braking bound cut it."""
+        if self._fast is not None:
+            return self._box(q, u)
         lo, hi = combine_bounds(self._limits, q, self._u, self.dt)
         out = np.minimum(np.maximum(u, lo), hi)
         position_limited = False
@@ -598,6 +618,29 @@ class Servo:
             if bool(((u < plo - 1e-12) | (u > phi + 1e-12)).any()):
                 position_limited = True
         return out, position_limited
+
+    def _box(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, bool]:
+        """:meth:`_clip` in one pass for [PositionLimit, BrakingLimit, VelocityLimit?,
+        AccelerationLimit] — the same box as :func:`~filtered_ik.limits.combine_bounds` (each box
+        holds 0 but the acceleration's, which is clipped into the others: the nearest point)."""
+        assert self._fast is not None
+        bound, c, a, d, xg, cap, vmax = self._fast
+        n = self._n
+        qq = self._qq  # [q; −q]
+        qq[:n] = q
+        np.negative(q, out=qq[n:])
+        x = bound - qq  # distance to the upper bounds, then to the lower ones
+        xp = np.maximum(x, 0.0)
+        brake = np.sqrt(0.25 * d * d + 2.0 * a * np.maximum(x - xg, 0.0)) - 0.5 * d
+        cx = c * xp
+        room = np.minimum(cx, np.maximum(brake, np.minimum(cx, cap)))  # position ∩ braking
+        hi, lo = room[:n], -room[n:]
+        position_limited = bool(((u > hi + 1e-12) | (u < lo - 1e-12)).any())
+        hi = np.minimum(hi, vmax)
+        lo = np.maximum(lo, -vmax)
+        step, last = self._a_step, self._u
+        hi, lo = np.minimum(np.maximum(last + step, lo), hi), np.minimum(np.maximum(last - step, lo), hi)
+        return np.minimum(np.maximum(u, lo), hi), position_limited
 
     def _decelerate(self, q: np.ndarray) -> tuple[np.ndarray, ServoStatus]:
         """The last command scaled toward zero as fast as the acceleration limit allows, every
@@ -698,11 +741,32 @@ class Servo:
         a short spin; no garbage collection inside ticks). Returns self."""
         if self._thread is not None:
             raise InvalidParameterError("the servo is already running")
+        self.warm_up()
         self._stop_event.clear()
         self._loop_error = None
         self._thread = threading.Thread(target=self._loop, name="filtered-ik-servo", daemon=True)
         self._thread.start()
         return self
+
+    def warm_up(self) -> None:
+        """Run the controller and the limit box once at the measured state (whatever the first
+        call compiles or loads happens now, not inside the first real tick), then reset the
+        controller. :meth:`start` calls it; a robot that cannot be read is left to the first tick."""
+        try:
+            state = self.interface.read_state()
+            q = np.asarray(state.q, dtype=float)
+            if q.shape != (self._n,) or not np.isfinite(q).all():
+                return
+        except Exception:  # reported as a FAULT by the first tick
+            return
+        with self._tick_lock:
+            p, R = self._forward(q)
+            ctrl = self._controller
+            with contextlib.suppress(FilteredIKError):  # a failing controller faults the first tick
+                ctrl.tick(q, p, R if self._pose_task else None, np.zeros(ctrl.m))
+            ctrl.reset()
+            self._clip(q, np.zeros(self._n))
+            self._mode = None
 
     def stop(self, timeout: float = 5.0) -> None:
         """Stop the loop thread (the last command sent stays with the robot interface: stop the
