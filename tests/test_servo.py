@@ -274,17 +274,20 @@ def test_an_adapter_exception_is_a_fault_not_a_crash(panda):
 
 @pytest.mark.parametrize("arm", ["panda", "ur5", "kinova"])
 def test_push_out_stream_keeps_every_limit(arm):
+    """The CLI's push-out stream (out past full reach, back, stop) on each arm: no limit
+    violation, no fault, and at rest after the stop within the deceleration time."""
+    from filtered_ik.servo.streams import push_out
+
     robot = fi.load_robot(arm)
     servo, clock, _ = make_servo(robot)
-    d = push_direction(robot)
-    speed = 0.2
-    steps = int(1.5 / DT)
-    run = drive(servo, clock, steps, twist(np.r_[speed * d, 0, 0, 0]))
-    drive(servo, clock, steps, twist(np.r_[-speed * d, 0, 0, 0]), run)
-    drive(servo, clock, int((servo.timeout + servo.deceleration_time) / DT) + 5, lambda k, t: None, run)
+    stream = push_out(robot, speed=0.4, past=0.2)
+    stop_tick = math.ceil(stream.duration / DT)
+    rest = int((servo.timeout + servo.deceleration_time) / DT) + 3
+    run = drive(servo, clock, stop_tick + rest, lambda k, t: stream.command(t, stamp=t, seq=k))
     assert_within_limits(robot, run, DT, A)
-    assert run.status[-1] is ServoStatus.STOPPED
     assert ServoStatus.FAULT not in run.status
+    assert ServoStatus.NEAR_SINGULAR in run.status or ServoStatus.TARGET_CLAMPED in run.status
+    assert run.status[-1] is ServoStatus.STOPPED
 
 
 def test_switching_controllers_keeps_the_command_continuous(panda):
