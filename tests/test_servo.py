@@ -386,3 +386,20 @@ def test_watchdog_stops_a_jog_with_joints_at_rest(panda):
     drive(servo, clock, int((servo.timeout + 1.0 / A) / DT) + 3, lambda k, t: None, run)
     assert run.status[-1] is ServoStatus.STOPPED and not run.U[-1].any()
     assert_within_limits(panda, run, DT, A)
+
+
+def test_stop_brings_a_moving_arm_to_rest_before_the_loop_ends(panda):
+    dt = 0.01
+    ctrl = fi.DLSController(panda, dt, task="pose", limits=servo_limits(panda))
+    bot = KinematicRobot(panda, dt, clock=time.monotonic)
+    servo = Servo(ctrl, bot, timeout=5.0)  # a long timeout: only stop() halts it
+    servo.start()
+    t_end = time.monotonic() + 0.6
+    while time.monotonic() < t_end:
+        servo.submit(Twist([0.1, 0, 0, 0, 0, 0]))
+        time.sleep(0.01)
+    servo.stop()
+    q1 = bot.read_state().q
+    time.sleep(0.1)
+    np.testing.assert_array_equal(bot.read_state().q, q1)  # the wall-clock arm no longer moves
+    assert servo.status is ServoStatus.STOPPED and not servo.running

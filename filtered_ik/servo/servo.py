@@ -239,6 +239,7 @@ class Servo:
         # real-time thread
         self._thread: threading.Thread | None = None
         self._stop_event = threading.Event()
+        self._halting = False  # stop(): ignore commands, bring the arm to rest, then end the loop
         self._loop_error: BaseException | None = None
         self.rate_warnings = 0
         """How many times the loop warned that it could not hold its rate."""
@@ -390,7 +391,7 @@ class Servo:
         t = now - self._t0
         with self._lock:
             cmd = self._pending
-            fresh = cmd is not None and now - self._newest <= self.timeout
+            fresh = cmd is not None and now - self._newest <= self.timeout and not self._halting
             new_controller, self._next_controller = self._next_controller, None
         if new_controller is not None:
             self._switch_controller(new_controller)
@@ -769,14 +770,22 @@ class Servo:
             self._mode = None
 
     def stop(self, timeout: float = 5.0) -> None:
-        """Stop the loop thread (the last command sent stays with the robot interface: stop the
-        arm first with a timeout, or close the interface)."""
+        """Bring the arm to rest (commands are ignored from now on; the watchdog's deceleration,
+        at most :attr:`deceleration_time`), then end the loop thread; ``timeout`` [s] bounds the
+        wait. Re-raises an exception that ended the loop."""
         thread = self._thread
         if thread is None:
             return
+        self._halting = True
+        deadline = time.monotonic() + min(timeout, self.deceleration_time + 1.0)
+        while thread.is_alive() and time.monotonic() < deadline:
+            if self._status in (ServoStatus.STOPPED, ServoStatus.FAULT) and not self._u.any():
+                break
+            time.sleep(min(0.01, 2 * self.dt))
         self._stop_event.set()
         thread.join(timeout)
         self._thread = None
+        self._halting = False
         if self._loop_error is not None:
             err, self._loop_error = self._loop_error, None
             raise err
