@@ -22,7 +22,6 @@ from typing import Any, ClassVar, NoReturn
 import numpy as np
 
 from .errors import FilteredIKError, FilteredIKWarning, InvalidParameterError
-from .servo import cli as servo_cli
 
 EXIT_INPUT = 2
 EXIT_RUN = 1
@@ -315,7 +314,9 @@ def build_parser() -> argparse.ArgumentParser:
     suite.add_argument("--no-map", action="store_true", help="skip the Γ × dt map runs")
     suite.add_argument("--jobs", type=_count(1, 256), default=1, help="local worker processes [1]")
     suite.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786): run the sweep there")
-    servo_cli.add_parser(sub)  # filtered-ik servo (filtered_ik/servo/cli.py)
+    from .servo.cli import add_parser as add_servo_parser
+
+    add_servo_parser(sub)  # filtered-ik servo (filtered_ik/servo/cli.py)
     return parser
 
 
@@ -684,6 +685,12 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_servo(args: argparse.Namespace) -> int:
+    from .servo.cli import cmd_servo as run_servo
+
+    return run_servo(args)
+
+
 COMMANDS = {
     "run": cmd_run,
     "paper": cmd_paper,
@@ -692,7 +699,7 @@ COMMANDS = {
     "view": cmd_view,
     "bench": cmd_bench,
     "benchmark": cmd_benchmark,
-    "servo": servo_cli.cmd_servo,
+    "servo": cmd_servo,
 }
 
 
