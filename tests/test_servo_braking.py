@@ -57,8 +57,9 @@ def kinova_robot():
 
 
 def test_the_servos_one_pass_box_is_the_generic_intersection(panda):
-    """The servo's fast box (usual limits) and the generic combine_bounds path (an extra,
-    redundant limit forces it) send the same commands for the same random jogs."""
+    """The servo's one-pass box (usual limits; compiled, and its numpy fallback) and the generic
+    combine_bounds path (an extra, redundant limit forces it) send the same commands for the
+    same random jogs."""
     import filtered_ik as fi
     from filtered_ik.servo import JointJog, KinematicRobot, Servo
 
@@ -66,9 +67,10 @@ def test_the_servos_one_pass_box_is_the_generic_intersection(panda):
     fast_limits = [PositionLimit(panda), VelocityLimit(panda), AccelerationLimit(panda, 10.0)]
     slow_limits = [*fast_limits, VelocityLimit(panda, scale=1.0)]
     servos = []
-    for limits in (fast_limits, slow_limits):
+    for limits in (fast_limits, fast_limits, slow_limits):
         ctrl = fi.DLSController(panda, dt, task="pose", limits=limits)
         servos.append(Servo(ctrl, KinematicRobot(panda, dt), clock=lambda: 0.0))
+    servos[1]._compiled_box = False  # the numpy one-pass path
     rng = np.random.default_rng(1)
     for k in range(400):
         dq = rng.uniform(-3, 3, 7) if k % 50 < 40 else np.full(7, 3.0)  # also into the bounds
@@ -77,4 +79,5 @@ def test_the_servos_one_pass_box_is_the_generic_intersection(panda):
             servo.submit(JointJog(dq, stamp=0.0))
             servo.step_once(0.0)
             outs.append(servo.snapshot().u)
-        np.testing.assert_allclose(outs[0], outs[1], rtol=1e-12, atol=1e-12 * 3.0)
+        np.testing.assert_allclose(outs[0], outs[2], rtol=1e-12, atol=1e-12 * 3.0)
+        np.testing.assert_allclose(outs[1], outs[2], rtol=1e-12, atol=1e-12 * 3.0)

@@ -44,6 +44,7 @@ from ..robot.model import Robot
 from ..validation import non_negative, positive
 from .braking import BrakingLimit
 from .commands import Command, JointJog, PoseTarget, Twist
+from .compiled_box import servo_box
 from .interface import RobotInterface, RobotState
 from .session_log import DEFAULT_LOG_CAPACITY, SessionLog
 from .stats import DEFAULT_CAPACITY, RealTimeStats, TickStats
@@ -206,6 +207,8 @@ class Servo:
         n = self.robot.dof
         self._n = n
         self._acceleration = acceleration
+        self._compiled_box: Any = None  # the compiled _box kernel; False where unavailable
+        self._box_out = np.zeros(n)
         self._controller = controller
         self._configure_limits(controller)
         # command intake (any thread): guarded by _lock
@@ -261,7 +264,7 @@ class Servo:
         self._limits = limits
         self._position_limits = [lim for lim in limits if isinstance(lim, (PositionLimit, BrakingLimit))]
         kinds = [type(lim) for lim in limits]
-        self._fast = None  # constants of the one-pass box for the usual limits (see _box)
+        self._fast: tuple[Any, ...] | None = None  # constants of the one-pass box (see _box)
         self._qq = np.zeros(2 * self._n)
         if kinds in ([PositionLimit, BrakingLimit, VelocityLimit, AccelerationLimit],
                      [PositionLimit, BrakingLimit, AccelerationLimit]):  # fmt: skip
@@ -278,6 +281,8 @@ class Servo:
                 np.r_[d, d] / pos.gain,
                 np.full(self._n, np.inf) if vel is None else vel.limit,
             )
+            if self._compiled_box is None:
+                self._compiled_box = servo_box(self._n) or False
         self._pose_task = controller.m == 6
         est = getattr(controller, "estimator", None)
         self._sigma_from = est if est is not None and hasattr(est, "singular_values") else None
@@ -626,6 +631,10 @@ class Servo:
         holds 0 but the acceleration's, which is clipped into the others: the nearest point)."""
         assert self._fast is not None
         bound, c, a, d, xg, cap, vmax = self._fast
+        if self._compiled_box:
+            out = self._box_out
+            limited = self._compiled_box(q, self._u, u, bound, c, a, d, xg, cap, vmax, self._a_step, out)
+            return out.copy(), bool(limited)
         n = self._n
         qq = self._qq  # [q; −q]
         qq[:n] = q
