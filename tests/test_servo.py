@@ -403,3 +403,25 @@ def test_stop_brings_a_moving_arm_to_rest_before_the_loop_ends(panda):
     time.sleep(0.1)
     np.testing.assert_array_equal(bot.read_state().q, q1)  # the wall-clock arm no longer moves
     assert servo.status is ServoStatus.STOPPED and not servo.running
+
+
+class _SlowRobot(KinematicRobot):
+    """A driver whose every write takes two servo periods."""
+
+    def write_command(self, t, u):
+        time.sleep(2 * self.dt)
+        super().write_command(t, u)
+
+
+def test_a_loop_that_cannot_hold_its_rate_says_so_in_one_line(panda, caplog):
+    dt = 0.005
+    ctrl = fi.DLSController(panda, dt, task="pose", limits=servo_limits(panda))
+    servo = Servo(ctrl, _SlowRobot(panda, dt))
+    with caplog.at_level("WARNING", logger="filtered_ik.servo"), servo:
+        deadline = time.monotonic() + 10.0
+        while servo.rate_warnings == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+    s = servo.stats()
+    assert s.deadline_misses > 0 and s.miss_fraction > 0.01
+    lines = [r.getMessage() for r in caplog.records if "cannot hold" in r.getMessage()]
+    assert lines and "200 Hz" in lines[0] and "\n" not in lines[0]

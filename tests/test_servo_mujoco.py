@@ -16,19 +16,31 @@ from filtered_ik.servo.mujoco_robot import MujocoRobot
 pytestmark = pytest.mark.slow
 
 
-def test_push_out_on_the_physics_plant_keeps_the_limits_and_stops(panda):
-    robot = MujocoRobot(panda, DT, clock=None)
-    ctrl = fi.FilteredInverseController(panda, DT, task="pose", limits=servo_limits(panda))
+@pytest.mark.parametrize("arm", ["panda", "ur5", "kinova"])
+def test_push_out_on_the_physics_plant_keeps_the_limits_and_stops(arm):
+    import filtered_ik as fi
+
+    arm_robot = fi.load_robot(arm)
+    robot = MujocoRobot(arm_robot, DT, clock=None)
+    ctrl = fi.FilteredInverseController(arm_robot, DT, task="pose", limits=servo_limits(arm_robot))
     clock = FakeClock()
     servo = Servo(ctrl, robot, clock=clock)
-    d = push_direction(panda)
-    run = drive(servo, clock, 300, lambda k, t: Twist(np.r_[0.2 * d, 0, 0, 0], stamp=t))
-    drive(servo, clock, 200, lambda k, t: Twist(np.r_[-0.2 * d, 0, 0, 0], stamp=t), run)
-    drive(servo, clock, int((servo.timeout + servo.deceleration_time) / DT) + 60, lambda k, t: None, run)
+    d = push_direction(arm_robot)
+    measured = []
+
+    def out_and_back(k, t):
+        measured.append(np.abs(robot.read_state().dq))
+        if k < 500:
+            return Twist(np.r_[(0.3 if k < 300 else -0.3) * d, 0, 0, 0], stamp=t)
+        return None
+
+    run = drive(servo, clock, 500 + int((servo.timeout + servo.deceleration_time) / DT) + 60, out_and_back)
     assert ServoStatus.FAULT not in run.status and run.status[-1] is ServoStatus.STOPPED
-    assert (np.abs(run.U) <= panda.velocity_limit * (1 + 1e-9)).all()
+    vmax = arm_robot.velocity_limit
+    assert (np.abs(run.U) <= vmax * (1 + 1e-9)).all()  # commands within the URDF limits
+    assert (np.array(measured) <= 1.1 * vmax).all()  # the physics follows them (servo overshoot < 10 %)
     dq = robot.read_state().dq  # the physics settles once the command is zero
-    assert np.abs(dq).max() < 0.05 * panda.velocity_limit.max()
+    assert np.abs(dq).max() < 0.05 * vmax.max()
     assert np.linalg.norm(run.P[300] - run.P[0]) > 0.03  # it moved
 
 
