@@ -99,9 +99,12 @@ def test_killed_robot_process_is_a_clean_fault_without_a_hang(panda):
         rp.read_state()
 
 
-@pytest.mark.parametrize("faults", [{"drop": 0.2}, {"jitter": 0.005}], ids=["loss20", "jitter5ms"])
+@pytest.mark.parametrize(
+    "faults", [{"drop": 0.2}, {"jitter": 0.005}, {"latency": 0.02}], ids=["loss20", "jitter5ms", "latency20ms"]
+)
 def test_push_out_through_loss_or_jitter_ends_in_a_clean_stop(panda, faults):
-    """Through the robot process with 20 % of the messages lost (both ways) or 5 ms of jitter:
+    """Through the robot process with 20 % of the messages lost (both ways), 5 ms of jitter or
+    20 ms of latency each way:
     the push-out stream runs without a robot fault, the measured joint speeds stay within the
     URDF limits, and a stopped stream ends at rest (STOPPED)."""
     # timeouts generous for a loaded machine (stalls of 0.3 s were seen): what is tested is the loss

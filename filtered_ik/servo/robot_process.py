@@ -13,9 +13,10 @@ reflex) it **faults** and brakes to rest on its own when
 
 and reports why in :attr:`RobotState.fault <filtered_ik.servo.interface.RobotState.fault>`
 until a ``clear``. Injected faults for tests: ``drop`` (probability that each command and each
-state message is lost) and ``jitter`` (a random delay of up to that many seconds before each
-state message). The child exits when its parent closes the stdin pipe (the parent died), on
-``quit``, or when killed; the parent sees a dead child as a
+state message is lost), ``jitter`` (a random delay of up to that many seconds before each
+state message) and ``latency`` (every message held that long, each way). The child exits
+when its parent closes the stdin pipe (the parent died), on ``quit``, or when killed; the
+parent sees a dead child as a
 :class:`~filtered_ik.errors.RobotInterfaceError` within ``state_timeout`` (poll with timeouts,
 LINGER 0: nothing blocks).
 """
@@ -68,6 +69,8 @@ class RobotProcess:
         startup_timeout: Longest wait for the child to start and send its first state [s].
         drop: Injected loss: probability of losing each command and each state message.
         jitter: Injected jitter: up to this random delay before each state message [s].
+        latency: Injected latency: every command and every state is held this long [s] (a
+            round trip of twice that).
         seed: Seed of the injected faults.
     """
 
@@ -88,6 +91,7 @@ class RobotProcess:
         startup_timeout: float = 60.0,
         drop: float = 0.0,
         jitter: float = 0.0,
+        latency: float = 0.0,
         seed: int = 0,
     ) -> None:
         self.robot = robot
@@ -113,6 +117,7 @@ class RobotProcess:
             "stop_acceleration": positive(stop_acceleration, "stop_acceleration", "rad/s²"),
             "drop": float(drop),
             "jitter": non_negative(jitter, "jitter", "s"),
+            "latency": non_negative(latency, "latency", "s"),
             "seed": int(seed),
         }
         self._seq = 0
@@ -332,7 +337,9 @@ def serve(config: dict[str, Any], out: Any = sys.stdout) -> int:
     timeout, max_jump = float(config["command_timeout"]), float(config["max_jump"])
     brake = float(config["stop_acceleration"]) * dt
     vmax = np.where(np.isfinite(robot.velocity_limit), robot.velocity_limit * 1.05, np.inf)
-    drop, jitter = float(config["drop"]), float(config["jitter"])
+    drop, jitter, latency = float(config["drop"]), float(config["jitter"]), float(config.get("latency", 0.0))
+    inbox: deque[tuple[float, bytes]] = deque(maxlen=4096)  # (due time, message)
+    outbox: deque[tuple[float, bytes]] = deque(maxlen=4096)
     rng = np.random.default_rng(int(config["seed"]))
 
     ctx = zmq.Context()
@@ -359,11 +366,13 @@ def serve(config: dict[str, Any], out: Any = sys.stdout) -> int:
     try:
         while not quit_event.is_set():
             now = time.monotonic()
-            while True:  # drain the command queue; the newest valid command wins
+            while True:  # drain the socket into the inbox (held `latency` before it is read)
                 try:
-                    data = pull.recv(zmq.NOBLOCK)
+                    inbox.append((now + latency, pull.recv(zmq.NOBLOCK)))
                 except zmq.Again:
                     break
+            while inbox and inbox[0][0] <= now:  # the due commands, oldest first; the newest wins
+                data = inbox.popleft()[1]
                 try:
                     msg = protocol.unpack(data, token)
                 except ProtocolMessageError:
@@ -415,8 +424,10 @@ def serve(config: dict[str, Any], out: Any = sys.stdout) -> int:
             if not (drop and rng.random() < drop):
                 state = {"seq": seq, "t": time.monotonic() - t0, "q": stepper.q.tolist(),
                          "dq": stepper.dq.tolist(), "fault": fault, "rejected": rejected}  # fmt: skip
+                outbox.append((time.monotonic() + latency, protocol.pack(token, state)))
+            while outbox and outbox[0][0] <= time.monotonic():
                 with contextlib.suppress(zmq.Again):
-                    pub.send(protocol.pack(token, state), zmq.NOBLOCK)
+                    pub.send(outbox.popleft()[1], zmq.NOBLOCK)
             left = deadline - time.monotonic()
             if left > 0:
                 time.sleep(left)
