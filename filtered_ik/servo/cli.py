@@ -84,6 +84,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--drop", type=_fraction, default=0.0, help="process: injected message loss [0]")
     p.add_argument("--jitter", type=_non_negative, default=0.0, help="process: injected state jitter [s] [0]")
     p.add_argument("--latency", type=_non_negative, default=0.0, help="process: injected latency each way [s] [0]")
+    p.add_argument(
+        "--robot-timeout", type=_positive, default=0.1, help="process: the robot's own command watchdog [s] [0.1]"
+    )
     p.add_argument("--npz", type=Path, help="write the session log as NPZ (for `filtered-ik view`)")
 
 
@@ -105,7 +108,15 @@ def build_interface(args: argparse.Namespace, robot: Any, dt: float) -> Any:
     from .robot_process import RobotProcess
 
     plant = choice(args.plant, ("kinematic", "mujoco"), "--plant")
-    return RobotProcess(robot, dt, plant=plant, drop=args.drop, jitter=args.jitter, latency=args.latency)
+    return RobotProcess(
+        robot,
+        dt,
+        plant=plant,
+        drop=args.drop,
+        jitter=args.jitter,
+        latency=args.latency,
+        command_timeout=args.robot_timeout,
+    )
 
 
 def build_stream(args: argparse.Namespace, robot: Any) -> CommandStream:

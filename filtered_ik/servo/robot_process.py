@@ -84,7 +84,7 @@ class RobotProcess:
         *,
         plant: str = "kinematic",
         plant_options: dict[str, Any] | None = None,
-        command_timeout: float = 0.05,
+        command_timeout: float = 0.1,
         max_jump: float = 0.5,
         stop_acceleration: float = 50.0,
         state_timeout: float = 0.1,
