@@ -134,6 +134,7 @@ class ServoSnapshot:
 
 
 _CARTESIAN, _JOG = "cartesian", "jog"
+_QUIET = (ServoStatus.TRACKING, ServoStatus.NEAR_SINGULAR, ServoStatus.JOINT_LIMITED, ServoStatus.TARGET_CLAMPED)
 
 
 class Servo:
@@ -490,7 +491,12 @@ class Servo:
         velocity_limited: bool,
     ) -> None:
         if status is not self._status:
-            level = logging.WARNING if status is ServoStatus.FAULT else logging.INFO
+            if status is ServoStatus.FAULT:
+                level = logging.WARNING
+            elif status in _QUIET and self._status in _QUIET:
+                level = logging.DEBUG  # tracking-state flicker (near singular, clamped ...)
+            else:
+                level = logging.INFO  # starts, stops, recoveries
             logger.log(level, "servo t=%.3f s: %s -> %s%s", t, self._status.name, status.name,
                        f" ({self._fault})" if self._fault else "")  # fmt: skip
         self._status = status
