@@ -289,8 +289,10 @@ class RobotProcess:
                 sock.close(0)
         self._ctx.term()
         self._finalizer.detach()
-        if self._proc.stdout is not None:
-            self._proc.stdout.close()
+        for stream in (self._proc.stdout, self._proc.stderr):
+            if stream is not None:
+                with contextlib.suppress(OSError, ValueError):
+                    stream.close()
 
     def settings(self) -> dict[str, Any]:
         return {"interface": self.name, **{k: v for k, v in self.config.items() if k != "q0"}}
