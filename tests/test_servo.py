@@ -123,6 +123,10 @@ def test_target_never_leads_the_tip_by_more_than_max_lead(panda):
     # the tip moves up to |v|·dt after the clamp of its tick
     assert max(lead) <= 0.03 + 0.5 * DT * 2
     assert ServoStatus.TARGET_CLAMPED in run.status
+    servo, clock, _ = make_servo(panda, max_lead_angle=0.2)
+    run = drive(servo, clock, 200, twist([0, 0, 0, 0, 0, 8.0]))  # 8 rad/s: faster than the wrist
+    angles = [np.linalg.norm(pin.log3(T[:3, :3] @ P[:3, :3].T)) for T, P in zip(run.target, run.tip, strict=True)]
+    assert 0.19 < max(angles) <= 0.2 + 2.61 * DT  # held at the lead (the tip turns after its tick's clamp)
 
 
 def test_push_past_reach_then_reverse_comes_back_at_once(panda):

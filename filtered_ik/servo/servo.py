@@ -202,6 +202,7 @@ class Servo:
         self.timeout = positive(timeout, "timeout", "s")
         self.max_lead = positive(max_lead, "max_lead", "m")
         self.max_lead_angle = positive(max_lead_angle, "max_lead_angle", "rad")
+        self._cos_lead = 1.0 + 2.0 * math.cos(min(self.max_lead_angle, math.pi)) + 1e-12  # trace at the lead
         self.singular_sigma = non_negative(singular_sigma, "singular_sigma", "SI")
         self.spin = non_negative(spin, "spin", "s")
         self._clock = clock
@@ -563,7 +564,7 @@ class Servo:
         est = self._sigma_from
         if est is not None and self._mode == _CARTESIAN:
             s = est.singular_values
-            self._sigma = float(min(s)) if len(s) else math.inf
+            self._sigma = float(s.min()) if len(s) else math.inf
             return
         self._sigma_countdown -= 1
         if self._sigma_countdown > 0:
@@ -582,7 +583,7 @@ class Servo:
                 v[:3] = tip_R @ v[:3]
                 v[3:] = tip_R @ v[3:]
             self._target_p = self._target_p + self.dt * v[:3]
-            if self._pose_task:
+            if self._pose_task and v[3:].any():
                 self._target_R = pin.exp3(self.dt * v[3:]) @ self._target_R
             return v
         assert isinstance(cmd, PoseTarget)
@@ -604,7 +605,8 @@ class Servo:
             out = float(v[:3] @ d) / self.max_lead
             if out > 0.0:
                 v[:3] -= out * d / self.max_lead
-        if self._pose_task:
+        # the lead angle from the trace: tr(R_t R_tipᵀ) = Σ R_t ⊙ R_tip = 1 + 2 cos θ (log₃ only when over)
+        if self._pose_task and float(np.sum(self._target_R * tip_R)) < self._cos_lead:
             e = pin.log3(self._target_R @ tip_R.T)
             angle = math.sqrt(float(e @ e))
             if angle > self.max_lead_angle:
