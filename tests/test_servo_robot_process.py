@@ -71,6 +71,11 @@ def test_robot_faults_when_commands_stop_and_when_they_jump(panda):
             time.sleep(DT)
         assert rp.read_state().fault == ""
         assert wait_for(lambda: "no command" in rp.read_state().fault, 5.0)  # commands stopped
+        ctrl = fi.DLSController(panda, DT, task="pose", limits=servo_limits(panda))
+        servo = Servo(ctrl, rp)
+        assert servo.step_once() is ServoStatus.FAULT and "no command" in servo.fault
+        assert wait_for(servo.recover, 5.0)  # asks the robot to clear, then sees it cleared
+        assert servo.step_once() is ServoStatus.STOPPED
         rp.clear_fault()
         assert wait_for(lambda: rp.read_state().fault == "", 5.0)
         u = np.zeros(7)

@@ -536,7 +536,14 @@ class Servo:
 
     def recover(self) -> bool:
         """Clear a latched ``FAULT`` when the robot reads back fine without a fault; the servo
-        is then ``STOPPED`` until the next fresh command. Returns True when recovered."""
+        is then ``STOPPED`` until the next fresh command. Returns True when recovered. An
+        interface with a ``clear_fault()`` (a :class:`~filtered_ik.servo.robot_process.RobotProcess`)
+        is asked to leave its protective stop first; that takes effect with its next state, so
+        call again until it returns True."""
+        clear = getattr(self.interface, "clear_fault", None)
+        if callable(clear):
+            with contextlib.suppress(Exception):
+                clear()
         with self._tick_lock:
             try:
                 state = self.interface.read_state()
