@@ -429,3 +429,18 @@ def test_a_loop_that_cannot_hold_its_rate_says_so_in_one_line(panda, caplog):
     assert s.deadline_misses > 0 and s.miss_fraction > 0.01
     lines = [r.getMessage() for r in caplog.records if "cannot hold" in r.getMessage()]
     assert lines and "200 Hz" in lines[0] and "\n" not in lines[0]
+
+
+class _BrokenController(fi.DLSController):
+    def tick(self, q, position, rotation, v_des):
+        raise np.linalg.LinAlgError("SVD did not converge")
+
+
+def test_a_controller_that_raises_anything_is_a_fault_and_the_arm_brakes(panda):
+    servo, clock, _ = make_servo(panda)
+    run = drive(servo, clock, 60, twist([0.1, 0, 0, 0, 0, 0]))
+    servo.set_controller(_BrokenController(panda, DT, task="pose", limits=servo_limits(panda)))
+    drive(servo, clock, int(servo.deceleration_time / DT) + 5, twist([0.1, 0, 0, 0, 0, 0]), run)
+    assert run.status[-1] is ServoStatus.FAULT and "LinAlgError" in servo.fault
+    assert not run.U[-1].any()  # brought to rest within the acceleration limits
+    assert_within_limits(panda, run, DT, A)

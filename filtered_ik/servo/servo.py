@@ -444,8 +444,8 @@ class Servo:
                     self._target_R if self._pose_task else None,
                     v if self._pose_task else v[:3],
                 )
-            except FilteredIKError as exc:
-                self._fault = f"controller {self._controller.name}: {exc}"
+            except Exception as exc:  # NonFiniteError, or anything a user's controller raises
+                self._fault = f"controller {self._controller.name} raised {type(exc).__name__}: {exc}"
                 return self._faulted(t, self._fault, state, tip_p, tip_R)
             u, position_limited = self._clip(q, report.u)
             position_limited = position_limited or report.position_limited
@@ -880,7 +880,11 @@ class Servo:
                     next_gc = now + 1_000_000_000
         except BaseException as exc:  # reported by stop()
             self._loop_error = exc
+            self._fault = self._fault or f"servo loop stopped by {type(exc).__name__}: {exc}"
+            self._status = ServoStatus.FAULT
             logger.error("servo loop stopped by %s: %s", type(exc).__name__, exc)
+            with contextlib.suppress(Exception):  # last resort: no command may stay in force
+                self.interface.write_command(self._clock(), np.zeros(self._n))
         finally:
             sys.setswitchinterval(switch)
             gc.unfreeze()
