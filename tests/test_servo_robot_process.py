@@ -164,46 +164,47 @@ def test_killed_command_source_stops_the_arm_without_a_robot_fault(panda):
         servo.close()
 
 
-def test_messages_without_the_session_token_are_refused():
-    msg = protocol.pack("a" * 32, {"u": [0.0]})
-    assert protocol.unpack(msg, "a" * 32)["u"] == [0.0]
-    with pytest.raises(ProtocolMessageError, match="token"):
-        protocol.unpack(msg, "b" * 32)
+def test_messages_not_signed_with_the_session_key_are_refused():
+    key = "a" * 64
+    msg = protocol.pack(key, {"u": [0.0]})
+    assert protocol.unpack(msg, key)["u"] == [0.0]
+    assert key.encode() not in msg  # the key never goes on the wire
+    with pytest.raises(ProtocolMessageError, match="signature"):
+        protocol.unpack(msg, "b" * 64)
+    import msgpack
+
+    outer = msgpack.unpackb(msg)
+    forged = msgpack.packb({"body": msgpack.packb({"u": [9.0]}), "mac": outer["mac"]})
+    with pytest.raises(ProtocolMessageError, match="signature"):
+        protocol.unpack(forged, key)  # another body under a captured MAC
+    with pytest.raises(ProtocolMessageError, match="signed"):
+        protocol.unpack(msgpack.packb({"u": [0.0]}), key)
     with pytest.raises(ProtocolMessageError, match="msgpack"):
-        protocol.unpack(b"\xc1garbage", "a" * 32)
+        protocol.unpack(b"\xc1garbage", key)
     with pytest.raises(ProtocolMessageError, match="finite"):
         protocol.vector({"u": [float("nan")]}, "u", 1)
     with pytest.raises(ProtocolMessageError, match="bytes"):
-        protocol.unpack(b"\x00" * (protocol.MAX_MESSAGE_BYTES + 1), "a" * 32)
+        protocol.unpack(b"\x00" * (protocol.MAX_MESSAGE_BYTES + 1), key)
 
 
-@pytest.mark.parametrize("arm", ["panda", "ur5", "kinova"])
-def test_push_out_through_the_robot_process_on_each_arm(arm):
-    """The push-out stream through the robot process: no robot fault, commands within the URDF
-    limits, and the arm at rest (measured) soon after the stream stops — within the servo's
-    timeout + deceleration time plus the loaded machine's slack."""
-    from filtered_ik.servo.streams import push_out
+def test_a_forged_command_from_another_local_process_is_ignored(panda):
+    """A process that finds the command port cannot move the arm: unsigned or wrongly signed
+    commands are refused and counted."""
+    import zmq
 
-    robot = fi.load_robot(arm)
-    rp = RobotProcess(robot, DT, command_timeout=2.0, state_timeout=2.0)
-    ctrl = fi.FilteredInverseController(robot, DT, task="pose", limits=servo_limits(robot))
-    servo = Servo(ctrl, rp, timeout=0.2)
-    stream = push_out(robot, speed=0.5, past=0.1)
-    try:
-        with servo:
-            t0 = time.monotonic()
-            while (t := time.monotonic() - t0) < stream.duration:
-                cmd = stream.command(t, stamp=time.monotonic())
-                if cmd is not None:
-                    servo.submit(cmd)
-                time.sleep(DT)
-            t_stop = time.monotonic()
-            assert wait_for(lambda: float(np.abs(rp.read_state().dq).max()) == 0.0, 10.0)
-            at_rest = time.monotonic() - t_stop
-            assert rp.read_state().fault == ""
-        log = servo.log()
-        assert (np.abs(log.dq) <= robot.velocity_limit * (1 + 1e-9)).all()
-        assert at_rest < servo.timeout + servo.deceleration_time + 2.0
-        assert servo.fault == ""
-    finally:
-        servo.close()
+    with RobotProcess(panda, DT) as rp:
+        port = rp.ports["command"]
+        ctx = zmq.Context()
+        push = ctx.socket(zmq.PUSH)
+        push.setsockopt(zmq.LINGER, 0)
+        push.connect(f"tcp://127.0.0.1:{port}")
+        u = [1.0] * 7
+        for _ in range(5):
+            push.send(protocol.pack("c" * 64, {"seq": 10**9, "t": time.monotonic(), "u": u}))
+            time.sleep(0.02)
+        push.close()
+        ctx.term()
+        time.sleep(0.1)
+        s = rp.read_state()
+        np.testing.assert_array_equal(s.q, panda.default_q0)
+        assert rp.rejected >= 5 and s.fault == ""

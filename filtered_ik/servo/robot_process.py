@@ -1,7 +1,7 @@
 """A robot in another process: a plant behind ZeroMQ, with its own clock and its own watchdog.
 
 :class:`RobotProcess` starts ``python -m filtered_ik.servo.robot_process`` (the ideal plant or
-the MuJoCo plant), hands it its settings and a random session token on stdin, and talks to it
+the MuJoCo plant), hands it its settings and a random session key on stdin, and talks to it
 through :mod:`filtered_ik.servo.protocol`. The child runs its plant at its own period on its own
 clock, publishes its state every period and applies the newest command it received — the way a
 servo meets a real arm's driver. Like a real arm's controller (a UR protective stop, a Franka
@@ -101,7 +101,8 @@ class RobotProcess:
         self.state_timeout = positive(state_timeout, "state_timeout", "s")
         if not 0.0 <= float(drop) < 1.0:
             raise InvalidParameterError(f"drop must be a probability in [0, 1), got {drop!r}")
-        self._token = secrets.token_hex(16)
+        self._token = secrets.token_hex(32)  # the session's 256-bit signing key (stdin only)
+        self._state_seq = -1
         from ..robot.bundled import BUNDLED_ARMS
 
         bundled = robot.name in BUNDLED_ARMS and BUNDLED_ARMS[robot.name].tip == robot.tip
@@ -124,6 +125,9 @@ class RobotProcess:
         self.send_drops = 0
         """Commands not sent because the send queue was full (peer gone or stalled)."""
         self._state: RobotState | None = None
+        self.ports: dict[str, int] = {}
+        self.rejected = 0
+        """Messages the robot refused (bad signature or fields), from its latest state."""
         self._last_rx = 0.0
         self._closed = False
         self._stderr: deque[str] = deque(maxlen=20)
@@ -143,6 +147,7 @@ class RobotProcess:
             self._proc.stdin.write(json.dumps({"token": self._token, **self.config}) + "\n")
             self._proc.stdin.flush()  # the pipe stays open: the child exits when it closes
             ports = self._wait_ready(positive(startup_timeout, "startup_timeout", "s"))
+            self.ports = ports  # the child's ports on 127.0.0.1
             self._sub = self._ctx.socket(zmq.SUB)
             protocol.configure(self._sub)
             self._sub.setsockopt(zmq.CONFLATE, 1)  # newest state only
@@ -209,6 +214,9 @@ class RobotProcess:
                 return got
             try:
                 msg = protocol.unpack(data, self._token)
+                seq = int(protocol.number(msg, "seq"))
+                if seq <= self._state_seq:  # replayed or reordered: not newer
+                    continue
                 fault = msg.get("fault", "")
                 state = RobotState(
                     protocol.number(msg, "t"),
@@ -218,7 +226,10 @@ class RobotProcess:
                 )
             except ProtocolMessageError:
                 continue
-            self._state = state
+            self._state, self._state_seq = state, seq
+            rejected = msg.get("rejected")
+            if isinstance(rejected, int) and not isinstance(rejected, bool):
+                self.rejected = rejected
             self._last_rx = time.monotonic()
             got = True
 
