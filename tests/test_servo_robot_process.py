@@ -208,3 +208,35 @@ def test_a_forged_command_from_another_local_process_is_ignored(panda):
         s = rp.read_state()
         np.testing.assert_array_equal(s.q, panda.default_q0)
         assert rp.rejected >= 5 and s.fault == ""
+
+
+@pytest.mark.parametrize("arm", ["panda", "ur5", "kinova"])
+def test_push_out_through_the_robot_process_on_each_arm(arm):
+    """The push-out stream through the robot process: no robot fault, commands within the URDF
+    limits, and the arm at rest (measured) soon after the stream stops — within the servo's
+    timeout + deceleration time plus the loaded machine's slack."""
+    from filtered_ik.servo.streams import push_out
+
+    robot = fi.load_robot(arm)
+    rp = RobotProcess(robot, DT, command_timeout=2.0, state_timeout=2.0)
+    ctrl = fi.FilteredInverseController(robot, DT, task="pose", limits=servo_limits(robot))
+    servo = Servo(ctrl, rp, timeout=0.2)
+    stream = push_out(robot, speed=0.5, past=0.1)
+    try:
+        with servo:
+            t0 = time.monotonic()
+            while (t := time.monotonic() - t0) < stream.duration:
+                cmd = stream.command(t, stamp=time.monotonic())
+                if cmd is not None:
+                    servo.submit(cmd)
+                time.sleep(DT)
+            t_stop = time.monotonic()
+            assert wait_for(lambda: float(np.abs(rp.read_state().dq).max()) == 0.0, 10.0)
+            at_rest = time.monotonic() - t_stop
+            assert rp.read_state().fault == ""
+        log = servo.log()
+        assert (np.abs(log.dq) <= robot.velocity_limit * (1 + 1e-9)).all()
+        assert at_rest < servo.timeout + servo.deceleration_time + 2.0
+        assert servo.fault == ""
+    finally:
+        servo.close()
