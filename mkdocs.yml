@@ -42,6 +42,7 @@ nav:
   - Architecture: architecture.md
   - Adding a controller: adding-a-controller.md
   - Extending (controller, task, limit): extending.md
+  - Servo: servo.md
   - Bad input: bad_input.md
   - Hardening: hardening.md
   - Threat model: threat-model.md
@@ -55,6 +56,7 @@ nav:
       - Trajectories: api/trajectories.md
       - Simulation: api/sim.md
       - Plants: api/plant.md
+      - Servo: api/servo.md
       - Figures and viewer: api/viz.md
       - Experiments: api/experiments.md
       - Errors: api/errors.md

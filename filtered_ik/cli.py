@@ -415,6 +415,9 @@ def build_parser() -> argparse.ArgumentParser:
     suite.add_argument("--no-map", action="store_true", help="skip the Γ × dt map runs")
     suite.add_argument("--jobs", type=_count(1, 256), default=1, help="local worker processes [1]")
     suite.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786): run the sweep there")
+    from .servo.cli import add_parser as add_servo_parser
+
+    add_servo_parser(sub)  # filtered-ik servo (filtered_ik/servo/cli.py)
     return parser
 
 
@@ -862,6 +865,12 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_servo(args: argparse.Namespace) -> int:
+    from .servo.cli import cmd_servo as run_servo
+
+    return run_servo(args)
+
+
 COMMANDS = {
     "run": cmd_run,
     "paper": cmd_paper,
@@ -870,6 +879,7 @@ COMMANDS = {
     "view": cmd_view,
     "bench": cmd_bench,
     "benchmark": cmd_benchmark,
+    "servo": cmd_servo,
 }
 
 

@@ -138,3 +138,25 @@ class ViewerError(FilteredIKError):
 
 class BrowserError(FilteredIKError):
     """Headless Chromium is missing or did not produce a screenshot."""
+
+
+class ServoError(FilteredIKError):
+    """The servo (:mod:`filtered_ik.servo`) cannot be built or run as asked."""
+
+
+class CommandError(ServoError, ValueError):
+    """A streamed servo command is malformed (wrong shape, unknown frame, not a pose);
+    well-formed commands that are late, out of order or non-finite are dropped, not raised."""
+
+
+class RobotInterfaceError(ServoError):
+    """The robot behind a servo interface is unreachable, dead or answered garbage."""
+
+
+class CommandStreamError(ServoError, ValueError):
+    """A scripted command stream (file or generator) is malformed or too large."""
+
+
+class ProtocolMessageError(RobotInterfaceError, ValueError):
+    """A message between a servo and a robot process is not msgpack, not a map, carries the wrong
+    session token or malformed fields (it is ignored and counted, never applied)."""

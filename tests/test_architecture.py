@@ -57,7 +57,7 @@ def test_no_private_names_of_other_modules(path):
 #: modules of its own unit (first name under filtered_ik) and of units in LOWER layers only.
 #: In the first and the last layer, units may also import each other.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "validation", "atomic", "linalg", "settings"),
+    ("errors", "validation", "atomic", "linalg", "settings", "plugins", "resources"),
     ("robot",),
     ("tasks",),
     ("estimator",),
