@@ -17,7 +17,7 @@ from .sim.runner import simulate
 from .sim.summary import Summary
 from .trajectories.base import Harmonic, Line, Trajectory, circle, paper_trajectory
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 __all__ = [
     "BUNDLED_ARMS",
