@@ -82,6 +82,10 @@ class ResourceLimitError(FilteredIKError, MemoryError):
     """A run, model or file would need more memory than is available or allowed."""
 
 
+class TeleopError(FilteredIKError):
+    """The teleoperation page cannot start or serve (viser missing, its access check unavailable)."""
+
+
 class PlantError(FilteredIKError):
     """A physics plant cannot be built or run as asked (missing engine, model without dynamics)."""
 

@@ -1,0 +1,69 @@
+"""The arm drawn in the teleoperation page: the robot's URDF through viser's ``ViserUrdf``.
+
+Meshes are read through a filename handler that resolves ``package://NAME/...`` against the
+robot's ``package_dirs`` and refuses any file outside the URDF's folder and the package folders
+its URIs name (:func:`filtered_ik.viz.geometry.check_mesh_path`): a hostile URDF cannot make the
+page read, or send to the browser, a file elsewhere.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..robot.model import Robot
+from ..viz.geometry import allowed_mesh_roots, check_mesh_path
+
+
+def mesh_resolver(robot: Robot) -> Any:
+    """A yourdfpy ``filename_handler``: a URDF mesh URI → a file path inside the allowed roots
+    (else :class:`~filtered_ik.viz.geometry.UnsafeMeshPathError`)."""
+    urdf = Path(robot.urdf_path)
+    roots = allowed_mesh_roots(urdf, robot.package_dirs)
+    base = urdf.resolve().parent
+
+    def resolve(fname: str) -> str:
+        if fname.startswith("package://"):
+            package, _, rest = fname[len("package://") :].partition("/")
+            candidates = [Path(d) / package / rest for d in robot.package_dirs] or [base / package / rest]
+            found = next((c for c in candidates if c.exists()), candidates[0])
+            return str(check_mesh_path(str(found), roots))
+        path = Path(fname[len("file://") :] if fname.startswith("file://") else fname)
+        return str(check_mesh_path(str(path if path.is_absolute() else base / path), roots))
+
+    return resolve
+
+
+class ArmDrawing:
+    """The robot's visual meshes under scene node ``root``, posed from the controlled q.
+
+    Joints of the URDF that the robot locks (e.g. the Panda's fingers) are drawn at 0, the
+    reference the reduced model locks them at.
+    """
+
+    def __init__(self, server: Any, robot: Robot, root: str = "/arm") -> None:
+        import yourdfpy
+        from viser.extras import ViserUrdf
+
+        urdf = yourdfpy.URDF.load(
+            str(robot.urdf_path),
+            build_scene_graph=True,
+            load_meshes=True,
+            build_collision_scene_graph=False,
+            load_collision_meshes=False,
+            filename_handler=mesh_resolver(robot),
+        )
+        self.viser_urdf = ViserUrdf(server, urdf, root_node_name=root)
+        names = list(self.viser_urdf.get_actuated_joint_names())
+        index = {name: i for i, name in enumerate(robot.joint_names)}
+        #: For each URDF actuated joint, the index in the robot's q (or -1: locked at 0).
+        self.source = np.array([index.get(name, -1) for name in names], dtype=int)
+        self.cfg = np.zeros(len(names))
+
+    def update(self, q: np.ndarray) -> None:
+        """Pose the meshes at the controlled configuration ``q`` (n,) [rad or m]."""
+        moving = self.source >= 0
+        self.cfg[moving] = np.asarray(q, dtype=float)[self.source[moving]]
+        self.viser_urdf.update_cfg(self.cfg)

@@ -1,0 +1,334 @@
+"""The teleoperation page: a viser server showing the arm, a target gizmo and the servo's state.
+
+The page (served by viser; its client ships in the viser wheel, nothing is fetched from the
+network) has:
+
+- the arm (:class:`~filtered_ik.servo.teleop_arm.ArmDrawing`) and a tip frame;
+- a transform gizmo at the target: drag it to move the target (position and orientation);
+- **Target** inputs: ``x``, ``y``, ``z`` [m] of the target position (the robust path for
+  scripts and tests: type a number, press Enter), a "target = tip" button and the keyboard
+  jog step; hotkeys I/K, J/L, U/O jog the target by ± one step along x, y, z;
+- a **Controller** dropdown that switches the servo's controller live;
+- a **Status** readout: servo status, σ_min, tip position, tip-target distance, per-joint
+  |q̇|/limit bars, the session's peak |q̇|/limit, latency;
+- a **Save log** button (only with a save folder given on the command line).
+
+Every control event is accepted only from a connection that passed the
+:class:`~filtered_ik.servo.teleop_access.AccessPolicy` check (token, Host, Origin).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import FilteredIKError, TeleopError
+from .teleop_access import POLICY_VIOLATION, AccessPolicy, check_bind_host, is_loopback
+from .teleop_arm import ArmDrawing
+
+if TYPE_CHECKING:
+    from .teleop import TeleopReadout, TeleopSession
+
+#: Hotkeys that jog the target: key → (axis, sign). W/A/S/D/Q/E move viser's camera.
+JOG_KEYS: dict[str, tuple[int, float]] = {
+    "I": (0, 1.0),
+    "K": (0, -1.0),
+    "J": (1, 1.0),
+    "L": (1, -1.0),
+    "U": (2, 1.0),
+    "O": (2, -1.0),
+}
+
+
+def _fmt_vec(v: np.ndarray, digits: int = 4) -> str:
+    return " ".join(f"{x:+.{digits}f}" for x in np.asarray(v, dtype=float))
+
+
+class TeleopPage:
+    """Serve ``session`` on ``host``:``port`` (0: a random free port) until :meth:`close`.
+
+    Args:
+        session: The servo session the page drives.
+        host: Address to bind; non-loopback only with ``allow_remote``.
+        port: TCP port; 0 picks a free one.
+        allow_remote: Allow a non-loopback ``host`` (the token still applies).
+        refresh_hz: Readout and drawing updates per second [Hz].
+        keepalive_hz: Re-sends of the current target per second while a controlling page
+            is connected [Hz]; the servo's watchdog stops the arm when they stop (page closed).
+    """
+
+    def __init__(
+        self,
+        session: TeleopSession,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        allow_remote: bool = False,
+        refresh_hz: float = 20.0,
+        keepalive_hz: float = 50.0,
+    ) -> None:
+        check_bind_host(host, allow_remote)
+        try:
+            import viser
+        except ImportError as exc:
+            raise TeleopError("the teleoperation page needs viser: pip install 'filtered-ik[teleop]'") from exc
+        self.session = session
+        self.host = host
+        self.refresh_period = 1.0 / refresh_hz
+        self.keepalive_period = 1.0 / keepalive_hz
+        self.server = viser.ViserServer(host=host, port=port, label="filtered-ik teleop", verbose=False)
+        self.policy = AccessPolicy(self.server.get_port(), loopback_only=is_loopback(host))
+        self._authorised: set[int] = set()
+        self.refused = 0
+        """Connections closed by the access check."""
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._install_gate()
+        self._build_scene()
+        self._build_gui()
+        self._thread: threading.Thread | None = None
+
+    # -- access ----------------------------------------------------------------------------
+    def _install_gate(self) -> None:
+        """Close every websocket that fails the policy before it exchanges a message.
+
+        viser has no public hook for the handshake: this reads its websocket server's live
+        connections (viser 1.1's ``_websock_server._live_connections``) and fails closed (the
+        page refuses to start) if that internal is missing.
+        """
+        ws = getattr(self.server, "_websock_server", None)
+        live = getattr(ws, "_live_connections", None)
+        if ws is None or not isinstance(live, dict):
+            self.server.stop()
+            raise TeleopError(
+                "this viser version hides its connections: the teleop page cannot check who connects "
+                "and refuses to serve. Install the tested version: pip install 'viser>=1.1,<1.2'"
+            )
+        policy = self.policy
+
+        async def gate(conn: Any) -> None:
+            connection = live.get(conn.client_id)
+            request = getattr(connection, "request", None)
+            if request is None:
+                reason = "no handshake request"
+            else:
+                reason = policy.refusal(str(request.path), request.headers)
+            if reason is not None:
+                self.refused += 1
+                if connection is not None:
+                    await connection.close(POLICY_VIOLATION, reason[:120])
+                return
+            with self._lock:
+                self._authorised.add(int(conn.client_id))
+
+        async def forget(conn: Any) -> None:
+            with self._lock:
+                self._authorised.discard(int(conn.client_id))
+
+        ws.on_client_connect(gate)
+        ws.on_client_disconnect(forget)
+
+    def authorised(self, client_id: int | None) -> bool:
+        """``client_id`` is a connection that passed the access check."""
+        with self._lock:
+            return client_id is not None and client_id in self._authorised
+
+    @property
+    def controlling_clients(self) -> int:
+        """Connections that passed the access check and are still open."""
+        with self._lock:
+            return len(self._authorised)
+
+    @property
+    def url(self) -> str:
+        """The page's URL, token included."""
+        return self.policy.page_url(self.host)
+
+    # -- scene -----------------------------------------------------------------------------
+    def _build_scene(self) -> None:
+        s = self.session
+        scene = self.server.scene
+        scene.set_up_direction("+z")
+        scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1)
+        self.arm = ArmDrawing(self.server, s.robot, "/arm")
+        r = s.readout()
+        self.arm.update(r.q)
+        self.tip_frame = scene.add_frame(
+            "/tip", axes_length=0.08, axes_radius=0.004, position=r.tip, wxyz=r.tip_wxyz
+        )
+        self.gizmo = scene.add_transform_controls(
+            "/target", scale=0.18, position=r.target, wxyz=r.target_wxyz, depth_test=False
+        )
+        self.gizmo.on_update(self._on_gizmo)
+        cam = self.server.initial_camera
+        cam.look_at = (0.3, 0.0, 0.4)
+        cam.position = (1.6, -1.3, 1.1)
+
+    # -- GUI -------------------------------------------------------------------------------
+    def _build_gui(self) -> None:
+        gui = self.server.gui
+        s = self.session
+        r = s.readout()
+        with gui.add_folder("Target"):
+            self.in_x = gui.add_number("target x [m]", float(r.target[0]), step=0.001)
+            self.in_y = gui.add_number("target y [m]", float(r.target[1]), step=0.001)
+            self.in_z = gui.add_number("target z [m]", float(r.target[2]), step=0.001)
+            for h in (self.in_x, self.in_y, self.in_z):
+                h.on_update(self._on_number)
+            self.to_tip = gui.add_button("target = tip")
+            self.to_tip.on_click(self._on_to_tip)
+            self.jog_step = gui.add_number("jog step [m] (keys I/K J/L U/O)", 0.005, min=0.0005, max=0.05, step=0.0005)
+        with gui.add_folder("Controller"):
+            self.controller = gui.add_dropdown("controller", s.controllers, initial_value=s.controller_name)
+            self.controller.on_update(self._on_controller)
+        with gui.add_folder("Status"):
+            self.out_status = gui.add_text("status", r.status, disabled=True)
+            self.out_sigma = gui.add_text("σ_min", f"{r.sigma_min:.4g}", disabled=True)
+            self.out_tip = gui.add_text("tip [m]", _fmt_vec(r.tip), disabled=True)
+            self.out_error = gui.add_text("|tip − target| [mm]", f"{1e3 * r.error:.2f}", disabled=True)
+            self.out_peak = gui.add_text("peak |q̇|/limit", f"{r.peak_speed_ratio:.3f}", disabled=True)
+            self.out_speed = gui.add_text("|q̇|/limit", _fmt_vec(r.speed_ratio, 3), disabled=True)
+            self.out_latency = gui.add_text("latency [ms]", "", disabled=True)
+            self.out_clock = gui.add_text("clock", "", disabled=True, visible=False)
+            self.bars = [gui.add_progress_bar(0.0, color="blue") for _ in range(s.robot.dof)]
+        with gui.add_folder("Log"):
+            self.save = gui.add_button("save log", disabled=s.save_dir is None)
+            self.save.on_click(self._on_save)
+            hint = "start with --save-dir DIR to enable" if s.save_dir is None else str(s.save_dir)
+            self.saved = gui.add_text("saved", hint, disabled=True)
+        for key, (axis, sign) in JOG_KEYS.items():
+            cmd = gui.add_command(f"jog {'xyz'[axis]}{'+' if sign > 0 else '−'}", hotkey=key)  # type: ignore[arg-type]
+            cmd.on_trigger(self._jog_handler(axis, sign))
+
+    # -- events (viser's threads) -----------------------------------------------------------
+    def _submit(self, position: np.ndarray, wxyz: np.ndarray | None, received: float) -> None:
+        try:
+            self.session.set_target(position, wxyz, received=received)
+        except FilteredIKError as exc:  # bad number from the page: show it, keep the last target
+            self.out_status.value = f"refused: {exc}"
+            return
+        self._show_target()
+
+    def _show_target(self) -> None:
+        """Put the session's target back into the inputs and the gizmo (server-side, no echo)."""
+        p, wxyz = self.session.target
+        with self.server.atomic():
+            self.in_x.value, self.in_y.value, self.in_z.value = (float(v) for v in p)
+            self.gizmo.position = p
+            self.gizmo.wxyz = wxyz
+
+    def _on_number(self, event: Any) -> None:
+        if not self.authorised(event.client_id):
+            return  # our own assignment (client None) or an unchecked connection
+        received = time.time()
+        p = np.array([self.in_x.value, self.in_y.value, self.in_z.value], dtype=float)
+        self._submit(p, None, received)
+
+    def _on_gizmo(self, event: Any) -> None:
+        if not self.authorised(event.client_id):
+            return
+        received = time.time()
+        self._submit(np.asarray(self.gizmo.position, float), np.asarray(self.gizmo.wxyz, float), received)
+
+    def _on_to_tip(self, event: Any) -> None:
+        if not self.authorised(event.client_id):
+            return
+        r = self.session.readout()
+        self._submit(r.tip, r.tip_wxyz, time.time())
+
+    def _jog_handler(self, axis: int, sign: float) -> Any:
+        def jog(event: Any) -> None:
+            if not self.authorised(event.client_id):
+                return
+            p, wxyz = self.session.target
+            step = np.zeros(3)
+            step[axis] = sign * float(self.jog_step.value)
+            self._submit(p + step, wxyz, time.time())
+
+        return jog
+
+    def _on_controller(self, event: Any) -> None:
+        if not self.authorised(event.client_id):
+            return
+        try:
+            self.session.switch_controller(str(self.controller.value))
+        except FilteredIKError as exc:
+            self.out_status.value = f"refused: {exc}"
+            self.controller.value = self.session.controller_name
+
+    def _on_save(self, event: Any) -> None:
+        if not self.authorised(event.client_id):
+            return
+        try:
+            self.saved.value = str(self.session.save())
+        except FilteredIKError as exc:
+            self.saved.value = f"not saved: {exc}"
+
+    # -- refresh loop ----------------------------------------------------------------------
+    def refresh(self, r: TeleopReadout | None = None) -> None:
+        """Push the session's state to the page once."""
+        r = self.session.readout() if r is None else r
+        with self.server.atomic():
+            self.arm.update(r.q)
+            self.tip_frame.position = r.tip
+            self.tip_frame.wxyz = r.tip_wxyz
+            self.out_status.value = f"{r.status} · {r.controller}"
+            self.out_sigma.value = f"{r.sigma_min:.4g}"
+            self.out_tip.value = _fmt_vec(r.tip)
+            self.out_error.value = f"{1e3 * r.error:.2f}"
+            self.out_peak.value = f"{r.peak_speed_ratio:.3f}"
+            self.out_speed.value = _fmt_vec(r.speed_ratio, 3)
+            if r.latency is not None:
+                self.out_latency.value = f"{1e3 * r.latency:.1f}"
+            self.out_clock.value = f"{r.received:.6f} {r.applied:.6f}"
+            for bar, ratio in zip(self.bars, r.speed_ratio):
+                bar.value = float(np.clip(100.0 * ratio, 0.0, 100.0))
+                bar.color = "red" if ratio > 0.999 else ("orange" if ratio > 0.8 else "blue")
+
+    def serve(self, duration: float | None = None) -> None:
+        """Refresh the page and keep the target alive until :meth:`close` or ``duration`` [s]."""
+        end = None if duration is None else time.monotonic() + duration
+        next_refresh = time.monotonic()
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if end is not None and now >= end:
+                return
+            if self.controlling_clients:
+                self.session.keep_alive()
+            if now >= next_refresh:
+                self.refresh()
+                next_refresh = now + self.refresh_period
+            self._stop.wait(self.keepalive_period)
+
+    def start(self) -> None:
+        """Run :meth:`serve` in a background thread."""
+        self._thread = threading.Thread(target=self.serve, name="teleop-page", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        """Stop the refresh loop and the server."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self.server.stop()
+
+    def __enter__(self) -> TeleopPage:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def default_save_name(folder: Path) -> Path:
+    """A new file name ``teleop-YYYYmmdd-HHMMSS[-k].npz`` in ``folder`` that does not exist yet."""
+    stem = time.strftime("teleop-%Y%m%d-%H%M%S")
+    path = folder / f"{stem}.npz"
+    k = 1
+    while path.exists():
+        path = folder / f"{stem}-{k}.npz"
+        k += 1
+    return path
