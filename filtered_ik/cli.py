@@ -291,6 +291,10 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--open", action="store_true", help="open the live viewer in a browser")
     view.add_argument("--speed", type=_number(0.0, 1e3), default=1.0, help="playback speed [1]")
 
+    from .servo.teleop_cli import add_teleop_parser
+
+    add_teleop_parser(sub, _number, _count)
+
     bench = sub.add_parser("bench", help="µs per controller step next to the Pinocchio floor")
     bench.add_argument("--json", type=Path, help="also write the results as JSON")
     bench.add_argument("--calls", type=_count(1, 10**7), default=2000, help="calls per repeat, >= 1 [2000]")
@@ -682,6 +686,12 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_teleop(args: argparse.Namespace) -> int:
+    from .servo.teleop_cli import run_teleop
+
+    return run_teleop(args)
+
+
 COMMANDS = {
     "run": cmd_run,
     "paper": cmd_paper,
@@ -690,6 +700,7 @@ COMMANDS = {
     "view": cmd_view,
     "bench": cmd_bench,
     "benchmark": cmd_benchmark,
+    "teleop": cmd_teleop,
 }
 
 

@@ -5,9 +5,10 @@ network) has:
 
 - the arm (:class:`~filtered_ik.servo.teleop_arm.ArmDrawing`) and a tip frame;
 - a transform gizmo at the target: drag it to move the target (position and orientation);
-- **Target** inputs: ``x``, ``y``, ``z`` [m] of the target position (the robust path for
-  scripts and tests: type a number, press Enter), a "target = tip" button and the keyboard
-  jog step; hotkeys I/K, J/L, U/O jog the target by ± one step along x, y, z;
+- **Target** inputs: ``x``, ``y``, ``z`` [m] of the target position and a "go to x, y, z"
+  button that sends them (staged, so typing "0.45" never sends the 0 on the way; the robust
+  path for scripts and tests), a "target = tip" button and the keyboard jog step; hotkeys
+  I/K, J/L, U/O jog the target by ± one step along x, y, z;
 - a **Controller** dropdown that switches the servo's controller live;
 - a **Status** readout: servo status, σ_min, tip position, tip-target distance, per-joint
   |q̇|/limit bars, the session's peak |q̇|/limit, latency;
@@ -19,9 +20,11 @@ Every control event is accepted only from a connection that passed the
 
 from __future__ import annotations
 
+import contextlib
+import importlib
+import io
 import threading
 import time
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -68,7 +71,7 @@ class TeleopPage:
         host: str = "127.0.0.1",
         port: int = 0,
         allow_remote: bool = False,
-        refresh_hz: float = 20.0,
+        refresh_hz: float = 10.0,
         keepalive_hz: float = 50.0,
     ) -> None:
         check_bind_host(host, allow_remote)
@@ -80,13 +83,17 @@ class TeleopPage:
         self.host = host
         self.refresh_period = 1.0 / refresh_hz
         self.keepalive_period = 1.0 / keepalive_hz
-        self.server = viser.ViserServer(host=host, port=port, label="filtered-ik teleop", verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()):  # viser's banner shows a URL without the token
+            self.server = viser.ViserServer(host=host, port=port, label="filtered-ik teleop", verbose=False)
         self.policy = AccessPolicy(self.server.get_port(), loopback_only=is_loopback(host))
         self._authorised: set[int] = set()
         self.refused = 0
         """Connections closed by the access check."""
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._notice = ("", 0.0)
+        self._sent: dict[tuple[int, str], Any] = {}
+        self._drawn_q: np.ndarray | None = None
         self._install_gate()
         self._build_scene()
         self._build_gui()
@@ -131,6 +138,10 @@ class TeleopPage:
 
         ws.on_client_connect(gate)
         ws.on_client_disconnect(forget)
+        # viser's "share" button tunnels the server to a public relay: not for a robot.
+        with contextlib.suppress(ImportError, AttributeError, AssertionError, KeyError):
+            ws.unregister_handler(importlib.import_module("viser._messages").ShareUrlRequest)
+        self.server.gui.configure_theme(show_share_button=False, control_width="medium")
 
     def authorised(self, client_id: int | None) -> bool:
         """``client_id`` is a connection that passed the access check."""
@@ -153,6 +164,9 @@ class TeleopPage:
         s = self.session
         scene = self.server.scene
         scene.set_up_direction("+z")
+        # no shadows, no environment map: the page must stay live in software WebGL too
+        scene.configure_default_lights(True, cast_shadow=False)
+        scene.configure_environment_map(None)
         scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1)
         self.arm = ArmDrawing(self.server, s.robot, "/arm")
         r = s.readout()
@@ -178,7 +192,11 @@ class TeleopPage:
             self.in_y = gui.add_number("target y [m]", float(r.target[1]), step=0.001)
             self.in_z = gui.add_number("target z [m]", float(r.target[2]), step=0.001)
             for h in (self.in_x, self.in_y, self.in_z):
-                h.on_update(self._on_number)
+                h.on_update(self._on_staged)
+            self.go = gui.add_button("go to x, y, z")
+            self.go.on_click(self._on_go)
+            self.out_staged = gui.add_text("inputs [m]", _fmt_vec(r.target, 5), disabled=True)
+            self.out_target = gui.add_text("target [m]", _fmt_vec(r.target, 5), disabled=True)
             self.to_tip = gui.add_button("target = tip")
             self.to_tip.on_click(self._on_to_tip)
             self.jog_step = gui.add_number("jog step [m] (keys I/K J/L U/O)", 0.005, min=0.0005, max=0.05, step=0.0005)
@@ -188,12 +206,12 @@ class TeleopPage:
         with gui.add_folder("Status"):
             self.out_status = gui.add_text("status", r.status, disabled=True)
             self.out_sigma = gui.add_text("σ_min", f"{r.sigma_min:.4g}", disabled=True)
-            self.out_tip = gui.add_text("tip [m]", _fmt_vec(r.tip), disabled=True)
+            self.out_tip = gui.add_text("tip [m]", _fmt_vec(r.tip, 5), disabled=True)
             self.out_error = gui.add_text("|tip − target| [mm]", f"{1e3 * r.error:.2f}", disabled=True)
             self.out_peak = gui.add_text("peak |q̇|/limit", f"{r.peak_speed_ratio:.3f}", disabled=True)
             self.out_speed = gui.add_text("|q̇|/limit", _fmt_vec(r.speed_ratio, 3), disabled=True)
             self.out_latency = gui.add_text("latency [ms]", "", disabled=True)
-            self.out_clock = gui.add_text("clock", "", disabled=True, visible=False)
+            self.out_clock = gui.add_text("last command [unix s]", "", disabled=True)
             self.bars = [gui.add_progress_bar(0.0, color="blue") for _ in range(s.robot.dof)]
         with gui.add_folder("Log"):
             self.save = gui.add_button("save log", disabled=s.save_dir is None)
@@ -205,11 +223,16 @@ class TeleopPage:
             cmd.on_trigger(self._jog_handler(axis, sign))
 
     # -- events (viser's threads) -----------------------------------------------------------
+    def _notify(self, text: str, seconds: float = 4.0) -> None:
+        """Show ``text`` in the status field for ``seconds`` [s]."""
+        self._notice = (text, time.monotonic() + seconds)
+        self.out_status.value = text
+
     def _submit(self, position: np.ndarray, wxyz: np.ndarray | None, received: float) -> None:
         try:
             self.session.set_target(position, wxyz, received=received)
         except FilteredIKError as exc:  # bad number from the page: show it, keep the last target
-            self.out_status.value = f"refused: {exc}"
+            self._notify(f"refused: {exc}")
             return
         self._show_target()
 
@@ -218,15 +241,24 @@ class TeleopPage:
         p, wxyz = self.session.target
         with self.server.atomic():
             self.in_x.value, self.in_y.value, self.in_z.value = (float(v) for v in p)
+            self.out_staged.value = self.out_target.value = _fmt_vec(p, 5)
             self.gizmo.position = p
             self.gizmo.wxyz = wxyz
 
-    def _on_number(self, event: Any) -> None:
+    def _staged(self) -> np.ndarray:
+        return np.array([self.in_x.value, self.in_y.value, self.in_z.value], dtype=float)
+
+    def _on_staged(self, event: Any) -> None:
+        """An input changed: show what the server holds (viser's client sends at most one GUI
+        message per 50 ms and keeps only the newest, so scripts wait for this echo)."""
+        if self.authorised(event.client_id):
+            self.out_staged.value = _fmt_vec(self._staged(), 5)
+
+    def _on_go(self, event: Any) -> None:
         if not self.authorised(event.client_id):
             return  # our own assignment (client None) or an unchecked connection
         received = time.time()
-        p = np.array([self.in_x.value, self.in_y.value, self.in_z.value], dtype=float)
-        self._submit(p, None, received)
+        self._submit(self._staged(), None, received)
 
     def _on_gizmo(self, event: Any) -> None:
         if not self.authorised(event.client_id):
@@ -257,7 +289,7 @@ class TeleopPage:
         try:
             self.session.switch_controller(str(self.controller.value))
         except FilteredIKError as exc:
-            self.out_status.value = f"refused: {exc}"
+            self._notify(f"refused: {exc}")
             self.controller.value = self.session.controller_name
 
     def _on_save(self, event: Any) -> None:
@@ -269,25 +301,37 @@ class TeleopPage:
             self.saved.value = f"not saved: {exc}"
 
     # -- refresh loop ----------------------------------------------------------------------
+    def _put(self, handle: Any, attr: str, value: Any) -> None:
+        """Set ``handle.attr`` only when it changes (each change is a message to every page)."""
+        key = (id(handle), attr)
+        if self._sent.get(key) != value:
+            self._sent[key] = value
+            setattr(handle, attr, value)
+
     def refresh(self, r: TeleopReadout | None = None) -> None:
-        """Push the session's state to the page once."""
+        """Push the session's state to the page once (only what changed)."""
         r = self.session.readout() if r is None else r
+        notice, until = self._notice
+        status = f"{r.status} · {r.controller}" + (f" · {r.fault}" if r.fault else "")
         with self.server.atomic():
-            self.arm.update(r.q)
-            self.tip_frame.position = r.tip
-            self.tip_frame.wxyz = r.tip_wxyz
-            self.out_status.value = f"{r.status} · {r.controller}"
-            self.out_sigma.value = f"{r.sigma_min:.4g}"
-            self.out_tip.value = _fmt_vec(r.tip)
-            self.out_error.value = f"{1e3 * r.error:.2f}"
-            self.out_peak.value = f"{r.peak_speed_ratio:.3f}"
-            self.out_speed.value = _fmt_vec(r.speed_ratio, 3)
+            if self._drawn_q is None or float(np.max(np.abs(r.q - self._drawn_q))) > 1e-5:
+                self._drawn_q = r.q.copy()
+                self.arm.update(r.q)
+                self.tip_frame.position = r.tip
+                self.tip_frame.wxyz = r.tip_wxyz
+            self._put(self.out_status, "value", notice if time.monotonic() < until else status)
+            self._put(self.out_sigma, "value", f"{r.sigma_min:.4g}")
+            self._put(self.out_tip, "value", _fmt_vec(r.tip, 5))
+            self._put(self.out_error, "value", f"{1e3 * r.error:.2f}")
+            self._put(self.out_peak, "value", f"{r.peak_speed_ratio:.3f}")
+            self._put(self.out_speed, "value", _fmt_vec(r.speed_ratio, 2))
             if r.latency is not None:
-                self.out_latency.value = f"{1e3 * r.latency:.1f}"
-            self.out_clock.value = f"{r.received:.6f} {r.applied:.6f}"
+                self._put(self.out_latency, "value", f"{1e3 * r.latency:.1f}")
+            if r.received:
+                self._put(self.out_clock, "value", f"received {r.received:.4f} applied {r.applied:.4f}")
             for bar, ratio in zip(self.bars, r.speed_ratio):
-                bar.value = float(np.clip(100.0 * ratio, 0.0, 100.0))
-                bar.color = "red" if ratio > 0.999 else ("orange" if ratio > 0.8 else "blue")
+                self._put(bar, "value", float(round(np.clip(100.0 * ratio, 0.0, 100.0))))
+                self._put(bar, "color", "red" if ratio > 0.999 else ("orange" if ratio > 0.8 else "blue"))
 
     def serve(self, duration: float | None = None) -> None:
         """Refresh the page and keep the target alive until :meth:`close` or ``duration`` [s]."""
@@ -322,13 +366,3 @@ class TeleopPage:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-
-def default_save_name(folder: Path) -> Path:
-    """A new file name ``teleop-YYYYmmdd-HHMMSS[-k].npz`` in ``folder`` that does not exist yet."""
-    stem = time.strftime("teleop-%Y%m%d-%H%M%S")
-    path = folder / f"{stem}.npz"
-    k = 1
-    while path.exists():
-        path = folder / f"{stem}-{k}.npz"
-        k += 1
-    return path
