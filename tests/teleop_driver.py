@@ -31,6 +31,12 @@ var e = l.closest('.mantine-Flex-root').querySelector('input');
 return e ? e.value : null;
 """
 
+_INPUT = """
+var t = arguments[0];
+var l = Array.from(document.querySelectorAll('label')).find(function (x) { return x.textContent === t; });
+return l ? l.closest('.mantine-Flex-root').querySelector('input') : null;
+"""
+
 _SET = """
 var t = arguments[0], v = arguments[1];
 var l = Array.from(document.querySelectorAll('label')).find(function (x) { return x.textContent === t; });
@@ -128,6 +134,18 @@ class TeleopPageDriver:
         t = self.click("go to x, y, z")
         self.wait(lambda: np.abs(vec(self.read("target [m]")) - p).max() < 1e-5, timeout)
         return t
+
+    def choose(self, label: str, option: str, timeout: float = 30.0) -> None:
+        """Pick ``option`` in the dropdown labelled ``label`` (a Mantine Select: open, click)."""
+        from selenium.webdriver.common.by import By
+
+        field = self.d.execute_script(_INPUT, label)
+        field.click()
+        opt = self.wait(
+            lambda: next((o for o in self.d.find_elements(By.CSS_SELECTOR, "[role=option]") if o.text.strip() == option), None),
+            timeout,
+        )
+        opt.click()
 
     def tip(self) -> np.ndarray:
         return vec(self.read("tip [m]"))
