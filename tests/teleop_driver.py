@@ -79,7 +79,9 @@ class TeleopProcess:
                 self.url = line.strip()
                 return
         self.proc.kill()
-        raise AssertionError(f"teleop printed no URL: {self.lines} {self.proc.stderr.read() if self.proc.stderr else ''}")
+        raise AssertionError(
+            f"teleop printed no URL: {self.lines} {self.proc.stderr.read() if self.proc.stderr else ''}"
+        )
 
     def stop(self, timeout: float = 60.0) -> tuple[int, str, str]:
         """Ctrl-C the process; (exit status, rest of stdout, stderr)."""
@@ -142,7 +144,10 @@ class TeleopPageDriver:
         field = self.d.execute_script(_INPUT, label)
         field.click()
         opt = self.wait(
-            lambda: next((o for o in self.d.find_elements(By.CSS_SELECTOR, "[role=option]") if o.text.strip() == option), None),
+            lambda: next(
+                (o for o in self.d.find_elements(By.CSS_SELECTOR, "[role=option]") if o.text.strip() == option),
+                None,
+            ),
             timeout,
         )
         opt.click()

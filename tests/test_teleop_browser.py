@@ -9,6 +9,7 @@ against the URDF limits there, not only the page's 10 Hz readout.
 
 from __future__ import annotations
 
+import itertools
 import time
 
 import numpy as np
@@ -36,7 +37,7 @@ def _beyond_reach(robot, reachable: np.ndarray, margin: float) -> tuple[np.ndarr
     origins = [data.oMi[j].translation.copy() for j in range(2, robot.model.njoints)]
     tip = data.oMf[robot.tip_frame_id].translation.copy()
     points = [*origins, tip]
-    reach = float(sum(np.linalg.norm(b - a) for a, b in zip(points[:-1], points[1:])))
+    reach = float(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(points)))
     shoulder = origins[0]
     u = (reachable - shoulder) / np.linalg.norm(reachable - shoulder)
     return shoulder + u * (reach + margin), reach
@@ -56,7 +57,9 @@ def test_arm_follows_the_page_target_and_comes_straight_back_from_beyond_reach(t
 
             # 1. a reachable target: the tip settles within 1 mm
             t_click = page.go(REACHABLE)
-            received, applied = page.wait(lambda: page.last_command() if page.read("last command [unix s]") else None)
+            received, applied = page.wait(
+                lambda: page.last_command() if page.read("last command [unix s]") else None
+            )
             latency = applied - t_click
             print(f"browser→servo latency: {1e3 * latency:.1f} ms (page event → first servo tick using it)")
             assert 0.0 <= received - t_click < 5.0 and applied >= received  # sanity only, not a timing test
@@ -137,7 +140,9 @@ def test_page_switches_controller_saves_a_log_and_refuses_unchecked_connections(
 
             # save into the folder given on the command line (the page never names a path)
             page.click("save log")
-            saved = page.wait(lambda: (page.read("saved") or "").endswith(".npz") and page.read("saved"), timeout=60)
+            saved = page.wait(
+                lambda: (page.read("saved") or "").endswith(".npz") and page.read("saved"), timeout=60
+            )
             assert saved.startswith(str(saves))
             log = load_npz(saved)
             assert log.meta["controller"] == "dls" and len(log) > 10

@@ -121,7 +121,7 @@ def make_interface(plant: str, robot: Robot, dt: float, q0: np.ndarray | None = 
             raise InvalidParameterError(
                 f"--plant mujoco is not available ({exc}); pip install 'filtered-ik[mujoco]'"
             ) from exc
-        return mujoco_robot.MujocoRobot(robot, dt, q0)  # type: ignore[no-any-return]
+        return mujoco_robot.MujocoRobot(robot, dt, q0)
     raise InvalidParameterError(f"unknown plant '{plant}'. Valid: {', '.join(PLANTS)}")
 
 
@@ -328,4 +328,3 @@ class TeleopSession:
             with self._save_lock:  # two clicks never pick the same name
                 return save_npz(self.log(), default_save_name(self.save_dir))
         return save_npz(self.log(), path)
-

@@ -55,6 +55,8 @@ class ArmDrawing:
             load_collision_meshes=False,
             filename_handler=mesh_resolver(robot),
         )
+        self.urdf = urdf
+        """The yourdfpy model the meshes are posed from (``urdf.get_transform(link)``)."""
         self.viser_urdf = ViserUrdf(server, urdf, root_node_name=root)
         names = list(self.viser_urdf.get_actuated_joint_names())
         index = {name: i for i, name in enumerate(robot.joint_names)}

@@ -120,9 +120,8 @@ class TeleopPage:
         async def gate(conn: Any) -> None:
             connection = live.get(conn.client_id)
             request = getattr(connection, "request", None)
-            if request is None:
-                reason = "no handshake request"
-            else:
+            reason: str | None = "no handshake request"
+            if request is not None:
                 reason = policy.refusal(str(request.path), request.headers)
             if reason is not None:
                 self.refused += 1
@@ -199,7 +198,9 @@ class TeleopPage:
             self.out_target = gui.add_text("target [m]", _fmt_vec(r.target, 5), disabled=True)
             self.to_tip = gui.add_button("target = tip")
             self.to_tip.on_click(self._on_to_tip)
-            self.jog_step = gui.add_number("jog step [m] (keys I/K J/L U/O)", 0.005, min=0.0005, max=0.05, step=0.0005)
+            self.jog_step = gui.add_number(
+                "jog step [m] (keys I/K J/L U/O)", 0.005, min=0.0005, max=0.05, step=0.0005
+            )
         with gui.add_folder("Controller"):
             self.controller = gui.add_dropdown("controller", s.controllers, initial_value=s.controller_name)
             self.controller.on_update(self._on_controller)
@@ -219,7 +220,7 @@ class TeleopPage:
             hint = "start with --save-dir DIR to enable" if s.save_dir is None else str(s.save_dir)
             self.saved = gui.add_text("saved", hint, disabled=True)
         for key, (axis, sign) in JOG_KEYS.items():
-            cmd = gui.add_command(f"jog {'xyz'[axis]}{'+' if sign > 0 else '−'}", hotkey=key)  # type: ignore[arg-type]
+            cmd = gui.add_command(f"jog {'xyz'[axis]}{'+' if sign > 0 else '−'}", hotkey=key)
             cmd.on_trigger(self._jog_handler(axis, sign))
 
     # -- events (viser's threads) -----------------------------------------------------------
@@ -329,7 +330,7 @@ class TeleopPage:
                 self._put(self.out_latency, "value", f"{1e3 * r.latency:.1f}")
             if r.received:
                 self._put(self.out_clock, "value", f"received {r.received:.4f} applied {r.applied:.4f}")
-            for bar, ratio in zip(self.bars, r.speed_ratio):
+            for bar, ratio in zip(self.bars, r.speed_ratio, strict=True):
                 self._put(bar, "value", float(round(np.clip(100.0 * ratio, 0.0, 100.0))))
                 self._put(bar, "color", "red" if ratio > 0.999 else ("orange" if ratio > 0.8 else "blue"))
 
@@ -365,4 +366,3 @@ class TeleopPage:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
