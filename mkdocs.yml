@@ -34,6 +34,7 @@ nav:
   - Architecture: architecture.md
   - Adding a controller: adding-a-controller.md
   - Servo: servo.md
+  - Teleoperation: teleop.md
   - Bad input: bad_input.md
   - API:
       - Robots: api/robot.md

@@ -166,6 +166,7 @@ class TeleopPage:
         # no shadows, no environment map: the page must stay live in software WebGL too
         scene.configure_default_lights(True, cast_shadow=False)
         scene.configure_environment_map(None)
+        scene.add_light_ambient("/ambient", intensity=1.2)
         scene.add_grid("/grid", width=2.0, height=2.0, cell_size=0.1)
         self.arm = ArmDrawing(self.server, s.robot, "/arm")
         r = s.readout()
@@ -178,8 +179,8 @@ class TeleopPage:
         )
         self.gizmo.on_update(self._on_gizmo)
         cam = self.server.initial_camera
-        cam.look_at = (0.3, 0.0, 0.4)
-        cam.position = (1.6, -1.3, 1.1)
+        cam.look_at = (0.3, 0.0, 0.35)
+        cam.position = (1.35, -1.05, 0.95)
 
     # -- GUI -------------------------------------------------------------------------------
     def _build_gui(self) -> None:
