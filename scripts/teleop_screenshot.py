@@ -46,13 +46,13 @@ def main() -> None:
             page.settle(target, tol=1e-3, timeout=120)
             received, applied = page.last_command()
             # dismiss viser's "software WebGL" notice, then give the renderer a few frames
-            b.driver.execute_script(
-                "document.querySelectorAll('.mantine-Notification-closeButton').forEach(function (x) { x.click(); });"
-            )
+            close = "document.querySelectorAll('.mantine-Notification-closeButton').forEach(b => b.click());"
+            b.driver.execute_script(close)
             b.driver.set_script_timeout(60)
-            b.driver.execute_async_script(
-                "var cb = arguments[0], n = 0; (function f() { if (++n > 5) cb(); else requestAnimationFrame(f); })();"
+            frames = (
+                "var cb = arguments[0], n = 0; (function f() { ++n > 5 ? cb() : requestAnimationFrame(f); })();"
             )
+            b.driver.execute_async_script(frames)
             time.sleep(1.0)
             png = b.screenshot(args.out / "teleop.png")
             print(f"wrote {png}: {args.robot}, tip at {page.tip()} (target {target})")

@@ -152,6 +152,14 @@ class TeleopPageDriver:
         )
         opt.click()
 
+    def hold(self, text: str, seconds: float) -> None:
+        """Press the button labelled ``text`` with the mouse, hold it ``seconds`` [s], release."""
+        from selenium.webdriver.common.action_chains import ActionChains
+        from selenium.webdriver.common.by import By
+
+        button = next(b for b in self.d.find_elements(By.TAG_NAME, "button") if b.text.strip() == text)
+        ActionChains(self.d).move_to_element(button).click_and_hold().pause(seconds).release().perform()
+
     def tip(self) -> np.ndarray:
         return vec(self.read("tip [m]"))
 

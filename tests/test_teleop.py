@@ -226,6 +226,38 @@ def test_the_arm_stops_when_the_page_stops_sending(panda):
     s.close()
 
 
+def test_a_held_twist_moves_the_tip_and_release_holds_it_where_it_got_to(panda):
+    clock = FakeClock()
+    s = TeleopSession(panda, clock=clock)
+    s.set_target(REACHABLE)
+    run(s, clock, 2.0)
+    start = s.readout().tip.copy()
+    speed, seconds = 0.05, 1.0
+    period = 1 / 30  # the page's hold button
+    ticks_per_msg = round(period / s.dt)
+    for k in range(round(seconds / s.dt)):
+        clock.t += s.dt
+        if k % ticks_per_msg == 0:
+            assert s.twist([speed, 0, 0, 0, 0, 0])
+        s.keep_alive()  # the page keeps calling it: it must not fight the stream
+        s.servo.step_once()
+    assert s.twisting
+    moved = s.readout().tip - start
+    # ~speed·seconds along x, less the acceleration ramp; barely anything sideways
+    assert 0.6 * speed * seconds < moved[0] < speed * seconds + 1e-3
+    assert np.abs(moved[1:]).max() < 0.05 * moved[0]
+    rest = run(s, clock, 1.5)  # released: keep-alive holds the twist's end point
+    assert not s.twisting
+    # the tip at rest (the 7-DoF arm's joints may still drift in the null space, toward its posture)
+    assert np.linalg.norm(rest["p"][-1] - rest["p"][-50]) < 1e-5
+    final = s.readout()
+    assert final.error < 1e-3 and np.linalg.norm(final.target - final.tip) < 1e-3
+    assert np.linalg.norm(final.tip - (start + moved)) < 0.02  # stopped near where it was released
+    with pytest.raises(NonFiniteError):
+        s.twist([np.nan, 0, 0, 0, 0, 0])
+    s.close()
+
+
 def test_bad_targets_are_refused_and_leave_the_target_alone(panda):
     s = TeleopSession(panda)
     p0, w0 = s.target

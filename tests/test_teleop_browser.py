@@ -138,6 +138,14 @@ def test_page_switches_controller_saves_a_log_and_refuses_unchecked_connections(
             page.go(target2)
             page.settle(target2, tol=1e-3, timeout=60)
 
+            # a held "+x" twist button: the browser streams a twist, the tip moves along +x,
+            # release → it holds where it got to
+            before = page.tip()
+            page.hold("+x", 1.5)
+            page.wait(lambda: "TRACKING" in (page.read("status") or "") or None, timeout=30)
+            moved = np.array(page.wait(lambda: (d := page.tip() - before)[0] > 0.01 and tuple(d), timeout=30))
+            assert np.abs(moved[1:]).max() < 0.2 * moved[0]
+
             # save into the folder given on the command line (the page never names a path)
             page.click("save log")
             saved = page.wait(

@@ -28,7 +28,7 @@ from ..controllers.registry import REGISTRY, spec
 from ..errors import InvalidParameterError, OutputError, ShapeError
 from ..robot.model import Robot
 from ..validation import as_finite_vector, positive
-from .commands import PoseTarget
+from .commands import PoseTarget, Twist
 from .interface import KinematicRobot, RobotInterface
 from .servo import Servo, servo_limits
 
@@ -39,6 +39,9 @@ PLANTS = ("kinematic", "mujoco")
 """Robot interfaces ``filtered-ik teleop --plant`` offers."""
 SOURCE = "teleop-page"
 """``source`` of the commands a session submits (the servo checks ``seq`` per source)."""
+TWIST_HOLD = 0.15
+"""A twist stream stays live this long after its last command [s]: longer than the page's
+30 Hz hold-button period, shorter than a reaction time."""
 LATENCY_WINDOW = 1000
 """Commands whose receipt→apply latency the readout summarises."""
 
@@ -186,6 +189,7 @@ class TeleopSession:
         self._target_p = np.array(T.translation, dtype=float)
         self._target_R = np.array(T.rotation, dtype=float)
         self._seq = 0
+        self._twist_until = -math.inf  # a twist stream is live until then [s, clock]
         self._received = self._applied = 0.0
         self._latencies: deque[float] = deque(maxlen=LATENCY_WINDOW)
         self._peak = 0.0
@@ -234,6 +238,7 @@ class TeleopSession:
         received = time.time() if received is None else float(received)
         ticks = self._ticks()
         with self._lock:
+            self._twist_until = -math.inf  # a pose target ends a twist stream
             self._target_p = p.copy()
             if R is not None:
                 self._target_R = R
@@ -247,9 +252,38 @@ class TeleopSession:
 
     def keep_alive(self) -> bool:
         """Re-send the current target with a fresh stamp (call faster than the servo's timeout
-        while a page is connected). Returns whether the servo accepted it."""
+        while a page is connected). Returns whether the servo accepted it. While a twist
+        stream is live it sends nothing (the stream is the command); once the stream ends the
+        target becomes where the twist had taken it (the servo's target), which is then held."""
+        now = self.clock()
         with self._lock:
+            if now < self._twist_until:
+                return True
+            if self._twist_until > -math.inf:  # the stream just ended: hold where it got to
+                self._twist_until = -math.inf
+                target = self.servo.snapshot().target
+                if target is not None:
+                    self._target_p, self._target_R = target[:3, 3].copy(), target[:3, :3].copy()
             return self._submit_locked(time.time())
+
+    def twist(self, v: object, frame: str = "base", *, hold: float = TWIST_HOLD) -> bool:
+        """Send a twist ``v`` = [v_x, v_y, v_z, ω_x, ω_y, ω_z] (6,) [m/s, rad/s] in the base or
+        tool ``frame`` (a held button or key of the page streams these). The stream counts as
+        live for ``hold`` [s] after each call; when it ends, :meth:`keep_alive` holds the arm
+        where the twist took it. Returns whether the servo accepted it."""
+        vv = as_finite_vector(v, 6, "twist [m/s, rad/s]")
+        now = self.clock()
+        with self._lock:
+            self._seq += 1
+            ok = self.servo.submit(Twist(vv, frame=frame, stamp=now, seq=self._seq, source=SOURCE))
+            if ok:
+                self._twist_until = now + positive(hold, "hold", "s")
+        return ok
+
+    @property
+    def twisting(self) -> bool:
+        """A twist stream is live."""
+        return self.clock() < self._twist_until
 
     def _ticks(self) -> int:
         return sum(self.servo.status_counts.values())
@@ -275,6 +309,8 @@ class TeleopSession:
         snap = self.servo.snapshot()
         with self._lock:
             target_p, target_R = self._target_p.copy(), self._target_R.copy()
+            if self.clock() < self._twist_until and snap.target is not None:  # the twist's target
+                target_p, target_R = snap.target[:3, 3].copy(), snap.target[:3, :3].copy()
             received, applied = self._received, self._applied
             latency = float(np.median(self._latencies)) if self._latencies else None
         if snap.ticks == 0:  # before the first tick: what the robot reports

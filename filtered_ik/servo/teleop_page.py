@@ -9,6 +9,8 @@ network) has:
   button that sends them (staged, so typing "0.45" never sends the 0 on the way; the robust
   path for scripts and tests), a "target = tip" button and the keyboard jog step; hotkeys
   I/K, J/L, U/O jog the target by ± one step along x, y, z;
+- **Twist** buttons ±x, ±y, ±z: while one is held the browser streams a twist at 30 Hz
+  (speed set beside them); releasing it ends the stream and the arm holds where it got to;
 - a **Controller** dropdown that switches the servo's controller live;
 - a **Status** readout: servo status, σ_min, tip position, tip-target distance, per-joint
   |q̇|/limit bars, the session's peak |q̇|/limit, latency;
@@ -35,6 +37,9 @@ from .teleop_arm import ArmDrawing
 
 if TYPE_CHECKING:
     from .teleop import TeleopReadout, TeleopSession
+
+TWIST_HZ = 30.0
+"""Rate at which a held twist button sends [Hz] (the browser's own timer: a dead-man switch)."""
 
 #: Hotkeys that jog the target: key → (axis, sign). W/A/S/D/Q/E move viser's camera.
 JOG_KEYS: dict[str, tuple[int, float]] = {
@@ -94,6 +99,7 @@ class TeleopPage:
         self._notice = ("", 0.0)
         self._sent: dict[tuple[int, str], Any] = {}
         self._drawn_q: np.ndarray | None = None
+        self._shown_target = np.full(3, np.nan)
         self._install_gate()
         self._build_scene()
         self._build_gui()
@@ -202,6 +208,12 @@ class TeleopPage:
             self.jog_step = gui.add_number(
                 "jog step [m] (keys I/K J/L U/O)", 0.005, min=0.0005, max=0.05, step=0.0005
             )
+        with gui.add_folder("Twist (hold a button)"):
+            self.twist_speed = gui.add_number("speed [m/s]", 0.05, min=0.005, max=0.5, step=0.005)
+            for axis, name in enumerate("xyz"):
+                for sign in (1.0, -1.0):
+                    button = gui.add_button(f"{'+' if sign > 0 else '−'}{name}")
+                    button.on_hold(self._twist_handler(axis, sign), callback_hz=TWIST_HZ)
         with gui.add_folder("Controller"):
             self.controller = gui.add_dropdown("controller", s.controllers, initial_value=s.controller_name)
             self.controller.on_update(self._on_controller)
@@ -230,22 +242,28 @@ class TeleopPage:
         self._notice = (text, time.monotonic() + seconds)
         self.out_status.value = text
 
-    def _submit(self, position: np.ndarray, wxyz: np.ndarray | None, received: float) -> None:
+    def _submit(self, position: np.ndarray, wxyz: np.ndarray | None, received: float, gizmo: bool = True) -> None:
         try:
             self.session.set_target(position, wxyz, received=received)
         except FilteredIKError as exc:  # bad number from the page: show it, keep the last target
             self._notify(f"refused: {exc}")
             return
-        self._show_target()
+        self._show_target(gizmo)
 
-    def _show_target(self) -> None:
-        """Put the session's target back into the inputs and the gizmo (server-side, no echo)."""
+    def _show_target(self, gizmo: bool = True) -> None:
+        """Put the session's target into the inputs, the readouts and (unless the gizmo itself
+        moved it) the gizmo: server-side assignments, which no callback takes for a command."""
         p, wxyz = self.session.target
+        with self._lock:
+            self._shown_target = p
+        text = _fmt_vec(p, 5)
         with self.server.atomic():
             self.in_x.value, self.in_y.value, self.in_z.value = (float(v) for v in p)
-            self.out_staged.value = self.out_target.value = _fmt_vec(p, 5)
-            self.gizmo.position = p
-            self.gizmo.wxyz = wxyz
+            self.out_staged.value = self.out_target.value = text
+            self._sent[(id(self.out_target), "value")] = text
+            if gizmo:
+                self.gizmo.position = p
+                self.gizmo.wxyz = wxyz
 
     def _staged(self) -> np.ndarray:
         return np.array([self.in_x.value, self.in_y.value, self.in_z.value], dtype=float)
@@ -266,7 +284,7 @@ class TeleopPage:
         if not self.authorised(event.client_id):
             return
         received = time.time()
-        self._submit(np.asarray(self.gizmo.position, float), np.asarray(self.gizmo.wxyz, float), received)
+        self._submit(np.asarray(self.gizmo.position, float), np.asarray(self.gizmo.wxyz, float), received, False)
 
     def _on_to_tip(self, event: Any) -> None:
         if not self.authorised(event.client_id):
@@ -284,6 +302,19 @@ class TeleopPage:
             self._submit(p + step, wxyz, time.time())
 
         return jog
+
+    def _twist_handler(self, axis: int, sign: float) -> Any:
+        def twist(event: Any) -> None:
+            if not self.authorised(event.client_id):
+                return
+            v = np.zeros(6)
+            v[axis] = sign * float(self.twist_speed.value)
+            try:
+                self.session.twist(v)
+            except FilteredIKError as exc:
+                self._notify(f"refused: {exc}")
+
+        return twist
 
     def _on_controller(self, event: Any) -> None:
         if not self.authorised(event.client_id):
@@ -331,6 +362,11 @@ class TeleopPage:
                 self._put(self.out_latency, "value", f"{1e3 * r.latency:.1f}")
             if r.received:
                 self._put(self.out_clock, "value", f"received {r.received:.4f} applied {r.applied:.4f}")
+            self._put(self.out_target, "value", _fmt_vec(r.target, 5))  # a twist's target while streaming
+            with self._lock:
+                shown = self._shown_target
+            if not self.session.twisting and not np.array_equal(self.session.target[0], shown):
+                self._show_target()  # the target moved without a page event (a twist ended)
             for bar, ratio in zip(self.bars, r.speed_ratio, strict=True):
                 self._put(bar, "value", float(round(np.clip(100.0 * ratio, 0.0, 100.0))))
                 self._put(bar, "color", "red" if ratio > 0.999 else ("orange" if ratio > 0.8 else "blue"))
