@@ -100,10 +100,14 @@ class TeleopPage:
         self._sent: dict[tuple[int, str], Any] = {}
         self._drawn_q: np.ndarray | None = None
         self._shown_target = np.full(3, np.nan)
-        self._install_gate()
-        self._build_scene()
-        self._build_gui()
         self._thread: threading.Thread | None = None
+        try:
+            self._install_gate()
+            self._build_scene()
+            self._build_gui()
+        except BaseException:
+            self.server.stop()
+            raise
 
     # -- access ----------------------------------------------------------------------------
     def _install_gate(self) -> None:
@@ -116,7 +120,6 @@ class TeleopPage:
         ws = getattr(self.server, "_websock_server", None)
         live = getattr(ws, "_live_connections", None)
         if ws is None or not isinstance(live, dict):
-            self.server.stop()
             raise TeleopError(
                 "this viser version hides its connections: the teleop page cannot check who connects "
                 "and refuses to serve. Install the tested version: pip install 'viser>=1.1,<1.2'"
@@ -143,6 +146,11 @@ class TeleopPage:
 
         ws.on_client_connect(gate)
         ws.on_client_disconnect(forget)
+        if live:  # connected in the moment between listening and the gate: fail closed
+            raise TeleopError(
+                "a client connected to the teleop port before its access check was installed; "
+                "refusing to serve (start again; something on this machine may be scanning ports)"
+            )
         # viser's "share" button tunnels the server to a public relay: not for a robot.
         with contextlib.suppress(ImportError, AttributeError, AssertionError, KeyError):
             ws.unregister_handler(importlib.import_module("viser._messages").ShareUrlRequest)
