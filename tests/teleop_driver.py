@@ -160,6 +160,13 @@ class TeleopPageDriver:
         button = next(b for b in self.d.find_elements(By.TAG_NAME, "button") if b.text.strip() == text)
         ActionChains(self.d).move_to_element(button).click_and_hold().pause(seconds).release().perform()
 
+    def key(self, k: str) -> None:
+        """Press key ``k`` on the page (outside any input, where viser's hotkeys listen)."""
+        from selenium.webdriver.common.action_chains import ActionChains
+
+        self.d.execute_script("document.activeElement && document.activeElement.blur();")
+        ActionChains(self.d).send_keys(k).perform()
+
     def tip(self) -> np.ndarray:
         return vec(self.read("tip [m]"))
 

@@ -19,7 +19,7 @@ import pytest
 from filtered_ik import load_robot
 from filtered_ik.sim.io import load_npz
 from tests.browser import Browser, browser
-from tests.teleop_driver import TeleopPageDriver, TeleopProcess
+from tests.teleop_driver import TeleopPageDriver, TeleopProcess, vec
 
 pytestmark = [pytest.mark.slow, browser]
 
@@ -145,6 +145,25 @@ def test_page_switches_controller_saves_a_log_and_refuses_unchecked_connections(
             page.wait(lambda: "TRACKING" in (page.read("status") or "") or None, timeout=30)
             moved = np.array(page.wait(lambda: (d := page.tip() - before)[0] > 0.01 and tuple(d), timeout=30))
             assert np.abs(moved[1:]).max() < 0.2 * moved[0]
+
+            # keyboard jog: "u" moves the target up by one jog step (5 mm); the first key press
+            # of a page may only focus it, so press until the target moves
+            def steady_target() -> tuple | None:  # the twist's end point, once the page shows it
+                a = page.read("target [m]")
+                time.sleep(1.0)
+                return tuple(vec(a)) if a == page.read("target [m]") else None
+
+            z0 = np.array(page.wait(steady_target, timeout=30, poll=0.0))
+
+            def jogged() -> bool:
+                page.key("u")
+                time.sleep(0.3)
+                return bool(vec(page.read("target [m]"))[2] > z0[2] + 1e-4)
+
+            page.wait(jogged, timeout=30, poll=0.0)
+            delta = page.wait(lambda: tuple(vec(page.read("target [m]")) - z0))
+            steps = delta[2] / 0.005
+            assert abs(delta[0]) < 1e-5 and abs(delta[1]) < 1e-5 and abs(steps - round(steps)) < 1e-3
 
             # save into the folder given on the command line (the page never names a path)
             page.click("save log")
