@@ -214,6 +214,19 @@ def test_session_follows_goes_beyond_reach_within_limits_and_comes_straight_back
     s.close()
 
 
+def test_session_drives_the_mujoco_plant(panda):
+    pytest.importorskip("mujoco")
+    from filtered_ik.servo.mujoco_robot import MujocoRobot
+
+    clock = FakeClock()
+    s = TeleopSession(panda, plant=MujocoRobot(panda, 1 / 500, clock=None), clock=clock)  # lock-step physics
+    assert s.set_target(REACHABLE)
+    out = run(s, clock, 3.0)
+    assert s.readout().error < 1e-3
+    assert float(np.max(np.abs(out["dq"]) / panda.velocity_limit)) <= 1.0 + 1e-9
+    s.close()
+
+
 def test_the_arm_stops_when_the_page_stops_sending(panda):
     clock = FakeClock()
     s = TeleopSession(panda, clock=clock)
