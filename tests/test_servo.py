@@ -123,6 +123,10 @@ def test_target_never_leads_the_tip_by_more_than_max_lead(panda):
     # the tip moves up to |v|·dt after the clamp of its tick
     assert max(lead) <= 0.03 + 0.5 * DT * 2
     assert ServoStatus.TARGET_CLAMPED in run.status
+    servo, clock, _ = make_servo(panda, max_lead_angle=0.2)
+    run = drive(servo, clock, 200, twist([0, 0, 0, 0, 0, 8.0]))  # 8 rad/s: faster than the wrist
+    angles = [np.linalg.norm(pin.log3(T[:3, :3] @ P[:3, :3].T)) for T, P in zip(run.target, run.tip, strict=True)]
+    assert 0.19 < max(angles) <= 0.2 + 2.61 * DT  # held at the lead (the tip turns after its tick's clamp)
 
 
 def test_push_past_reach_then_reverse_comes_back_at_once(panda):
@@ -425,3 +429,18 @@ def test_a_loop_that_cannot_hold_its_rate_says_so_in_one_line(panda, caplog):
     assert s.deadline_misses > 0 and s.miss_fraction > 0.01
     lines = [r.getMessage() for r in caplog.records if "cannot hold" in r.getMessage()]
     assert lines and "200 Hz" in lines[0] and "\n" not in lines[0]
+
+
+class _BrokenController(fi.DLSController):
+    def tick(self, q, position, rotation, v_des):
+        raise np.linalg.LinAlgError("SVD did not converge")
+
+
+def test_a_controller_that_raises_anything_is_a_fault_and_the_arm_brakes(panda):
+    servo, clock, _ = make_servo(panda)
+    run = drive(servo, clock, 60, twist([0.1, 0, 0, 0, 0, 0]))
+    servo.set_controller(_BrokenController(panda, DT, task="pose", limits=servo_limits(panda)))
+    drive(servo, clock, int(servo.deceleration_time / DT) + 5, twist([0.1, 0, 0, 0, 0, 0]), run)
+    assert run.status[-1] is ServoStatus.FAULT and "LinAlgError" in servo.fault
+    assert not run.U[-1].any()  # brought to rest within the acceleration limits
+    assert_within_limits(panda, run, DT, A)

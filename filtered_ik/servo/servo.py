@@ -202,6 +202,7 @@ class Servo:
         self.timeout = positive(timeout, "timeout", "s")
         self.max_lead = positive(max_lead, "max_lead", "m")
         self.max_lead_angle = positive(max_lead_angle, "max_lead_angle", "rad")
+        self._cos_lead = 1.0 + 2.0 * math.cos(min(self.max_lead_angle, math.pi)) + 1e-12  # trace at the lead
         self.singular_sigma = non_negative(singular_sigma, "singular_sigma", "SI")
         self.spin = non_negative(spin, "spin", "s")
         self._clock = clock
@@ -443,8 +444,8 @@ class Servo:
                     self._target_R if self._pose_task else None,
                     v if self._pose_task else v[:3],
                 )
-            except FilteredIKError as exc:
-                self._fault = f"controller {self._controller.name}: {exc}"
+            except Exception as exc:  # NonFiniteError, or anything a user's controller raises
+                self._fault = f"controller {self._controller.name} raised {type(exc).__name__}: {exc}"
                 return self._faulted(t, self._fault, state, tip_p, tip_R)
             u, position_limited = self._clip(q, report.u)
             position_limited = position_limited or report.position_limited
@@ -535,7 +536,14 @@ class Servo:
 
     def recover(self) -> bool:
         """Clear a latched ``FAULT`` when the robot reads back fine without a fault; the servo
-        is then ``STOPPED`` until the next fresh command. Returns True when recovered."""
+        is then ``STOPPED`` until the next fresh command. Returns True when recovered. An
+        interface with a ``clear_fault()`` (a :class:`~filtered_ik.servo.robot_process.RobotProcess`)
+        is asked to leave its protective stop first; that takes effect with its next state, so
+        call again until it returns True."""
+        clear = getattr(self.interface, "clear_fault", None)
+        if callable(clear):
+            with contextlib.suppress(Exception):
+                clear()
         with self._tick_lock:
             try:
                 state = self.interface.read_state()
@@ -563,7 +571,7 @@ class Servo:
         est = self._sigma_from
         if est is not None and self._mode == _CARTESIAN:
             s = est.singular_values
-            self._sigma = float(min(s)) if len(s) else math.inf
+            self._sigma = float(s.min()) if len(s) else math.inf
             return
         self._sigma_countdown -= 1
         if self._sigma_countdown > 0:
@@ -582,7 +590,7 @@ class Servo:
                 v[:3] = tip_R @ v[:3]
                 v[3:] = tip_R @ v[3:]
             self._target_p = self._target_p + self.dt * v[:3]
-            if self._pose_task:
+            if self._pose_task and v[3:].any():
                 self._target_R = pin.exp3(self.dt * v[3:]) @ self._target_R
             return v
         assert isinstance(cmd, PoseTarget)
@@ -604,7 +612,8 @@ class Servo:
             out = float(v[:3] @ d) / self.max_lead
             if out > 0.0:
                 v[:3] -= out * d / self.max_lead
-        if self._pose_task:
+        # the lead angle from the trace: tr(R_t R_tipᵀ) = Σ R_t ⊙ R_tip = 1 + 2 cos θ (log₃ only when over)
+        if self._pose_task and float(np.sum(self._target_R * tip_R)) < self._cos_lead:
             e = pin.log3(self._target_R @ tip_R.T)
             angle = math.sqrt(float(e @ e))
             if angle > self.max_lead_angle:
@@ -871,7 +880,11 @@ class Servo:
                     next_gc = now + 1_000_000_000
         except BaseException as exc:  # reported by stop()
             self._loop_error = exc
+            self._fault = self._fault or f"servo loop stopped by {type(exc).__name__}: {exc}"
+            self._status = ServoStatus.FAULT
             logger.error("servo loop stopped by %s: %s", type(exc).__name__, exc)
+            with contextlib.suppress(Exception):  # last resort: no command may stay in force
+                self.interface.write_command(self._clock(), np.zeros(self._n))
         finally:
             sys.setswitchinterval(switch)
             gc.unfreeze()
