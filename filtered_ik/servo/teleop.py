@@ -315,7 +315,8 @@ class TeleopSession:
             latency = float(np.median(self._latencies)) if self._latencies else None
         if snap.ticks == 0:  # before the first tick: what the robot reports
             q = np.asarray(self.interface.read_state().q, dtype=float)
-            T = self.robot.pose(q)
+            with self._lock:  # the Robot's own workspace: one caller at a time
+                T = self.robot.pose(q)
             tip_p, tip_R = np.array(T.translation), np.array(T.rotation)
             dq = np.zeros(self.robot.dof)
         else:
@@ -337,7 +338,7 @@ class TeleopSession:
             tip_wxyz=rotation_to_wxyz(tip_R),
             target=target_p,
             target_wxyz=rotation_to_wxyz(target_R),
-            sigma_min=snap.sigma_min if math.isfinite(snap.sigma_min) else float(self.robot.sigma_min(q)),
+            sigma_min=snap.sigma_min if math.isfinite(snap.sigma_min) else self._sigma_min(q),
             error=float(np.linalg.norm(tip_p - target_p)),
             speed_ratio=ratio,
             peak_speed_ratio=peak,
@@ -346,6 +347,10 @@ class TeleopSession:
             applied=applied,
             fault=snap.fault,
         )
+
+    def _sigma_min(self, q: np.ndarray) -> float:
+        with self._lock:
+            return float(self.robot.sigma_min(q))
 
     def log(self) -> Any:
         """The servo's log (:class:`~filtered_ik.sim.log.SimulationLog`), teleop settings in its meta."""

@@ -7,8 +7,8 @@ network) has:
 - a transform gizmo at the target: drag it to move the target (position and orientation);
 - **Target** inputs: ``x``, ``y``, ``z`` [m] of the target position and a "go to x, y, z"
   button that sends them (staged, so typing "0.45" never sends the 0 on the way; the robust
-  path for scripts and tests), a "target = tip" button and the keyboard jog step; hotkeys
-  I/K, J/L, U/O jog the target by ± one step along x, y, z;
+  path for scripts and tests), a "target = tip" button and the keyboard jog step; keys
+  i/k, j/l, u/o jog the target by ± one step along x, y, z;
 - **Twist** buttons ±x, ±y, ±z: while one is held the browser streams a twist at 30 Hz
   (speed set beside them); releasing it ends the stream and the arm holds where it got to;
 - a **Controller** dropdown that switches the servo's controller live;
@@ -214,7 +214,7 @@ class TeleopPage:
             self.to_tip = gui.add_button("target = tip")
             self.to_tip.on_click(self._on_to_tip)
             self.jog_step = gui.add_number(
-                "jog step [m] (keys I/K J/L U/O)", 0.005, min=0.0005, max=0.05, step=0.0005
+                "jog step [m] (keys i/k j/l u/o)", 0.005, min=0.0005, max=0.05, step=0.0005
             )
         with gui.add_folder("Twist (hold a button)"):
             self.twist_speed = gui.add_number("speed [m/s]", 0.05, min=0.005, max=0.5, step=0.005)
