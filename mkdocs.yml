@@ -43,6 +43,7 @@ nav:
   - Adding a controller: adding-a-controller.md
   - Extending (controller, task, limit): extending.md
   - Servo: servo.md
+  - Teleoperation: teleop.md
   - Bad input: bad_input.md
   - Hardening: hardening.md
   - Threat model: threat-model.md
