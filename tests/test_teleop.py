@@ -277,7 +277,7 @@ def test_bad_targets_are_refused_and_leave_the_target_alone(panda):
     for bad, err in (
         ([np.nan, 0.0, 0.3], NonFiniteError),
         ([0.1, 0.2], ShapeError),
-        ("x", ShapeError),
+        ("x", InvalidParameterError),  # not numbers: refused as such
     ):
         with pytest.raises(err):
             s.set_target(bad)

@@ -2,7 +2,7 @@
 
 Meshes are read through a filename handler that resolves ``package://NAME/...`` against the
 robot's ``package_dirs`` and refuses any file outside the URDF's folder and the package folders
-its URIs name (:func:`filtered_ik.viz.geometry.check_mesh_path`): a hostile URDF cannot make the
+its URIs name (:class:`filtered_ik.robot.meshes.MeshResolver`): a hostile URDF cannot make the
 page read, or send to the browser, a file elsewhere.
 """
 
@@ -13,25 +13,18 @@ from typing import Any
 
 import numpy as np
 
+from ..robot.meshes import MeshResolver
 from ..robot.model import Robot
-from ..viz.geometry import allowed_mesh_roots, check_mesh_path
 
 
 def mesh_resolver(robot: Robot) -> Any:
-    """A yourdfpy ``filename_handler``: a URDF mesh URI → a file path inside the allowed roots
-    (else :class:`~filtered_ik.viz.geometry.UnsafeMeshPathError`)."""
-    urdf = Path(robot.urdf_path)
-    roots = allowed_mesh_roots(urdf, robot.package_dirs)
-    base = urdf.resolve().parent
+    """A yourdfpy ``filename_handler``: a URDF mesh URI → its checked real path inside the
+    URDF's package roots (:class:`filtered_ik.robot.meshes.MeshResolver`, the rule every
+    viewer uses), else :class:`~filtered_ik.errors.UnsafeMeshPathError`."""
+    resolver = MeshResolver(Path(robot.urdf_path), robot.package_dirs)
 
     def resolve(fname: str) -> str:
-        if fname.startswith("package://"):
-            package, _, rest = fname[len("package://") :].partition("/")
-            candidates = [Path(d) / package / rest for d in robot.package_dirs] or [base / package / rest]
-            found = next((c for c in candidates if c.exists()), candidates[0])
-            return str(check_mesh_path(str(found), roots))
-        path = Path(fname[len("file://") :] if fname.startswith("file://") else fname)
-        return str(check_mesh_path(str(path if path.is_absolute() else base / path), roots))
+        return str(resolver.resolve(fname))
 
     return resolve
 
