@@ -46,3 +46,20 @@ def panda() -> fi.Robot:
 @pytest.fixture(scope="session")
 def ur5() -> fi.Robot:
     return fi.load_robot("ur5")
+
+
+# -- property-based fuzzing (tests/fuzz): a quick reproducible profile in the default run, the
+# long one with -m fuzz (see fuzz_profile)
+def pytest_configure(config: pytest.Config) -> None:
+    import fuzz_profile
+
+    fuzz_profile.choose(config.getoption("markexpr", "") or "")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    import os
+
+    here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fuzz")
+    for item in items:
+        if str(item.path).startswith(here):
+            item.add_marker(pytest.mark.fuzz)

@@ -352,9 +352,8 @@ def test_cli_bad_input_is_one_line_and_exit_2(capsys, args, message):
 
 
 def test_cli_rejects_a_bad_rate_when_parsing(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["teleop", "--rate", "-5"])
-    assert info.value.code == 2 and "--rate" in capsys.readouterr().err
+    assert main(["teleop", "--rate", "-5"]) == 2  # refused while parsing, before any page opens
+    assert "--rate" in capsys.readouterr().err
 
 
 @pytest.mark.slow

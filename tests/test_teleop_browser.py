@@ -21,7 +21,7 @@ from filtered_ik.sim.io import load_npz
 from tests.browser import Browser, browser
 from tests.teleop_driver import TeleopPageDriver, TeleopProcess, vec
 
-pytestmark = [pytest.mark.slow, browser]
+pytestmark = pytest.mark.slow
 
 REACHABLE = np.array([0.45, 0.12, 0.40])  # [m], Panda: in front of the base, well-conditioned
 BEYOND = 0.3  # [m] past full stretch
@@ -43,6 +43,7 @@ def _beyond_reach(robot, reachable: np.ndarray, margin: float) -> tuple[np.ndarr
     return shoulder + u * (reach + margin), reach
 
 
+@browser
 def test_arm_follows_the_page_target_and_comes_straight_back_from_beyond_reach(tmp_path):
     robot = load_robot("panda")
     far, reach = _beyond_reach(robot, REACHABLE, BEYOND)
@@ -120,6 +121,7 @@ def test_arm_follows_the_page_target_and_comes_straight_back_from_beyond_reach(t
     assert after[-1] < 1e-3
 
 
+@browser
 def test_page_switches_controller_saves_a_log_and_refuses_unchecked_connections(tmp_path):
     saves = tmp_path / "saves"
     saves.mkdir()
