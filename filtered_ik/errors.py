@@ -90,5 +90,33 @@ class UnstableServoError(PlantError, UnstableStepError):
     """A joint servo's gains are too stiff for its physics step: the discrete loop would diverge."""
 
 
+class ServoFaultError(PlantError):
+    """A joint servo's safety stop ended the run, as a real arm's controller would (the Franka's
+    reflexes and motion aborts, the UR's protective stop): a following error, a joint speed or a
+    torque rate over its limit.
+
+    Attributes:
+        time: Simulated time of the fault [s].
+        joint: Name of the joint that tripped it.
+        cause: ``"following error"``, ``"joint speed"`` or ``"torque rate"``.
+        value: The measured quantity [rad, rad/s or N·m/s].
+        limit: The limit it exceeded, same unit.
+    """
+
+    def __init__(self, time: float, joint: str, cause: str, value: float, limit: float, hint: str = "") -> None:
+        self.time, self.joint, self.cause = float(time), joint, cause
+        self.value, self.limit, self.hint = float(value), float(limit), hint
+        message = f"fault: {cause} on joint {joint} at t = {self.time:.3f} s ({value:.4g} > limit {limit:.4g})"
+        super().__init__(message + (f"; {hint}" if hint else ""))
+
+    def __reduce__(self) -> tuple[type, tuple[float, str, str, float, float, str]]:  # picklable (workers)
+        return (type(self), (self.time, self.joint, self.cause, self.value, self.limit, self.hint))
+
+    @property
+    def stop_reason(self) -> str:
+        """``"fault: <cause> on joint <name> at t = … s"``: the run log's stop reason."""
+        return f"fault: {self.cause} on joint {self.joint} at t = {self.time:.3f} s"
+
+
 class LogSizeError(OutputError):
     """A log archive is too large, or its headers disagree with its contents."""

@@ -88,13 +88,13 @@ def test_gravity_feedforward_holds_the_arm(arm):
 def test_torque_limit_is_honoured(tmp_path):
     # stretched out horizontally the shoulder needs ≈ 4.2 N·m against gravity; give it 2 N·m
     weak = _effort_urdf(tmp_path, "shoulder", 2)
-    tr = _hold(MujocoPlant(weak, 1e-3), np.zeros(3), 300)
+    tr = _hold(MujocoPlant(weak, 1e-3, faults=False), np.zeros(3), 300)  # (it faults: test_servo_faults)
     assert tr.effort[1] == 2.0
     assert np.abs(tr.tau[:, 1]).max() <= 2.0 + 1e-12
     assert np.abs(tr.tau[:, 1]).max() == pytest.approx(2.0)
     assert tr.saturated.mean() > 0.9
     assert tr.q[-1, 1] < -0.05  # the arm sags (q2 about −y lifts it)
-    unclipped = _hold(MujocoPlant(weak, 1e-3, torque_limits=False), np.zeros(3), 300)
+    unclipped = _hold(MujocoPlant(weak, 1e-3, torque_limits=False, faults=False), np.zeros(3), 300)
     assert np.abs(unclipped.tau[:, 1]).max() > 4.0 and not unclipped.saturated.any()
     assert np.abs(unclipped.q[-1]).max() < 1e-6
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..controllers.base import Controller
-from ..errors import InvalidParameterError, NonFiniteError, UnstableServoError
+from ..errors import InvalidParameterError, NonFiniteError, ServoFaultError, UnstableServoError
 from ..sim.log import SimulationError, SimulationInterrupted, SimulationLog
 from .base import Plant, PlantTrace
 
@@ -58,9 +58,10 @@ def run_on_plant(
             k = stop
     except KeyboardInterrupt:
         raise SimulationInterrupted(_partial(log, plant, k, f"interrupted at t = {k * dt:.3f} s", P, Rd)) from None
-    except (NonFiniteError, UnstableServoError) as exc:
+    except (NonFiniteError, UnstableServoError, ServoFaultError) as exc:
         # the failing tick k was logged up to the plant step; keep rows < k (the plant's trace too)
-        part = _partial(log, plant, k, f"stopped at t = {k * dt:.3f} s: {exc}", P, Rd)
+        why = exc.stop_reason if isinstance(exc, ServoFaultError) else f"stopped at t = {k * dt:.3f} s: {exc}"
+        part = _partial(log, plant, k, why, P, Rd)
         raise SimulationError(part.stop_reason, part) from None
     if first_bad < steps:
         reason = (

@@ -12,14 +12,45 @@ h = dt/substeps while the controller's command u [rad/s] is held over the contro
 
 * ``"servo"`` — position servo with velocity and gravity feed-forward:
   τ = k_p (q_ref − q) + k_d (u − q̇) + g(q), with q_ref advanced by h·u every physics step
-  (per joint an integrator actuator for the first term and a velocity actuator for the second);
+  (per joint an integrator actuator for the first term and a velocity actuator for the second).
+  There is no integral action on the error: the only integrator is q_ref, the integral of the
+  command, and that is what winds up when the torque saturates;
 * ``"velocity"`` — torque-level velocity (impedance) servo: τ = k_d (u − q̇) + g(q).
 
 g(q) is MuJoCo's gravity compensation routed through the actuators (``actuatorgravcomp``), so
-the torque limit clips the whole τ. MuJoCo's Euler integrator treats the servo's velocity term
-explicitly, so a servo that is too stiff for its physics step diverges; :class:`MujocoPlant`
-checks the discrete loop's stability at reset and again every ``check_period`` of simulated time
-and raises :class:`~filtered_ik.errors.UnstableServoError` instead of producing a flailing arm.
+the torque limit clips the whole τ.
+
+**Anti-windup** (``anti_windup=True``, the default, servo interface): after every physics step
+(1) a joint whose torque is at its limit does not advance its q_ref in the direction the
+torque is already pushing (conditional integration: the integrator is clamped while the
+actuator saturates), and (2) q_ref is kept within ``windup_window`` [rad] of the measured q
+(the reference cannot run ahead of an arm that does not follow). Without it, a saturated
+servo lets q_ref run radians ahead of q and the arm then whips towards it far above its speed
+limit (issue 20: 2.1 rad ahead on the Panda stretch with limits on, 7.1 rad with them off).
+
+**Safety stops** (``faults=True``, the default on real arms): a real arm's controller stops the motion
+when the arm does not do what it is told, and so does this plant, by raising
+:class:`~filtered_ik.errors.ServoFaultError` (time, joint, cause), which ends the run:
+
+* *following error* — |q_c − q| > ``following_error_limit`` [rad] on a joint, q_c the commanded
+  position (the integral of the applied command u, what the drive's motion generator holds;
+  anti-windup does not move it);
+* *joint speed* — measured |q̇_i| > ``speed_limit_factor`` × the URDF velocity limit;
+* *torque rate* — |τ_i(t) − τ_i(t − h)|/h > ``torque_rate_limit`` × effort_i (the torque swept
+  through its range faster than a drive allows; bang-bang chatter at the torque limit trips it).
+
+They are modelled on the Franka's and the UR's stops (see docs/benchmark/physics.md):
+libfranka aborts a motion with ``joint_velocity_violation``, ``joint_reflex`` /
+``cartesian_reflex`` (a torque threshold exceeded in a motion) or ``controller_torque_discontinuity``;
+a UR arm makes a *protective stop* ("joint speed limit exceeded", "position deviates from
+path"). The default limits were chosen so that normal tracking does not trip them (measured
+on the benchmark's scenarios; see the docs page), and each can be widened (a number) or
+switched off (``math.inf``, or ``faults=False`` for all of them) for experiments.
+
+MuJoCo's Euler integrator treats the servo's velocity term explicitly, so a servo that is too
+stiff for its physics step diverges; :class:`MujocoPlant` checks the discrete loop's stability
+at reset and again every ``check_period`` of simulated time and raises
+:class:`~filtered_ik.errors.UnstableServoError` instead of producing a flailing arm.
 What the trace records (tip pose, true q and q̇, joint torque) is read from MuJoCo sensors, one
 copy of ``sensordata`` per tick. A reflected rotor inertia (armature) of 0.1 kg·m² per joint is
 added by default (see :class:`MujocoPlant`).
@@ -30,11 +61,11 @@ from __future__ import annotations
 import math
 import warnings
 import xml.etree.ElementTree as ET
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import InvalidParameterError, NonFiniteError, PlantError, UnstableServoError
+from ..errors import InvalidParameterError, NonFiniteError, PlantError, ServoFaultError, UnstableServoError
 from ..robot.model import Robot
 from ..validation import as_finite_vector, choice, non_negative, positive
 from .base import Plant, PlantTrace
@@ -58,6 +89,15 @@ INTERFACES = ("servo", "velocity")
 """The actuator interfaces :class:`MujocoPlant` offers."""
 DEFAULT_ARMATURE = 0.1
 """Default reflected rotor inertia per joint [kg·m²] (see :class:`MujocoPlant`)."""
+DEFAULT_WINDUP_WINDOW = 0.1
+"""Default anti-windup window: q_ref is kept within this distance of the measured q [rad]."""
+DEFAULT_FOLLOWING_ERROR_LIMIT = 0.2
+"""Default following-error stop: |q_c − q| above this on a joint faults [rad]."""
+DEFAULT_SPEED_LIMIT_FACTOR = 1.2
+"""Default joint-speed stop: measured |q̇_i| above this × the URDF velocity limit faults."""
+DEFAULT_TORQUE_RATE_LIMIT = 1000.0
+"""Default torque-rate stop: |τ̇_i| above this × effort_i faults [1/s] (the torque swept from
+zero to its limit in under 1 ms)."""
 
 
 def _require_mujoco() -> Any:
@@ -67,6 +107,17 @@ def _require_mujoco() -> Any:
             "(or use the ideal plant: --plant ideal)"
         )
     return mujoco
+
+
+def _stop_limit(value: object, what: str, unit: str) -> float:
+    """A safety-stop limit: a number > 0, ``inf`` to disable the stop."""
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        x = math.nan
+    if isinstance(value, bool) or not x > 0.0:
+        raise InvalidParameterError(f"{what} must be > 0 [{unit}] (inf disables the stop), got {value!r}")
+    return x
 
 
 def mujoco_urdf_text(robot: Robot) -> str:
@@ -125,11 +176,23 @@ class MujocoPlant(Plant):
             this factor (≥ 1) at the physics step.
         check_period: Simulated time between the stability checks during a run [s]; these
             check the loop itself (margin 1), since M(q) changes along the run.
+        anti_windup: Clamp the servo's q_ref integrator while a joint's torque saturates and
+            keep q_ref within ``windup_window`` of q (servo interface; see the module docstring).
+        windup_window: Largest |q_ref − q| the anti-windup allows [rad].
+        faults: Enable the safety stops (following error, joint speed, torque rate); False
+            disables all three; None (default): on for real arms (``robot.real_arm``: every
+            bundled arm but the paper's Zebra-ZERO, whose efforts are estimates).
+        following_error_limit: Following-error stop |q_c − q| [rad]; ``inf`` disables it.
+        speed_limit_factor: Joint-speed stop: |q̇_i| > factor × URDF velocity limit; ``inf``
+            disables it (joints without a URDF velocity limit are not checked).
+        torque_rate_limit: Torque-rate stop |τ̇_i| > rate × effort_i [1/s]; ``inf`` disables it
+            (joints without an effort limit are not checked).
         noise, latency, seed: See :class:`~filtered_ik.plant.base.Plant`.
 
     Raises:
         PlantError: MuJoCo is not installed, or it cannot compile the URDF (e.g. no inertias).
         UnstableServoError: The servo is unstable at q0 for this physics step (from :meth:`reset`).
+        ServoFaultError: A safety stop tripped during the run (from :meth:`apply`).
     """
 
     name = "mujoco"
@@ -153,6 +216,12 @@ class MujocoPlant(Plant):
         substeps: int = 1,
         stability_margin: float = 2.0,
         check_period: float = 0.1,
+        anti_windup: bool = True,
+        windup_window: float = DEFAULT_WINDUP_WINDOW,
+        faults: bool | None = None,
+        following_error_limit: float = DEFAULT_FOLLOWING_ERROR_LIMIT,
+        speed_limit_factor: float = DEFAULT_SPEED_LIMIT_FACTOR,
+        torque_rate_limit: float = DEFAULT_TORQUE_RATE_LIMIT,
         noise: float = 0.0,
         latency: int = 0,
         seed: int = 0,
@@ -179,6 +248,24 @@ class MujocoPlant(Plant):
         )
         n = robot.dof
         self._effort = self.effort_limits() if self.torque_limits else np.full(n, np.inf)
+        self.anti_windup = bool(anti_windup)
+        self.windup_window = positive(windup_window, "windup_window", "rad")
+        self.faults = bool(robot.real_arm if faults is None else faults)
+        self.following_error_limit = _stop_limit(following_error_limit, "following_error_limit", "rad")
+        self.speed_limit_factor = _stop_limit(speed_limit_factor, "speed_limit_factor", "1")
+        self.torque_rate_limit = _stop_limit(torque_rate_limit, "torque_rate_limit", "1/s")
+        vlim = np.asarray(robot.velocity_limit, dtype=float)
+        vlim = np.where(np.isfinite(vlim) & (vlim > 0), vlim, np.inf)
+        self._speed_stop = self.speed_limit_factor * vlim if self.faults else np.full(n, np.inf)
+        # torque-rate stop per physics step: |Δτ_i| > rate × effort_i × h (the URDF effort, even
+        # with torque clipping off)
+        self._dtau_stop = (
+            self.torque_rate_limit * self.effort_limits() * self.h if self.faults else np.full(n, np.inf)
+        )
+        self._fe_stop = self.following_error_limit if self.faults else math.inf
+        self._check_speed = bool(np.isfinite(self._speed_stop).any())
+        self._check_dtau = bool(np.isfinite(self._dtau_stop).any())
+        self._check_fe = math.isfinite(self._fe_stop)
 
         spec = self._spec(mj)
         model0 = self._compile(spec)
@@ -332,6 +419,12 @@ class MujocoPlant(Plant):
             "substeps": self.substeps,
             "physics_dt": self.h,
             "stability_margin": self.stability_margin,
+            "anti_windup": self.anti_windup,
+            "windup_window": self.windup_window,
+            "faults": self.faults,
+            "following_error_limit": self.following_error_limit,
+            "speed_limit_factor": self.speed_limit_factor,
+            "torque_rate_limit": self.torque_rate_limit,
             "mujoco": mujoco.__version__,
         }
 
@@ -405,6 +498,15 @@ class MujocoPlant(Plant):
         assert tr is not None
         self._sensor_rows = np.empty((tr.q.shape[0], d.sensordata.shape[0]))
         self._step1, self._step2 = mujoco.mj_step1, mujoco.mj_step2
+        self._qvel, self._act = d.qvel, d.act
+        self._q_cmd = np.array(q0, dtype=float)  # the commanded position q_c (following error)
+        self._tau_prev = d.qfrc_actuator.copy()
+        self._windup = self.anti_windup and self.interface == "servo"
+        self._act_prev = np.zeros(n)
+        self.max_following_error = 0.0
+        """Largest |q_c − q| over joints so far in the run [rad]."""
+        self.max_windup = 0.0
+        """Largest |q_ref − q| over joints so far in the run [rad] (servo interface)."""
         self._check_stability(self.stability_margin)
 
     def true_q(self) -> np.ndarray:
@@ -423,20 +525,66 @@ class MujocoPlant(Plant):
         self._ctrl_a[:] = u  # held over the period; MuJoCo integrates q_ref += h·u every physics step
         if self._ctrl_b.shape[0]:
             self._ctrl_b[:] = u
-        self._step1(m, d)
-        self._step2(m, d)
-        self._sensor_rows[k] = self._sensordata  # tip, q, q̇ at t_k; τ over the first physics step
-        for _ in range(1, self.substeps):
+        h, q, tau, act = self.h, self._qpos, self._qfrc, self._act
+        for s in range(self.substeps):
+            if self._windup:
+                self._act_prev[:] = act
             self._step1(m, d)
             self._step2(m, d)
-            if (np.abs(self._qfrc) >= self._sat_level).any():
+            if s == 0:
+                self._sensor_rows[k] = self._sensordata  # tip, q, q̇ at t_k; τ over the first physics step
+            saturated = np.abs(tau) >= self._sat_level
+            if saturated.any():
                 tr.saturated[k] = True
+                if self._windup:  # conditional integration: no q_ref advance into a saturated torque
+                    hold = saturated & (np.sign(act - self._act_prev) == np.sign(tau))
+                    act[hold] = self._act_prev[hold]
+            if self._windup:
+                np.clip(act, q - self.windup_window, q + self.windup_window, out=act)
+            self._q_cmd += h * u
+            if self._check_dtau:
+                self._check_fault(np.abs(tau - self._tau_prev), self._dtau_stop, "torque rate", k, s, 1.0 / h)
+            self._tau_prev[:] = tau
+        if self._check_speed:
+            self._check_fault(np.abs(self._qvel), self._speed_stop, "joint speed", k, self.substeps - 1)
+        fe = np.abs(self._q_cmd - q)
+        fe_max = float(fe.max())
+        self.max_following_error = max(self.max_following_error, fe_max)
+        if self._windup:
+            self.max_windup = max(self.max_windup, float(np.abs(act - q).max()))
+        if self._check_fe and fe_max > self._fe_stop:
+            self._check_fault(fe, np.full(fe.shape, self._fe_stop), "following error", k, self.substeps - 1)
         if self._bad_qacc.number:
             self._diverged(k)
         if (k + 1) % self._check_every == 0:
             if any(w.number for w in self._warnings):
                 self._diverged(k)
             self._check_stability(1.0)
+
+    _FAULT_HINTS: ClassVar[dict[str, str]] = {
+        "following error": "the arm could not follow the command (widen: MujocoPlant(following_error_limit=...))",
+        "joint speed": "the arm moved faster than its velocity limit allows (MujocoPlant(speed_limit_factor=...))",
+        "torque rate": "the joint torque jumped faster than a drive allows (MujocoPlant(torque_rate_limit=...))",
+    }
+
+    def _check_fault(
+        self, value: np.ndarray, limit: np.ndarray, cause: str, k: int, s: int, scale: float = 1.0
+    ) -> None:
+        """Raise :class:`ServoFaultError` for the first joint with ``value > limit`` (values and
+        limits are multiplied by ``scale`` for the message: per-step Δτ → τ̇)."""
+        over = value > limit
+        if not over.any():
+            return
+        i = int(np.argmax(over))
+        t = k * self.dt + (s + 1) * self.h
+        raise ServoFaultError(
+            t,
+            self.robot.joint_names[i],
+            cause,
+            float(value[i]) * scale,
+            float(limit[i]) * scale,
+            self._FAULT_HINTS[cause] + "; faults=False disables the stops",
+        )
 
     def _diverged(self, k: int) -> None:
         raise NonFiniteError(

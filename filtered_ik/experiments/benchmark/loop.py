@@ -24,8 +24,8 @@ import numpy as np
 import pinocchio as pin
 
 from ...controllers.base import Controller
-from ...errors import FilteredIKError, InvalidParameterError
-from ...plant.base import Plant
+from ...errors import FilteredIKError, InvalidParameterError, ServoFaultError
+from ...plant.base import Plant, PlantTrace
 from .scenarios import Scenario
 
 #: A run whose |q| exceeds this [rad] is stopped as diverged.
@@ -43,7 +43,9 @@ class Trace:
         error: True tip position error ‖p_d − p‖ (N,) [m].
         rot_error: True orientation error angle (N,) [rad] (zeros for position tasks).
         step_s: Wall time of each ``controller.step`` call (N,) [s].
-        stop_reason: Empty when the run completed.
+        stop_reason: Empty when the run completed; ``"fault: <cause> on joint <name> at t = … s"``
+            when a plant's safety stop ended it.
+        physics: The plant's own record (measured q̇, torque ...) when run on a plant.
     """
 
     t: np.ndarray
@@ -53,6 +55,7 @@ class Trace:
     rot_error: np.ndarray
     step_s: np.ndarray
     stop_reason: str = ""
+    physics: PlantTrace | None = None
 
 
 def run_loop(
@@ -133,6 +136,14 @@ def run_loop(
                 break
         else:
             k = steps
+    except ServoFaultError as exc:
+        stop = exc.stop_reason
     except FilteredIKError as exc:
         stop = f"stopped at t = {t[k]:.3f} s: {exc}"
-    return Trace(t[:k], Q[:k], U[:k], E[:k], RE[:k], S[:k], stop)
+    physics = None
+    if plant is not None:
+        try:
+            physics = plant.finish(k)
+        except FilteredIKError:  # a diverged simulation: no trustworthy plant record
+            physics = None
+    return Trace(t[:k], Q[:k], U[:k], E[:k], RE[:k], S[:k], stop, physics)
