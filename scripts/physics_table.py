@@ -63,7 +63,8 @@ def _row(arm: str, label: str, ctrl: str, variant: str, log, robot) -> str:  # t
         torque = "—" if rt.ratio is None else f"{rt.ratio:.3g} (needed)"
         sat = "—"
         pose = log.meta.get("task") == "pose"
-        mask = flail_mask(log.t, log.error, log.rot_error if pose else None, np.zeros(len(log), bool), log.p_des)
+        vlim = np.asarray(robot.velocity_limit, float)  # the ideal plant: q̇ = u, q follows q_c exactly
+        mask = flail_mask(log.q, log.dq, log.dq, DT, vlim, log.rot_error if pose else None)
         mask &= log.t >= 2.0
         flail = f"{log.t[np.argmax(mask)]:.1f} s" if mask.any() else "none"
         err_rms, err_final, qd = s.rms_error, s.final_error, s.peak_joint_speed

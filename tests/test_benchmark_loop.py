@@ -1,5 +1,7 @@
 """The benchmark loop: delay shifts the command, noise is seeded, errors at the true q."""
 
+import math
+
 import numpy as np
 
 from filtered_ik.controllers.pinv import PseudoInverseController
@@ -55,14 +57,39 @@ def test_physics_variant_runs_on_the_mujoco_plant():
 
     sc = _sc()
     ideal = run_loop(PseudoInverseController(sc.robot, 1e-3, task="pose"), sc)
-    plant = MujocoPlant(sc.robot, 1e-3)
+    plant = MujocoPlant(sc.robot, 1e-3, faults=False)  # (the pinv's command jumps trip the torque-rate stop)
     phys = run_loop(PseudoInverseController(sc.robot, 1e-3, task="pose"), sc, plant=plant)
     assert phys.stop_reason == "" and phys.q.shape == ideal.q.shape
+    assert phys.physics is not None and len(phys.physics) == len(phys.t)  # the plant's own record
     np.testing.assert_allclose(phys.q[0], sc.q0, atol=1e-12)
     # a servo does not integrate u exactly: the trajectories differ, but stay close on a sweep
     assert 0.0 < np.abs(phys.q - ideal.q).max() < 0.05
     row = run_one(RunSpec("pinv", "ur5:wrist-pass", "physics", scenario_params=PARAMS)).row
     assert row["plant"] == "mujoco" and row["variant"] == "physics"
+    assert (row["limits"], row["stops"]) == ("on", "on")  # the real-arm defaults
+    if row["fault"]:
+        assert row["status"].startswith(f"fault: {row['fault']} on joint {row['fault_joint']} at t = ")
+    off = run_one(RunSpec("pinv", "ur5:wrist-pass", "physics-nolimits", scenario_params=PARAMS)).row
+    assert off["limits"] == "off" and off["plant"] == "mujoco"
+
+
+def test_physics_rows_measure_the_arm():
+    """On physics the peak joint speed is the arm's (measured), the command's its own column; on
+    the ideal plant they agree (q̇ = u); a fault is parsed into cause, joint and time."""
+    from filtered_ik.experiments.benchmark.metrics import fault_fields
+    from filtered_ik.experiments.benchmark.sweep import RunSpec, run_one
+
+    ideal = run_one(RunSpec("filtered", "ur5:wrist-pass", "clean", scenario_params=PARAMS)).row
+    assert ideal["peak_joint_speed"] == ideal["peak_command_speed"] and math.isnan(ideal["saturated_share"])
+    phys = run_one(RunSpec("filtered", "ur5:wrist-pass", "physics", scenario_params=PARAMS)).row
+    assert phys["status"] == "ok" and phys["peak_joint_speed"] != phys["peak_command_speed"]
+    assert abs(phys["peak_joint_speed"] / phys["peak_command_speed"] - 1) < 0.2
+    assert fault_fields("fault: joint speed on joint j 4 at t = 3.219 s") == {
+        "fault": "joint speed",
+        "fault_joint": "j 4",
+        "fault_time_s": 3.219,
+    }
+    assert fault_fields("stopped at t = 1 s: diverged")["fault"] == ""
 
 
 def test_plant_and_loop_noise_are_not_mixed():

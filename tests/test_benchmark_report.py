@@ -30,6 +30,40 @@ def test_best_is_bold_failures_marked_and_text_escaped():
     assert lines[2] == "| a\\|b:paper-2 | clean | **1** | 2 | fail |"
 
 
+def test_faults_are_marked_and_counted_per_method():
+    rows = [
+        {
+            "group": "suite",
+            "method": m,
+            "scenario": "panda:stretch",
+            "variant": "physics",
+            "rms_error_m": e,
+            "status": st,
+            "fault": f,
+            "fault_joint": j,
+            "fault_time_s": t,
+        }
+        for m, e, st, f, j, t in (
+            ("filtered", 1e-3, "ok", "", "", math.nan),
+            (
+                "dls",
+                1e-4,
+                "fault: joint speed on joint panda_joint4 at t = 3.219 s",
+                "joint speed",
+                "panda_joint4",
+                3.219,
+            ),
+        )
+    ]
+    df = pd.DataFrame(rows)
+    lines = report.metric_table(df, "rms_error_m", 1e3, "{:.3g}", ("physics",))
+    assert lines[2] == "| panda:stretch | physics | **1** | fault |"  # a faulted run's error is not a win
+    faults = report.fault_tables(df)
+    assert faults[2] == "| physics | 0/1 | 1/1 |"
+    assert "| panda:stretch | physics | DLS | joint speed | panda_joint4 | 3.219 |" in faults
+    assert report.fault_tables(df.assign(variant="clean")) == []  # ideal-plant runs have no stops
+
+
 def test_cli_end_to_end(tmp_path, capsys):
     out = tmp_path / "bench"
     code = main(

@@ -59,7 +59,11 @@ def test_default_specs_and_bad_choices(monkeypatch):
     monkeypatch.setattr(sweep, "CONNECT_TIMEOUT", "1s")
     specs = default_specs(["filtered", "dls"], ["zebra_zero:paper-2"])
     suite = [s for s in specs if s.group == "suite"]
-    assert len(suite) == 2 * 3 and all(s.record == (s.variant == "clean") for s in suite)
+    # the ideal plant clean/noise/delay and the physics plant clean/noise/latency (MuJoCo installed)
+    assert [s.variant for s in suite[::2]] == list(sweep.DEFAULT_VARIANTS)
+    assert len(suite) == 2 * 6 and all(s.record == (s.variant in ("clean", "physics")) for s in suite)
+    assert sweep.VARIANTS["physics-noise"] == sweep.VARIANTS["noise"]
+    assert sweep.VARIANTS["physics-delay"] == sweep.VARIANTS["delay"]
     assert len([s for s in specs if s.group == "map"]) == 4 * 5  # per dt: one DLS + four Γ
     for bad in ({"methods": ["nope"]}, {"scenario_ids": ["ur5:nope"]}, {"variants": ["loud"]}):
         with pytest.raises(InvalidParameterError):

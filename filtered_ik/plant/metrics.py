@@ -9,13 +9,17 @@ Definitions (all on the plant's own record, ``log.physics``):
 * **torque** — peak |τ_i|/effort_i over joints and ticks after the settle time (2 s: the start,
   where the controllers jump from rest to their first command, is excluded as for the peak
   error), and the share of all ticks in which some joint was at its torque limit;
-* **flail** — a tick is *flailing* when (a) on a pose task the true orientation error exceeds
-  2 rad, or (b) over the preceding 0.1 s a torque limit was active in at least half the ticks,
-  the true position error exceeds the lost threshold (1 cm) and it grew by more than the target
-  moved plus 1 mm: the saturated arm itself is moving away from the target (a target out of
-  reach, with the tip held at the boundary, makes the error grow at most as fast as the target
-  moves, and is not flailing). Reported as the first such time after the settle time (2 s) and
-  the share of ticks after it;
+* **flail** — a tick is *flailing* when the arm is out of the servo's control the way a real
+  arm's safety stops define it (:class:`~filtered_ik.plant.mujoco.MujocoPlant`): (a) a joint's
+  following error |q_c − q| exceeds 0.2 rad, with q_c = q(0) + dt·Σ u the commanded position
+  (a servo that cannot hold its weight or follow the command: a sagging lift, a wound-up
+  reference), or (b) a joint's measured speed exceeds 1.2 × its URDF velocity limit (runaway),
+  or (c) on a pose task the true orientation error exceeds 2 rad. Reported as the first such
+  time after the settle time (2 s) and the share of ticks after it. On a plant with the stops
+  on, a run ends at the first fault, so this reads the same cases on runs with them off;
+  validated on labelled runs (normal tracking silent; a sagging lift and a runaway windup
+  flagged: tests/test_plant_metrics.py). It replaces a saturated-and-diverging heuristic that
+  fired on normal tracking at the stretch and missed a lift that could not hold its weight;
 * **command chatter** — sign flips of each joint's command u_i per second, ignoring commands
   below 1e-6 rad/s; the maximum over joints.
 """
@@ -35,11 +39,10 @@ if TYPE_CHECKING:
 
 FLAIL_ROTATION = 2.0
 """Orientation error above which a pose task is flailing [rad]."""
-FLAIL_WINDOW = 0.1
-"""Window of the saturated-and-diverging test [s]."""
-FLAIL_GROWTH = 1e-3
-"""Growth of the true position error over the window, beyond the target's own motion, that
-counts as the arm moving away [m]."""
+FLAIL_FOLLOWING_ERROR = 0.2
+"""Following error |q_c − q| above which a joint is out of control [rad] (the plant's stop)."""
+FLAIL_SPEED_FACTOR = 1.2
+"""Measured speed above this × the URDF velocity limit is a runaway (the plant's stop)."""
 CHATTER_DEADBAND = 1e-6
 """Commands smaller than this are not counted as a sign [rad/s]."""
 
@@ -56,28 +59,34 @@ def chatter(dq: np.ndarray, dt: float) -> np.ndarray:
     return out
 
 
+def following_error(q: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+    """|q_c − q| per tick and joint (N, n) [rad], q_c(t_k) = q(t_0) + dt·Σ_{j<k} u_j the commanded
+    position (the integral of the applied command ``u``, as a drive's motion generator holds it)."""
+    qc = np.empty_like(q)
+    qc[0] = q[0]
+    if q.shape[0] > 1:
+        qc[1:] = q[0] + dt * np.cumsum(u[:-1], axis=0)
+    return np.abs(qc - q)
+
+
 def flail_mask(
-    t: np.ndarray,
-    error: np.ndarray,
-    rot_error: np.ndarray | None,
-    saturated: np.ndarray,
-    p_des: np.ndarray,
-    lost_threshold: float = 0.01,
+    q: np.ndarray,
+    qd: np.ndarray,
+    u: np.ndarray,
+    dt: float,
+    velocity_limit: np.ndarray,
+    rot_error: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Ticks where the arm flails (see the module docstring) (N,) bool."""
-    n = t.shape[0]
-    mask = np.zeros(n, dtype=bool)
+    """Ticks where the arm flails (see the module docstring) (N,) bool: true q (N, n), measured
+    q̇ (N, n), applied command u (N, n) [rad/s], period dt [s], URDF velocity limits (n,)
+    [rad/s] (``inf`` or 0 where none), orientation error (N,) [rad] of a pose task or None."""
+    mask = (following_error(q, u, dt) > FLAIL_FOLLOWING_ERROR).any(axis=1)
+    vlim = np.asarray(velocity_limit, dtype=float)
+    checked = np.isfinite(vlim) & (vlim > 0)
+    if checked.any():
+        mask |= (np.abs(qd[:, checked]) > FLAIL_SPEED_FACTOR * vlim[checked]).any(axis=1)
     if rot_error is not None:
         mask |= rot_error > FLAIL_ROTATION
-    if n > 1 and saturated.any():
-        dt = float(t[1] - t[0])
-        w = max(1, round(FLAIL_WINDOW / dt))
-        if n > w:
-            csum = np.concatenate([[0], np.cumsum(saturated.astype(np.int64))])
-            share = (csum[w + 1 :] - csum[1 : n - w + 1]) / w  # ticks k-w+1 … k, for k = w … n-1
-            target_moved = np.linalg.norm(p_des[w:] - p_des[:-w], axis=1)
-            growing = error[w:] - error[:-w] > target_moved + FLAIL_GROWTH
-            mask[w:] |= (share >= 0.5) & growing & (error[w:] > lost_threshold)
     return mask
 
 
@@ -132,7 +141,9 @@ class PlantMetrics:
         tau = tr.tau[after] if dyn else tr.tau
         peak_tau = float(np.abs(tau).max()) if dyn else None
         ratio = float((np.abs(tau[:, finite]) / tr.effort[finite]).max()) if dyn and finite.any() else None
-        mask = flail_mask(log.t, tr.error, tr.rot_error if pose else None, tr.saturated, log.p_des, lost_threshold)
+        dt = float(log.meta.get("dt", log.t[1] - log.t[0] if len(log) > 1 else 1.0))
+        vlim = np.asarray(log.meta.get("velocity_limit", np.full(tr.q.shape[1], np.inf)), dtype=float)
+        mask = flail_mask(tr.q, tr.qd, tr.u, dt, vlim, tr.rot_error if pose else None)
         flail_after = mask & after
         first = int(np.argmax(flail_after)) if flail_after.any() else -1
         return PlantMetrics(

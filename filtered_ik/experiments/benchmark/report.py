@@ -19,20 +19,23 @@ import numpy as np
 from ...atomic import write_atomic
 from ...controllers.registry import REGISTRY, run_style
 
+_IDEAL = ("clean", "noise", "delay")
+_PHYSICS = ("physics", "physics-noise", "physics-delay", "physics-nolimits")
 #: The tables of table.md: (column, title, scale, format, variants) — lower is better.
 TABLES: tuple[tuple[str, str, float, str, tuple[str, ...]], ...] = (
+    ("rms_error_m", "RMS tip error in the reachable window [mm]", 1e3, "{:.3g}", _IDEAL + _PHYSICS),
+    ("max_error_m", "Max tip error in the reachable window [mm]", 1e3, "{:.3g}", ("clean", "physics")),
     (
-        "rms_error_m",
-        "RMS tip error in the reachable window [mm]",
-        1e3,
+        "peak_joint_speed",
+        "Peak joint speed [rad/s] (physics: the arm's, measured)",
+        1.0,
         "{:.3g}",
-        ("clean", "noise", "delay", "physics"),
+        _IDEAL + _PHYSICS,
     ),
-    ("max_error_m", "Max tip error in the reachable window [mm]", 1e3, "{:.3g}", ("clean",)),
-    ("peak_joint_speed", "Peak joint speed [rad/s]", 1.0, "{:.3g}", ("clean", "noise", "delay", "physics")),
+    ("peak_command_speed", "Peak commanded joint speed [rad/s] (physics)", 1.0, "{:.3g}", _PHYSICS),
     ("chatter_hz", "Chatter: command sign flips per joint per second [1/s]", 1.0, "{:.3g}", ("clean", "noise")),
     ("position_violation_s", "Time outside the URDF joint position limits [s]", 1.0, "{:.3g}", ("clean",)),
-    ("velocity_violation_s", "Time above a URDF velocity limit [s]", 1.0, "{:.3g}", ("clean",)),
+    ("velocity_violation_s", "Time above a URDF velocity limit [s]", 1.0, "{:.3g}", ("clean", "physics")),
     ("recovery_s", "Time to recover after the target re-enters the reach [s]", 1.0, "{:.3g}", ("clean",)),
     ("us_per_step", "µs per controller step (median)", 1.0, "{:.0f}", ("clean",)),
 )
@@ -46,7 +49,8 @@ def _cell(text: str) -> str:
 def metric_table(df: Any, column: str, scale: float, fmt: str, variants: Sequence[str]) -> list[str]:
     """Rows scenario [variant] × method columns, the smallest finite value of a row in bold
     (every cell that prints the same as it, too).
-    Runs that stopped early show ``fail``; a metric that does not apply, ``–``."""
+    Runs that a plant's safety stop ended show ``fault`` (its cause and time are in the faults
+    table), runs that stopped otherwise ``fail``; a metric that does not apply, ``–``."""
     suite = df[df["group"] == "suite"]
     methods = [m for m in REGISTRY if m in set(suite["method"])]
     methods += sorted(set(suite["method"]) - set(methods))
@@ -62,14 +66,14 @@ def metric_table(df: Any, column: str, scale: float, fmt: str, variants: Sequenc
             if rows.empty:
                 continue
             values: dict[str, float] = {}
-            failed: set[str] = set()
+            failed: dict[str, str] = {}
             for m in methods:
                 r = rows[rows["method"] == m]
                 if r.empty:
                     continue
                 r0 = r.iloc[0]
                 if r0["status"] != "ok":
-                    failed.add(m)
+                    failed[m] = "fault" if str(r0["status"]).startswith("fault:") else "fail"
                     continue
                 values[m] = float(r0[column]) * scale
             finite = [v for v in values.values() if math.isfinite(v)]
@@ -77,7 +81,7 @@ def metric_table(df: Any, column: str, scale: float, fmt: str, variants: Sequenc
             cells = []
             for m in methods:
                 if m in failed:
-                    cells.append("fail")
+                    cells.append(failed[m])
                 elif m not in values or math.isnan(values[m]):
                     cells.append("–")
                 else:
@@ -85,6 +89,37 @@ def metric_table(df: Any, column: str, scale: float, fmt: str, variants: Sequenc
                     cells.append(f"**{text}**" if text == best else text)
             lines.append(f"| {_cell(scenario)} | {variant} | " + " | ".join(cells) + " |")
     return lines
+
+
+def fault_tables(df: Any) -> list[str]:
+    """Faults per method and variant (runs a safety stop ended / runs), then every fault's cause,
+    joint and time; empty when no physics run is in ``df``."""
+    suite = df[(df["group"] == "suite") & df["variant"].isin(_PHYSICS)]
+    if suite.empty or "fault" not in suite:
+        return []
+    methods = [m for m in REGISTRY if m in set(suite["method"])]
+    methods += sorted(set(suite["method"]) - set(methods))
+    variants = [v for v in _PHYSICS if v in set(suite["variant"])]
+    out = [
+        "| variant | " + " | ".join(_cell(REGISTRY[m].label if m in REGISTRY else m) for m in methods) + " |",
+        "|---|" + "---|" * len(methods),
+    ]
+    for v in variants:
+        cells = []
+        for m in methods:
+            r = suite[(suite["variant"] == v) & (suite["method"] == m)]
+            cells.append(f"{int((r['fault'].fillna('') != '').sum())}/{len(r)}")
+        out.append(f"| {v} | " + " | ".join(cells) + " |")
+    faulted = suite[suite["fault"].fillna("") != ""]
+    if not faulted.empty:
+        out += ["", "| scenario | variant | method | fault | joint | t [s] |", "|---|---|---|---|---|---|"]
+        for _, r in faulted.iterrows():
+            label = REGISTRY[r["method"]].label if r["method"] in REGISTRY else r["method"]
+            out.append(
+                f"| {_cell(r['scenario'])} | {r['variant']} | {_cell(label)} | {r['fault']} | "
+                f"{_cell(str(r['fault_joint']))} | {r['fault_time_s']:.3f} |"
+            )
+    return out
 
 
 def table_markdown(df: Any, info: dict[str, Any]) -> str:
@@ -97,14 +132,23 @@ def table_markdown(df: Any, info: dict[str, Any]) -> str:
         f"{info.get('filtered_code_path', '?')}; {len(df)} runs"
         + (f" in {info['elapsed_s']:.0f} s." if info.get("elapsed_s") else "."),
         "",
-        "Variants: clean; noise = N(0, (5e-4 rad)²) on the measured q; delay = command applied 3 ticks late; "
-        "physics (when run) = the MuJoCo plant, servo interface with gravity, torque and joint limits. "
+        "Variants: clean, noise = N(0, (5e-4 rad)²) on the measured q, delay = command applied 3 ticks late, "
+        "on the ideal plant q̇ = u with every method's joint limits off; physics, physics-noise, physics-delay = "
+        "the same on the MuJoCo plant (servo with gravity feed-forward, anti-windup and the safety stops, torque "
+        "and joint limits) with every method at its real-arm defaults (joint position and velocity limits on; "
+        "the Zebra-ZERO has none and no stops); physics-nolimits (when run) = the MuJoCo plant with every "
+        "method's limits off. "
         "dt = 1 ms, λ = 5 1/s, every method at its source's default gains. Lower is better; the best of each row "
-        "is in bold; `fail` = the run diverged or stopped.",
+        "is in bold; `fault` = a safety stop of the plant ended the run (see the faults table), `fail` = the "
+        "run diverged or stopped otherwise.",
     ]
     for column, title, scale, fmt, variants in TABLES:
-        out += ["", f"## {title}", ""]
-        out += metric_table(df, column, scale, fmt, variants)
+        lines = metric_table(df, column, scale, fmt, variants)
+        if len(lines) > 2:
+            out += ["", f"## {title}", ""] + lines
+    faults = fault_tables(df)
+    if faults:
+        out += ["", "## Faults: runs a safety stop of the physics plant ended", ""] + faults
     return "\n".join(out) + "\n"
 
 

@@ -36,13 +36,24 @@ VARIANTS: dict[str, tuple[float, int]] = {
     "clean": (0.0, 0),
     "noise": (5e-4, 0),
     "delay": (0.0, 3),
-    "physics": (0.0, 0),  # the MuJoCo plant (extra `mujoco`): servo, gravity, torque and joint limits
+    # the MuJoCo plant (extra `mujoco`): servo with anti-windup and safety stops, gravity, torque
+    # and joint limits; every method with the real-arm defaults (joint limits on)
+    "physics": (0.0, 0),
+    "physics-noise": (5e-4, 0),
+    "physics-delay": (0.0, 3),
+    # the same plant with every method's joint limits off (the first round's physics setting)
+    "physics-nolimits": (0.0, 0),
 }
 #: Variants run on the MuJoCo physics plant (:class:`~filtered_ik.plant.mujoco.MujocoPlant`,
-#: default servo interface) instead of q̇ = u.
-PHYSICS_VARIANTS = frozenset({"physics"})
-#: The variants of the default suite (the physics plant is opt-in: ``--variants physics``).
-DEFAULT_VARIANTS = ("clean", "noise", "delay")
+#: default servo interface and stops) instead of q̇ = u; its sensor noise and latency are the
+#: variant's σ_q and delay.
+PHYSICS_VARIANTS = frozenset({"physics", "physics-noise", "physics-delay", "physics-nolimits"})
+#: Physics variants whose methods keep their real-arm default limits (on for every arm but the
+#: Zebra-ZERO); elsewhere the benchmark compares the inverses without joint limits.
+LIMITS_ON_VARIANTS = frozenset({"physics", "physics-noise", "physics-delay"})
+#: The variants of the default suite: the ideal plant clean/noise/delay, and the physics plant
+#: with the real-arm defaults, clean/noise/latency (needs the extra `mujoco`; left out without it).
+DEFAULT_VARIANTS = ("clean", "noise", "delay", "physics", "physics-noise", "physics-delay")
 #: Methods whose constructor needs an optional package (and which one).
 OPTIONAL_METHODS = {"pink": "pink", "jparse": "jparse_robotics"}
 #: The Γ × dt map: filter gains [1/(m² s)], control periods [s] and its scenarios.
@@ -115,12 +126,17 @@ def available_methods() -> list[str]:
 def default_specs(
     methods: Sequence[str] | None = None,
     scenario_ids: Sequence[str] | None = None,
-    variants: Sequence[str] = DEFAULT_VARIANTS,
+    variants: Sequence[str] | None = None,
     with_map: bool = True,
 ) -> list[RunSpec]:
     """The default suite: every method × scenario × variant at dt = 1 ms (clean runs recorded
     for plots), plus the Γ × dt map (filtered vs manipulability-damped DLS) on
     :data:`MAP_SCENARIOS` that are among the chosen scenarios."""
+    if variants is None:  # the default suite: the physics variants where MuJoCo is installed
+        import importlib.util
+
+        physics = importlib.util.find_spec("mujoco") is not None
+        variants = [v for v in DEFAULT_VARIANTS if physics or v not in PHYSICS_VARIANTS]
     methods = list(available_methods() if methods is None else methods)
     scenario_ids = list(scenarios.DEFAULT_SCENARIOS if scenario_ids is None else scenario_ids)
     for m in methods:
@@ -131,7 +147,12 @@ def default_specs(
     for v in variants:
         if v not in VARIANTS:
             raise InvalidParameterError(f"unknown variant '{v}'. Valid: {', '.join(VARIANTS)}")
-    specs = [RunSpec(m, s, v, record=(v == "clean")) for s in scenario_ids for v in variants for m in methods]
+    specs = [
+        RunSpec(m, s, v, record=(v in ("clean", "physics")))
+        for s in scenario_ids
+        for v in variants
+        for m in methods
+    ]
     if with_map:
         for s in (s for s in MAP_SCENARIOS if s in scenario_ids):
             for dt in MAP_DTS:
@@ -159,16 +180,19 @@ def run_one(spec: RunSpec) -> RunResult:
     sc = scenarios.build(spec.scenario, None, spec.scenario_params)
     cls = spec.controller if spec.controller is not None else REGISTRY[spec.method].cls
     options: dict[str, Any] = dict(spec.params)
-    # the benchmark compares the inverses without joint limits (real arms default to limits on)
-    options.setdefault("position_limits", False)
-    options.setdefault("velocity_limits", False)
+    limits_on = spec.variant in LIMITS_ON_VARIANTS
+    if not limits_on:  # the inverses compared without joint limits (real arms default to limits on)
+        options.setdefault("position_limits", False)
+        options.setdefault("velocity_limits", False)
     controller = cls(sc.robot, spec.dt, task=sc.task, lam=spec.lam, **options)
     plant = None
     if spec.variant in PHYSICS_VARIANTS:
         from ...plant.mujoco import MujocoPlant
 
-        plant = MujocoPlant(sc.robot, spec.dt)
-    trace = run_loop(controller, sc, spec.noise, spec.delay, spec.seed, plant=plant)
+        plant = MujocoPlant(sc.robot, spec.dt, noise=spec.noise, latency=spec.delay, seed=spec.seed)
+        trace = run_loop(controller, sc, plant=plant)
+    else:
+        trace = run_loop(controller, sc, spec.noise, spec.delay, spec.seed)
     row: dict[str, Any] = {
         "group": spec.group,
         "method": spec.method,
@@ -181,6 +205,8 @@ def run_one(spec: RunSpec) -> RunResult:
         "noise_rad": spec.noise,
         "delay_ticks": spec.delay,
         "plant": "mujoco" if plant is not None else "ideal",
+        "limits": "on" if (controller.position_limits or controller.velocity_limits) else "off",
+        "stops": "on" if plant is not None and plant.faults else "off",
         "params": spec.params_text,
         "gamma": dict(spec.params).get("gamma", math.nan),
         "seed": spec.seed,
@@ -188,7 +214,8 @@ def run_one(spec: RunSpec) -> RunResult:
     row |= metrics.compute(trace, sc, spec.dt)
     series = None
     if spec.record and trace.t.size:
-        speed = np.abs(trace.u).max(axis=1)
+        qd = trace.physics.qd if trace.physics is not None else trace.u  # measured on a plant
+        speed = np.abs(qd).max(axis=1)
         series = _downsample(trace.t, trace.error, speed)
     return RunResult(row, series)
 
