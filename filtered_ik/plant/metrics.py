@@ -80,7 +80,7 @@ def flail_mask(
     """Ticks where the arm flails (see the module docstring) (N,) bool: true q (N, n), measured
     q̇ (N, n), applied command u (N, n) [rad/s], period dt [s], URDF velocity limits (n,)
     [rad/s] (``inf`` or 0 where none), orientation error (N,) [rad] of a pose task or None."""
-    mask = (following_error(q, u, dt) > FLAIL_FOLLOWING_ERROR).any(axis=1)
+    mask: np.ndarray = np.asarray((following_error(q, u, dt) > FLAIL_FOLLOWING_ERROR).any(axis=1))
     vlim = np.asarray(velocity_limit, dtype=float)
     checked = np.isfinite(vlim) & (vlim > 0)
     if checked.any():

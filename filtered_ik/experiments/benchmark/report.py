@@ -145,10 +145,10 @@ def table_markdown(df: Any, info: dict[str, Any]) -> str:
     for column, title, scale, fmt, variants in TABLES:
         lines = metric_table(df, column, scale, fmt, variants)
         if len(lines) > 2:
-            out += ["", f"## {title}", ""] + lines
+            out += ["", f"## {title}", "", *lines]
     faults = fault_tables(df)
     if faults:
-        out += ["", "## Faults: runs a safety stop of the physics plant ended", ""] + faults
+        out += ["", "## Faults: runs a safety stop of the physics plant ended", "", *faults]
     return "\n".join(out) + "\n"
 
 
