@@ -20,6 +20,7 @@ from .pink_qp import PinkController
 from .pinv import PseudoInverseController
 from .sdls import SDLSController
 from .selective_damping import SelectiveDampingController
+from .servo_scaling import ServoScalingController
 from .svf import SingularValueFilterController
 from .transpose import JacobianTransposeController
 
@@ -76,6 +77,14 @@ REGISTRY: dict[str, ControllerSpec] = {
         ControllerSpec("jt", JacobianTransposeController, "Jacobian transpose", "#7f7f7f", ":", ("alpha",)),
         ControllerSpec("pink", PinkController, "Pink QP", "#e377c2", "--", ("damping", "lm_damping", "limits")),
         ControllerSpec("jparse", JParseController, "J-PARSE", "#17becf", "-.", ("gamma", "singular_gain")),
+        ControllerSpec(
+            "servo-scaling",
+            ServoScalingController,
+            "MoveIt Servo scaling",
+            "#bcbd22",
+            "--",
+            ("lower_threshold", "hard_stop_threshold", "leaving_multiplier", "step_scale"),
+        ),
     )
 }
 
