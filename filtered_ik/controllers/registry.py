@@ -14,8 +14,10 @@ from ..errors import InvalidParameterError
 from .base import Controller
 from .dls import DLSController
 from .dls_constant import ConstantDLSController
+from .drake_diffik import DrakeController
 from .filtered import FilteredInverseController
 from .jparse import JParseController
+from .mink_ik import MinkController
 from .pink_qp import PinkController
 from .pinv import PseudoInverseController
 from .sdls import SDLSController
@@ -77,6 +79,8 @@ REGISTRY: dict[str, ControllerSpec] = {
         ControllerSpec("jt", JacobianTransposeController, "Jacobian transpose", "#7f7f7f", ":", ("alpha",)),
         ControllerSpec("pink", PinkController, "Pink QP", "#e377c2", "--", ("damping", "lm_damping", "limits")),
         ControllerSpec("jparse", JParseController, "J-PARSE", "#17becf", "-.", ("gamma", "singular_gain")),
+        ControllerSpec("drake", DrakeController, "Drake DiffIK", "#98df8a", "-."),
+        ControllerSpec("mink", MinkController, "mink (daqp)", "#aec7e8", ":", ("damping", "lm_damping", "solver")),
         ControllerSpec(
             "servo-scaling",
             ServoScalingController,

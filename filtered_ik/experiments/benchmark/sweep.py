@@ -55,7 +55,7 @@ LIMITS_ON_VARIANTS = frozenset({"physics", "physics-noise", "physics-delay"})
 #: with the real-arm defaults, clean/noise/latency (needs the extra `mujoco`; left out without it).
 DEFAULT_VARIANTS = ("clean", "noise", "delay", "physics", "physics-noise", "physics-delay")
 #: Methods whose constructor needs an optional package (and which one).
-OPTIONAL_METHODS = {"pink": "pink", "jparse": "jparse_robotics"}
+OPTIONAL_METHODS = {"pink": "pink", "jparse": "jparse_robotics", "mink": "mink", "drake": "pydrake"}
 #: The Γ × dt map: filter gains [1/(m² s)], control periods [s] and its scenarios.
 MAP_GAMMAS = (1.5e3, 1.5e4, 1.5e5, 1.5e6)
 MAP_DTS = (1e-3, 2e-3, 5e-3, 1e-2)
