@@ -122,6 +122,59 @@ def fault_tables(df: Any) -> list[str]:
     return out
 
 
+def tie_band(df: Any, scenario: str, column: str = "rms_error_m") -> float:
+    """The relative tie band of a family [1]: the 90th percentile over its paths of the filtered
+    inverse's spread (max − min)/median of ``column`` across the noise re-seeds of that path."""
+    runs = df[(df["scenario"] == scenario) & (df["method"] == "filtered") & df["group"].isin(("family", "reseed"))]
+    spreads = []
+    for _, g in runs.groupby("path_seed"):
+        x = g[column].to_numpy(dtype=float)
+        x = x[np.isfinite(x)]
+        if x.size >= 2 and np.median(x) > 0:
+            spreads.append((x.max() - x.min()) / np.median(x))
+    return float(np.percentile(spreads, 90)) if spreads else math.nan
+
+
+def family_table(df: Any, column: str = "rms_error_m", scale: float = 1e3) -> list[str]:
+    """Per family and method: median and 90th percentile of ``column`` over the paths (× ``scale``;
+    a run that stopped counts as +inf), and wins/ties/losses against the filtered inverse on the
+    same paths (a tie: the two differ by less than the family's :func:`tie_band`)."""
+    fam = df[df["group"] == "family"]
+    methods = [m for m in REGISTRY if m in set(fam["method"])]
+    out = [
+        "| family | paths | tie band | method | median | p90 | wins / ties / losses vs filtered |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for scenario in dict.fromkeys(fam["scenario"]):
+        band = tie_band(df, scenario, column)
+        sub = fam[fam["scenario"] == scenario]
+
+        def values(m: str, sub: Any = sub) -> Any:
+            r = sub[sub["method"] == m].set_index("path_seed")
+            return r[column].where(r["status"] == "ok", math.inf).astype(float) * scale
+
+        ref = values("filtered")
+        for m in methods:
+            x = values(m)
+            cells = f"{np.median(x):.3g} | {np.percentile(x, 90, method='higher'):.3g}"  # (inf-safe)
+            if m == "filtered":
+                wtl = "–"
+            else:
+                a, b = x.align(ref, join="inner")
+                both_inf = np.isinf(a) & np.isinf(b)
+                rel = (a - b).abs() / np.maximum(a, b)
+                tie = both_inf | (rel <= band)
+                wins = int(((a < b) & ~tie).sum())
+                losses = int(((a > b) & ~tie).sum())
+                wtl = f"{wins} / {int(tie.sum())} / {losses}"
+            label = REGISTRY[m].label if m in REGISTRY else m
+            out.append(
+                f"| {_cell(scenario)} | {sub['path_seed'].nunique()} | {100 * band:.2g} % | {_cell(label)} | "
+                f"{cells} | {wtl} |"
+            )
+    return out
+
+
 def table_markdown(df: Any, info: dict[str, Any]) -> str:
     """The whole table.md."""
     out = [

@@ -14,6 +14,15 @@ A scenario id is ``ARM:KIND`` (``ARM`` a bundled arm name or a URDF path). Kinds
 * ``out-of-reach``: the target moves horizontally away from the base by ``overshoot`` × the
   horizontal tip distance, beyond the reach, stays, and comes back (any arm).
 
+**Families** (many paths per scenario): with a ``seed`` parameter (``build(id, None,
+(("seed", k),))``) the kinds ``wrist-pass`` (UR arms), ``stretch`` and ``out-of-reach`` draw
+their path from a seeded generator instead of the hand-picked one: a random start (joints
+perturbed by up to ±0.3 rad around the hand-picked configuration), direction (the lost twist
+tilted by up to 30 %, or the horizontal reach direction turned by up to ±45°), speed (period
+or move time ×0.6–1.5) and beyond-reach depth (stretch: 2–20 % beyond the reach; out of reach:
+overshoot 0.3–1.5); :func:`family` lists the ids of a family. The same seed gives the same
+path on every machine (``numpy.random.default_rng`` seeded from the id and the seed).
+
 Reachability (which ticks count for the error metrics) is decided by an oracle, not by the
 scenario's author: a target is reachable when a warm-started Levenberg–Marquardt IK
 (no joint limits, as the controllers run without them) brings the tip within 1 mm (and
@@ -216,8 +225,12 @@ def _pass(
     amplitude: float,
     period: float,
     cycles: float,
+    tilt: np.ndarray | None = None,
 ) -> tuple[Trajectory, np.ndarray, float, str]:
     T, xi = _lost_twist(robot, q_s, task)
+    if tilt is not None:  # a family path: the lost twist tilted (it still passes through T_s)
+        xi = xi + tilt - (tilt @ xi) * xi
+        xi = xi / np.linalg.norm(xi)
     omega = 2 * math.pi / period
     duration = cycles * period
     best: tuple[float, Trajectory, np.ndarray] | None = None
@@ -234,6 +247,24 @@ def _pass(
     _, traj, q0 = best
     desc = f"{what} singularity: pose sweep ±{amplitude:g} along the lost twist, period {period:g} s"
     return traj, q0, duration, desc
+
+
+def _rng(robot: Robot, kind: str, p: dict[str, float]) -> np.random.Generator | None:
+    """The seeded generator of a family path, or None for the hand-picked path."""
+    if "seed" not in p:
+        return None
+    import zlib
+
+    return np.random.default_rng([zlib.crc32(f"{robot.name}:{kind}".encode()), int(p["seed"])])
+
+
+def _perturbed(robot: Robot, q: np.ndarray, rng: np.random.Generator, keep: tuple[int, ...] = ()) -> np.ndarray:
+    """q with every joint not in ``keep`` moved by U(−0.3, 0.3) rad, inside the URDF limits."""
+    out = np.array(q, float)
+    for i in range(out.size):
+        if i not in keep:
+            out[i] += rng.uniform(-0.3, 0.3)
+    return np.clip(out, robot.lower, robot.upper)
 
 
 def _ur_check(robot: Robot, kind: str) -> None:
@@ -269,7 +300,18 @@ def _kind_pass(
             seed = q_s + np.array([0.0, 0.1, -0.1, 0.0, 0.0, 0.0])
         task = "position" if joint == "elbow" else "pose"  # the elbow's lost direction is radial
         amplitude, period, cycles = p.get("amplitude", 0.05), p.get("period", 4.0), p.get("cycles", 1.5)
-        traj, q0, duration, desc = _pass(robot, task, q_s, seed, joint, amplitude, period, cycles)
+        tilt = None
+        rng = _rng(robot, f"{joint}-pass", p) if joint == "wrist" else None
+        if rng is not None:  # a family path: start, direction, speed and depth drawn
+            singular_joint = 4
+            q_s = _perturbed(robot, q_s, rng, keep=(singular_joint,))
+            seed = q_s.copy()
+            seed[singular_joint] = -0.3
+            m = 6 if task == "pose" else 3
+            tilt = 0.3 * rng.uniform(-1.0, 1.0) * _unit(rng.standard_normal(m))
+            amplitude *= rng.uniform(0.6, 1.5)
+            period *= rng.uniform(0.6, 1.5)
+        traj, q0, duration, desc = _pass(robot, task, q_s, seed, joint, amplitude, period, cycles, tilt)
         return task, traj, q0, duration, 0.0, desc
 
     return build
@@ -303,6 +345,16 @@ def _kind_approach(robot: Robot, p: dict[str, float]) -> tuple[str, Trajectory, 
     return task, traj, q0, traj.total, 0.0, f"approach the {what}, stay, leave"
 
 
+def _unit(x: np.ndarray) -> np.ndarray:
+    return x / max(float(np.linalg.norm(x)), 1e-12)
+
+
+def _turned(d: np.ndarray, angle: float) -> np.ndarray:
+    """Horizontal direction d turned about z by ``angle`` [rad]."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([c * d[0] - s * d[1], s * d[0] + c * d[1], 0.0])
+
+
 def _horizontal_from_base(robot: Robot, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     data = robot.create_data()
     pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(q0))
@@ -317,18 +369,61 @@ def _horizontal_from_base(robot: Robot, q0: np.ndarray) -> tuple[np.ndarray, np.
 def _kind_stretch(robot: Robot, p: dict[str, float]) -> tuple[str, Trajectory, np.ndarray, float, float, str]:
     if robot.name == "zebra_zero":  # singular() gives the Zebra its paper trajectory instead
         raise InvalidParameterError("scenario kind 'stretch' is not defined for zebra_zero; use out-of-reach")
+    rng = _rng(robot, "stretch", p)
+    if rng is not None:
+        return _family_stretch(robot, p, rng)
     sc = singular(robot, "position")
     traj, q0 = sc.trajectory, sc.q0
     R0 = robot.pose(q0).rotation.copy()
     return "position", WithOrientation(traj, R0), q0, p.get("duration", 10.0), 0.0, sc.description
 
 
+def _family_stretch(
+    robot: Robot, p: dict[str, float], rng: np.random.Generator
+) -> tuple[str, Trajectory, np.ndarray, float, float, str]:
+    """A seeded stretch: from a perturbed start, out along a turned horizontal direction to
+    2–20 % beyond the reach and back (cosine, one period of 6–15 s)."""
+    import itertools
+
+    from ...trajectories.base import Harmonic
+
+    q0 = _perturbed(robot, robot.default_q0, rng)
+    data = robot.create_data()
+    pin.forwardKinematics(robot.model, data, robot.to_pinocchio(q0))
+    pin.updateFramePlacements(robot.model, data)
+    origins = [data.oMi[j].translation.copy() for j in range(1, robot.model.njoints)]
+    tip = data.oMf[robot.tip_frame_id].translation.copy()
+    shoulder = origins[1] if len(origins) > 1 else origins[0]
+    reach = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise([*origins[1:], tip]))
+    radial = tip - shoulder
+    radial[2] = 0.0
+    d = _turned(_unit(radial), rng.uniform(-math.pi / 4, math.pi / 4))
+    depth = rng.uniform(1.02, 1.2) * reach
+    w = tip - shoulder  # |w + a d| = depth: the positive root
+    b, c = float(w @ d), float(w @ w) - depth**2
+    amp = -b + math.sqrt(max(b * b - c, 0.0))
+    period = rng.uniform(6.0, 15.0)
+    traj = Harmonic(
+        tip + 0.5 * amp * d, -0.5 * amp * d, (0, 0, 0), 2 * math.pi / period, label="stretch", duration=period
+    )
+    desc = f"seeded stretch: {depth / reach:.2f} × reach along a turned direction, period {period:.1f} s"
+    R0 = robot.pose(q0).rotation.copy()
+    return "position", WithOrientation(traj, R0), q0, p.get("duration", period), 0.0, desc
+
+
 def _kind_out_of_reach(robot: Robot, p: dict[str, float]) -> tuple[str, Trajectory, np.ndarray, float, float, str]:
     q0 = np.array(robot.default_q0)
+    rng = _rng(robot, "out-of-reach", p)
+    overshoot, move = p.get("overshoot", 1.0), p.get("move", 1.5)
+    if rng is not None:
+        q0 = _perturbed(robot, q0, rng)
     tip, d, r = _horizontal_from_base(robot, q0)
-    far = tip + p.get("overshoot", 1.0) * max(r, 0.1) * d
+    if rng is not None:
+        d = _turned(d, rng.uniform(-math.pi / 4, math.pi / 4))
+        overshoot, move = rng.uniform(0.3, 1.5), move * rng.uniform(0.6, 1.5)
+    far = tip + overshoot * max(r, 0.1) * d
     R0 = robot.pose(q0).rotation
-    traj = ThereAndBack(tip, R0, far, R0, p.get("hold", 0.5), p.get("move", 1.5), p.get("stay", 1.5))
+    traj = ThereAndBack(tip, R0, far, R0, p.get("hold", 0.5), move, p.get("stay", 1.5))
     desc = f"target {np.linalg.norm(far - tip):.2f} m further out from the base (beyond reach), stay, come back"
     return "position", traj, q0, traj.total, 0.0, desc
 
@@ -357,6 +452,26 @@ DEFAULT_SCENARIOS: tuple[str, ...] = (
 )
 
 
+#: The kinds with seeded families (``seed`` parameter), and the families the suite's family
+#: sweep runs by default.
+FAMILY_KINDS = ("wrist-pass", "stretch", "out-of-reach")
+DEFAULT_FAMILIES: tuple[str, ...] = ("ur5:wrist-pass", "panda:stretch", "kinova:stretch", "panda:out-of-reach")
+
+
+def family(
+    scenario_id: str, paths: int = 30, first_seed: int = 0
+) -> list[tuple[str, tuple[tuple[str, float], ...]]]:
+    """The ``paths`` members of the family of ``scenario_id``: (id, params with the seed)."""
+    _, kind = parse_id(scenario_id)
+    if kind not in FAMILY_KINDS:
+        raise InvalidParameterError(
+            f"scenario kind '{kind}' has no seeded family; families: {', '.join(FAMILY_KINDS)}"
+        )
+    if isinstance(paths, bool) or not isinstance(paths, int) or paths < 1:
+        raise InvalidParameterError(f"a family needs paths >= 1, got {paths!r}")
+    return [(scenario_id, (("seed", float(first_seed + k)),)) for k in range(paths)]
+
+
 def parse_id(scenario_id: str) -> tuple[str, str]:
     """``ARM:KIND`` → (arm, kind), checking the kind; the arm may itself contain ':' (paths)."""
     arm, sep, kind = scenario_id.rpartition(":")
@@ -369,14 +484,21 @@ def parse_id(scenario_id: str) -> tuple[str, str]:
     return arm, kind
 
 
-@lru_cache(maxsize=32)
+@lru_cache(maxsize=512)
 def build(scenario_id: str, task: str | None = None, params: tuple[tuple[str, float], ...] = ()) -> Scenario:
     """Build scenario ``ARM:KIND`` (cached per process). ``task`` overrides the kind's task
     (``"position"`` or ``"pose"``); ``params`` override the kind's parameters (amplitude [m/rad],
-    period [s], cycles, duration [s], hold [s], move [s], stay [s], overshoot [1])."""
+    period [s], cycles, duration [s], hold [s], move [s], stay [s], overshoot [1]; ``seed``: a
+    family path of the kinds in :data:`FAMILY_KINDS`; ``reseed``: not used by the path, it only
+    changes the run's noise seed, for re-seeding)."""
     arm, kind = parse_id(scenario_id)
     robot = load_robot(arm)
-    own_task, traj, q0, duration, settle, desc = KINDS[kind](robot, dict(params))
+    p = {k: v for k, v in params if k != "reseed"}
+    if "seed" in p and kind not in FAMILY_KINDS:
+        raise InvalidParameterError(
+            f"scenario kind '{kind}' has no seeded family; families: {', '.join(FAMILY_KINDS)}"
+        )
+    own_task, traj, q0, duration, settle, desc = KINDS[kind](robot, p)
     task = own_task if task is None else task
     if task not in ("position", "pose"):
         raise InvalidParameterError(f"task must be position or pose, got '{task}'")

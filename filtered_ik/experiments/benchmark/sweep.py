@@ -220,6 +220,82 @@ def run_one(spec: RunSpec) -> RunResult:
     return RunResult(row, series)
 
 
+#: Methods of the family sweep (the fast ones and Pink; the Python-loop peers cost 5–10 s a run).
+FAMILY_METHODS = ("filtered", "dls", "pinv", "sdls", "svf", "nf", "pink")
+#: Variant of the family sweep (sensor noise: its re-seeding measures the tie band).
+FAMILY_VARIANT = "noise"
+#: Extra noise re-seeds of the filtered inverse per family path (the tie band).
+FAMILY_RESEEDS = 2
+
+
+def run_family_path(
+    scenario_id: str,
+    params: tuple[tuple[str, float], ...],
+    methods: Sequence[str] = FAMILY_METHODS,
+    variant: str = FAMILY_VARIANT,
+    reseeds: int = FAMILY_RESEEDS,
+) -> list[RunResult]:
+    """One family path (``params`` hold its ``seed``): every method on it, then the filtered
+    inverse again under ``reseeds`` other noise seeds (``reseed`` r = 1 … reseeds), in this
+    process, so the path and its reachability oracle are built once. Rows have group
+    ``"family"`` (``"reseed"`` for the re-seeded runs) and ``path_seed``."""
+    out: list[RunResult] = []
+    seed = dict(params).get("seed", math.nan)
+    specs = [RunSpec(m, scenario_id, variant, scenario_params=params, group="family") for m in methods]
+    specs += [
+        RunSpec("filtered", scenario_id, variant, scenario_params=(*params, ("reseed", float(r))), group="reseed")
+        for r in range(1, reseeds + 1)
+    ]
+    for spec in specs:
+        res = run_one(spec)
+        res.row["path_seed"] = seed
+        out.append(res)
+    return out
+
+
+def run_families(
+    families: Sequence[str],
+    paths: int = 30,
+    methods: Sequence[str] = FAMILY_METHODS,
+    jobs: int = 1,
+    progress: Callable[[str], None] | None = None,
+) -> list[RunResult]:
+    """Every path of every family (:func:`~filtered_ik.experiments.benchmark.scenarios.family`),
+    one task per path (:func:`run_family_path`), on ``jobs`` local processes; results in order."""
+    tasks = [member for fam in families for member in scenarios.family(fam, paths)]
+    return run_families_tasks(tasks, methods, jobs, progress)
+
+
+def run_families_tasks(
+    tasks: Sequence[tuple[str, tuple[tuple[str, float], ...]]],
+    methods: Sequence[str] = FAMILY_METHODS,
+    jobs: int = 1,
+    progress: Callable[[str], None] | None = None,
+) -> list[RunResult]:
+    """:func:`run_families` on given (scenario id, params) family members."""
+    say = progress if progress is not None else _stderr
+    start = time.perf_counter()
+    results: list[list[RunResult]] = [[] for _ in tasks]
+    if jobs == 1:
+        done = ((i, run_family_path(sid, prm, methods)) for i, (sid, prm) in enumerate(tasks))
+    else:
+        from joblib import Parallel, delayed
+
+        runner = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
+        done = runner(delayed(_family_indexed)(i, sid, prm, tuple(methods)) for i, (sid, prm) in enumerate(tasks))
+    for k, (i, res) in enumerate(done, 1):
+        results[i] = res
+        seed = dict(tasks[i][1])["seed"]
+        say(f"[{k}/{len(tasks)}] {tasks[i][0]} seed {seed:g} ({time.perf_counter() - start:.0f} s)")
+    return [r for rs in results for r in rs]
+
+
+def _family_indexed(
+    i: int, scenario_id: str, params: tuple[tuple[str, float], ...], methods: tuple[str, ...]
+) -> tuple[int, list[RunResult]]:
+    return i, run_family_path(scenario_id, params, methods)
+
+
 def _label(spec: RunSpec) -> str:
     extra = f" dt={spec.dt:g}" + (f" {spec.params_text}" if spec.params else "")
     return f"{spec.scenario} / {spec.method} / {spec.variant}{extra}"
