@@ -160,6 +160,7 @@ def test_fault_error_is_a_plant_error_and_pickles():
         {"torque_rate_limit": "fast"},
         {"torque_rate_limit": True},
         {"windup_window": 0.0},
+        {"effort_scale": 0.0},
     ],
 )
 def test_bad_stop_limits_are_refused(arm, kwargs):
@@ -180,8 +181,7 @@ def test_saturated_stretch_faults_instead_of_flailing():
 
     def run(**opts):
         ctrl = DLSController(robot, 1e-3, position_limits=False, velocity_limits=False)
-        plant = MujocoPlant(robot, 1e-3, **opts)
-        plant.effort_limits = lambda: 0.5 * MujocoPlant.effort_limits(plant)  # type: ignore[method-assign]
+        plant = MujocoPlant(robot, 1e-3, effort_scale=0.5, **opts)
         return simulate(robot, ctrl, sc.trajectory, sc.q0, sc.duration, plant=plant)
 
     with pytest.raises(SimulationError) as info:
@@ -193,5 +193,7 @@ def test_saturated_stretch_faults_instead_of_flailing():
     assert abs(t_fault - len(log) * 1e-3) <= 1e-3 + 1e-9  # the log ends at the fault
     speed = np.abs(log.physics.qd) / vlim
     assert speed.max() <= 1.2 * 1.05  # stopped within one tick of crossing 1.2 × the limit
+    assert np.abs(log.physics.tau).max() <= 0.5 * 87.0 + 1e-9  # the halved Panda limits clip
     free = run(faults=False, anti_windup=False)
     assert (np.abs(free.physics.qd) / vlim).max() > 5.0
+    assert free.physics.saturated.mean() > 0.3

@@ -137,6 +137,8 @@ class MujocoPlant(Plant):
         feedforward: Add gravity compensation g(q) to the servo torque.
         torque_limits: Clip the joint torque to ±effort from the URDF (joints without one are not
             clipped).
+        effort_scale: The torque limits are this × the URDF effort (< 1: a weaker arm, to
+            saturate the servo on purpose) [1].
         joint_limits: Enforce the URDF's joint position limits as MuJoCo limit constraints (a
             real arm's hard stops); off lets the joints pass them, like the ideal plant.
         joint_damping: Viscous joint damping [N·m·s/rad] for every joint, replacing the URDF's
@@ -184,6 +186,7 @@ class MujocoPlant(Plant):
         gravity: bool = True,
         feedforward: bool = True,
         torque_limits: bool = True,
+        effort_scale: float = 1.0,
         joint_limits: bool = True,
         joint_damping: float | None = None,
         armature: float = DEFAULT_ARMATURE,
@@ -221,6 +224,7 @@ class MujocoPlant(Plant):
             None if joint_damping is None else non_negative(joint_damping, "joint_damping", "N·m·s/rad")
         )
         n = robot.dof
+        self.effort_scale = positive(effort_scale, "effort_scale")
         self._effort = self.effort_limits() if self.torque_limits else np.full(n, np.inf)
         self.anti_windup = bool(anti_windup)
         self.windup_window = positive(windup_window, "windup_window", "rad")
@@ -378,6 +382,10 @@ class MujocoPlant(Plant):
     def has_dynamics(self) -> bool:
         return True
 
+    def effort_limits(self) -> np.ndarray:
+        """Torque limit per joint: ``effort_scale`` × the URDF effort [N·m or N], ``inf`` where absent."""
+        return super().effort_limits() * self.effort_scale
+
     def settings(self) -> dict[str, Any]:
         return {
             **super().settings(),
@@ -387,6 +395,7 @@ class MujocoPlant(Plant):
             "gravity": self.gravity,
             "feedforward": self.feedforward,
             "torque_limits": self.torque_limits,
+            "effort_scale": self.effort_scale,
             "joint_limits": self.joint_limits,
             "armature": self.armature,
             "joint_damping": self.joint_damping,
