@@ -309,7 +309,10 @@ def build_parser() -> argparse.ArgumentParser:
     suite.add_argument(
         "--variants",
         type=_names,
-        help="comma-separated: clean, noise, delay, physics (MuJoCo plant, extra mujoco) [clean,noise,delay]",
+        help="comma-separated: clean, noise, delay (ideal plant, limits off); physics, physics-noise, "
+        "physics-delay (MuJoCo plant, real-arm defaults: limits on, servo stops on; extra mujoco), "
+        "physics-nolimits [clean,noise,delay,physics,physics-noise,physics-delay; the physics ones where MuJoCo "
+        "is installed]",
     )
     suite.add_argument("--no-map", action="store_true", help="skip the Γ × dt map runs")
     suite.add_argument("--jobs", type=_count(1, 256), default=1, help="local worker processes [1]")

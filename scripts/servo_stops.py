@@ -66,9 +66,12 @@ def row(sid: str, method: str, limits: bool, windup: bool, halve: bool = False, 
         ", torque limits ×0.5" if halve else ""
     )
     stop = tr.stop_reason or "ran to the end"
+    window = sc.reachable(tr.t) & (tr.t >= sc.settle)
+    rms = float(np.sqrt(np.mean(tr.error[window] ** 2))) * 1e3 if window.any() else float("nan")
     return (
         f"| {sid} | {REGISTRY[method].label} | {setting} | stops {'on' if stops else 'off'} | {speed:.3g} | "
-        f"{fe:.3g} | {rate:.3g} | {100 * ph.saturated.mean():.1f} % | {', '.join(would) or 'none'} | {stop} |"
+        f"{fe:.3g} | {rate:.3g} | {100 * ph.saturated.mean():.1f} % | {', '.join(would) or 'none'} | {rms:.3g} | "
+        f"{stop} |"
     )
 
 
@@ -83,11 +86,12 @@ def main() -> None:
         "gravity, torque and joint limits, dt = 1 ms, no noise or latency. Columns: largest measured |q̇_i| / URDF "
         "velocity limit; largest following error |q_c − q| [rad] (q_c = ∫u); largest |τ̇_i| / effort_i [1/s]; "
         f"torque-saturated ticks; the default stops ({DEFAULT_SPEED_LIMIT_FACTOR:g} ×, "
-        f"{DEFAULT_FOLLOWING_ERROR_LIMIT:g} rad, {DEFAULT_TORQUE_RATE_LIMIT:g}/s) the run exceeds; how it ended.",
+        f"{DEFAULT_FOLLOWING_ERROR_LIMIT:g} rad, {DEFAULT_TORQUE_RATE_LIMIT:g}/s) the run exceeds; "
+        "the RMS tip error in the reachable window (as the benchmark's, over the run); how it ended.",
         "",
         "| scenario | method | setting | stops | peak speed / limit | peak following error [rad] | "
-        "peak torque rate / effort [1/s] | saturated | exceeds | end |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "peak torque rate / effort [1/s] | saturated | exceeds | RMS error [mm] | end |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for sid in SCENARIOS:
         for method, limits, windup in CASES:
