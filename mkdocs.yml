@@ -34,6 +34,7 @@ nav:
   - Architecture: architecture.md
   - Adding a controller: adding-a-controller.md
   - Bad input: bad_input.md
+  - Physics benchmark: physics-benchmark.md
   - API:
       - Robots: api/robot.md
       - Tasks: api/tasks.md

@@ -12,8 +12,8 @@ from filtered_ik.errors import InvalidParameterError, NonFiniteError, ShapeError
 from filtered_ik.sim.runner import simulate
 from filtered_ik.trajectories.base import Line
 
-BASELINES = ["dls-const", "nf", "sdls", "svf", "jt", "pink", "jparse"]
-NEEDS = {"pink": "pink", "jparse": "jparse_robotics"}
+BASELINES = ["dls-const", "nf", "sdls", "svf", "jt", "pink", "jparse", "servo-scaling", "mink", "drake"]
+NEEDS = {"pink": "pink", "jparse": "jparse_robotics", "mink": "mink", "drake": "pydrake"}
 
 
 def _cls(name):

@@ -1,4 +1,4 @@
-"""Drake's ``DoDifferentialInverseKinematics`` (pydrake) as a controller.
+"""Drake's ``DoDifferentialInverseKinematics`` (R. Tedrake and the Drake developers, 2019–) as a controller.
 
 Needs ``pip install 'filtered-ik[drake]'`` (the ``drake`` wheel, about 42 MB, 170 MB installed).
 """

@@ -1,4 +1,4 @@
-"""mink's differential IK (K. Zakka, ``mink``, MuJoCo-based) as a controller.
+"""mink's differential IK (K. Zakka, ``mink``, 2024, MuJoCo-based) as a controller.
 
 Needs ``pip install 'filtered-ik[peers]'`` (mink, which brings MuJoCo and qpsolvers; DAQP is
 a core dependency).

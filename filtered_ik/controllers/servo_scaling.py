@@ -1,6 +1,7 @@
 """MoveIt Servo's singularity handling: the pseudoinverse command scaled by the Jacobian's condition number.
 
-Source: MoveIt 2, ``moveit_ros/moveit_servo/src/utils/common.cpp``,
+Source: MoveIt 2 (MoveIt Servo's utilities, A. Zelenak and V. M. Ibrahim, 2023),
+``moveit_ros/moveit_servo/src/utils/common.cpp``,
 ``velocityScalingFactorForSingularity`` (github.com/moveit/moveit2, read at commit
 a693e3e455f2d23e7b2df40dbbc12aa51c8cad95), with the defaults of
 ``moveit_ros/moveit_servo/src/servo_parameters.yaml`` (commit f99e5d3f2818d63cb0a13cc85955054b0cb005cf):
