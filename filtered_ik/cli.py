@@ -235,6 +235,15 @@ def _add_plant_args(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--joint-limits", type=_on_off, default=True, help="mujoco: enforce the URDF joint limits (on/off) [on]"
     )
+    g.add_argument(
+        "--stops",
+        type=_on_off,
+        help="mujoco: the servo's safety stops (following error, joint speed, torque rate) end the run as a "
+        "fault (on/off) [on for real arms]",
+    )
+    g.add_argument(
+        "--anti-windup", type=_on_off, default=True, help="mujoco: the servo's anti-windup (on/off) [on]"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -501,6 +510,8 @@ def _plant(args: argparse.Namespace, robot: Any, dt: float) -> Any:
         joint_damping=args.joint_damping,
         torque_limits=args.torque_limits,
         joint_limits=args.joint_limits,
+        faults=args.stops,
+        anti_windup=args.anti_windup,
         **common,
     )
 

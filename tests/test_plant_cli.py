@@ -99,3 +99,20 @@ def test_paper_on_mujoco(tmp_path, capsys, monkeypatch):
     assert "dynamics (MuJoCo" in summary and "peak \\|τ\\|/limit" in summary
     assert summary.count("| none |") + summary.count("| from ") == 6  # a flail cell on every row
     assert main(["paper", "--plant", "bullet", "--out", str(tmp_path)]) == 2
+
+
+def test_a_servo_fault_ends_the_run_with_exit_1_and_the_stops_can_be_switched_off(tmp_path, capsys):
+    text = Path(ARM).read_text()  # the shoulder gets 2 N·m: the stretched arm sags
+    start = text.index('<joint name="shoulder"')
+    i = text.index('effort="', start)
+    weak = tmp_path / "weak.urdf"
+    weak.write_text(text[:i] + 'effort="2' + text[text.index('"', i + 8) :])
+    args = ["run", "--urdf", str(weak), "--tip", "tool", "--trajectory", "line", "--duration", "1.5",
+            "--plant", "mujoco", "--q0", "0,0.2,-0.4"]  # fmt: skip
+    assert main([*args, "--stops", "on"]) == 1
+    err = capsys.readouterr().err
+    assert "fault: following error on joint shoulder at t = " in err
+    assert main([*args, "--stops", "off", "--anti-windup", "off"]) == 0
+    with pytest.raises(SystemExit) as info:  # argparse: one line, exit 2
+        main([*args, "--stops", "maybe"])
+    assert info.value.code == 2
