@@ -35,17 +35,29 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--families", default=",".join(scenarios.DEFAULT_FAMILIES))
     ap.add_argument("--methods", default=",".join(sweep.FAMILY_METHODS))
+    ap.add_argument("--report-only", action="store_true", help="re-render table.md from the saved table.csv")
     a = ap.parse_args()
     families = a.families.split(",")
     for fam in families:
         scenarios.family(fam, a.paths, a.first_seed)  # bad names fail before the sweep
-    start = time.perf_counter()
-    tasks = [m for fam in families for m in scenarios.family(fam, a.paths, a.first_seed)]
-    results = sweep.run_families_tasks(tasks, a.methods.split(","), jobs=a.jobs)
-    elapsed = time.perf_counter() - start
-    df = sweep.tidy(results)
-    a.out.mkdir(parents=True, exist_ok=True)
-    df.to_csv(a.out / "table.csv", index=False)
+    if a.report_only:
+        import json
+
+        import pandas as pd
+
+        df = pd.read_csv(a.out / "table.csv", keep_default_na=False, na_values=[""])
+        elapsed = json.loads((a.out / "run.json").read_text())["elapsed_s"]
+    else:
+        import json
+
+        start = time.perf_counter()
+        tasks = [m for fam in families for m in scenarios.family(fam, a.paths, a.first_seed)]
+        results = sweep.run_families_tasks(tasks, a.methods.split(","), jobs=a.jobs)
+        elapsed = time.perf_counter() - start
+        df = sweep.tidy(results)
+        a.out.mkdir(parents=True, exist_ok=True)
+        df.to_csv(a.out / "table.csv", index=False)
+        (a.out / "run.json").write_text(json.dumps({"runs": len(df), "elapsed_s": elapsed}), encoding="utf-8")
     info = sweep.machine()
     lines = [
         "# Singularity benchmark: families of seeded paths",

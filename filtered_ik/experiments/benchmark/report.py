@@ -142,7 +142,8 @@ def family_table(df: Any, column: str = "rms_error_m", scale: float = 1e3) -> li
     fam = df[df["group"] == "family"]
     methods = [m for m in REGISTRY if m in set(fam["method"])]
     out = [
-        "| family | paths | tie band | method | median | p90 | wins / ties / losses vs filtered |",
+        "| family | paths | tie band | method | median | p90 | "
+        "the method's wins / ties / losses against the filtered inverse |",
         "|---|---|---|---|---|---|---|",
     ]
     for scenario in dict.fromkeys(fam["scenario"]):
