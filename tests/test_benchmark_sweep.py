@@ -17,7 +17,7 @@ def _specs():
     return [
         RunSpec(m, "ur5:wrist-pass", v, params=p, scenario_params=SHORT)
         for m, p in (("filtered", (("gamma", 1.5e4),)), ("sdls", ()))
-        for v in ("clean", "noise", "delay")
+        for v in ("clean", "noise", "delay", "physics", "physics-noise")
     ]
 
 
@@ -47,7 +47,7 @@ def test_process_pool_and_dask_cluster_match_exactly():
         dask = _rows(run_sweep(specs, scheduler=cluster.scheduler_address, progress=lambda _: None))
     _same(serial, pool)
     _same(pool, dask)
-    assert {r["variant"] for r in pool} == {"clean", "noise", "delay"}
+    assert {r["variant"] for r in pool} == {"clean", "noise", "delay", "physics", "physics-noise"}
 
 
 def test_noise_is_common_to_all_methods():
