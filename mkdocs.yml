@@ -48,6 +48,7 @@ nav:
   - Hardening: hardening.md
   - Threat model: threat-model.md
   - Testing: testing.md
+  - Physics benchmark: physics-benchmark.md
   - API:
       - Robots: api/robot.md
       - Tasks: api/tasks.md

@@ -310,6 +310,15 @@ def _add_plant_args(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--joint-limits", type=_on_off, default=True, help="mujoco: enforce the URDF joint limits (on/off) [on]"
     )
+    g.add_argument(
+        "--stops",
+        type=_on_off,
+        help="mujoco: the servo's safety stops (following error, joint speed, torque rate) end the run as a "
+        "fault (on/off) [on for real arms]",
+    )
+    g.add_argument(
+        "--anti-windup", type=_on_off, default=True, help="mujoco: the servo's anti-windup (on/off) [on]"
+    )
 
 
 def _controller_names() -> str:
@@ -414,7 +423,10 @@ def build_parser() -> argparse.ArgumentParser:
     suite.add_argument(
         "--variants",
         type=_names,
-        help="comma-separated: clean, noise, delay, physics (MuJoCo plant, extra mujoco) [clean,noise,delay]",
+        help="comma-separated: clean, noise, delay (ideal plant, limits off); physics, physics-noise, "
+        "physics-delay (MuJoCo plant, real-arm defaults: limits on, servo stops on; extra mujoco), "
+        "physics-nolimits [clean,noise,delay,physics,physics-noise,physics-delay; the physics ones where MuJoCo "
+        "is installed]",
     )
     suite.add_argument("--no-map", action="store_true", help="skip the Γ × dt map runs")
     suite.add_argument("--jobs", type=_count(1, 256), default=1, help="local worker processes [1]")
@@ -651,6 +663,8 @@ def _plant(args: argparse.Namespace, robot: Any, dt: float) -> Any:
         joint_damping=args.joint_damping,
         torque_limits=args.torque_limits,
         joint_limits=args.joint_limits,
+        faults=args.stops,
+        anti_windup=args.anti_windup,
         **common,
     )
 

@@ -4,10 +4,13 @@
     python scripts/benchmark_physics.py [--out results/benchmark_physics] [--jobs 2] [--page PAGE]
        (the docs' tables: --out docs/benchmark_physics --page docs/benchmark.md)
 
-Runs filtered, DLS, pinv, SDLS and Pink on the stretch and wrist scenarios, clean (q̇ = u)
-and on the physics plant (``--variants clean,physics``, what ``filtered-ik benchmark`` runs),
-through ``filtered_ik.experiments.benchmark.suite.run_benchmark``, writes the results folder,
-prints the RMS-error and peak-speed tables with the machine and the code path, and puts them
+Runs the paper's methods and the deployed peers (filtered, DLS, pinv, SDLS, Pink, MoveIt Servo's
+scaling, mink, Drake) on the stretch, wrist and elbow scenarios: clean on the ideal plant
+(q̇ = u, limits off), and on the MuJoCo physics plant (servo with anti-windup and safety stops)
+with every method at its real-arm defaults (limits on), and with every method's limits off
+(``physics-nolimits``), through
+``filtered_ik.experiments.benchmark.suite.run_benchmark``; writes the results folder (table.md
+has the faults table), prints the RMS-error, measured-speed and faults tables, and puts them
 between the ``benchmark-physics`` markers of ``--page`` when one is given (nothing in the source
 tree is written by default).
 """
@@ -20,8 +23,9 @@ from doc_blocks import DOCS, MissingBlockError, replace_block
 
 from filtered_ik.experiments.benchmark.suite import run_benchmark
 
-METHODS = ("filtered", "dls", "pinv", "sdls", "pink")
-SCENARIOS = ("panda:stretch", "kinova:stretch", "ur5:wrist-pass")
+METHODS = ("filtered", "dls", "pinv", "sdls", "pink", "servo-scaling", "mink", "drake")
+SCENARIOS = ("panda:stretch", "kinova:stretch", "ur5:wrist-pass", "ur5:elbow-pass")
+VARIANTS = ("clean", "physics", "physics-nolimits")  # (physics-noise/-delay: in the default suite)
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -30,10 +34,14 @@ if __name__ == "__main__":
     ap.add_argument("--page", type=Path, default=None, help=f"page with the markers, e.g. {DOCS / 'benchmark.md'}")
     ap.add_argument("--no-page", action="store_true", help="print the tables only (the default without --page)")
     a = ap.parse_args()
-    paths = run_benchmark(a.out, METHODS, SCENARIOS, jobs=a.jobs, variants=("clean", "physics"), with_map=False)
+    paths = run_benchmark(a.out, METHODS, SCENARIOS, jobs=a.jobs, variants=VARIANTS, with_map=False)
     text = paths["table"].read_text(encoding="utf-8")
     keep = [text.split("\n\n")[1]]  # the machine / code-path line
-    for title in ("## RMS tip error in the reachable window [mm]", "## Peak joint speed [rad/s]"):
+    for title in (
+        "## RMS tip error in the reachable window [mm]",
+        "## Peak joint speed [rad/s] (physics: the arm's, measured)",
+        "## Faults: runs a safety stop of the physics plant ended",
+    ):
         block = text[text.index(title) :].split("\n\n")
         keep.append("#### " + title[3:] + "\n\n" + block[1])
     print("\n\n".join(keep))

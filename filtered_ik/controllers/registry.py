@@ -14,12 +14,15 @@ from ..plugins import load_class
 from .base import Controller, controller_options
 from .dls import DLSController
 from .dls_constant import ConstantDLSController
+from .drake_diffik import DrakeController
 from .filtered import FilteredInverseController
 from .jparse import JParseController
+from .mink_ik import MinkController
 from .pink_qp import PinkController
 from .pinv import PseudoInverseController
 from .sdls import SDLSController
 from .selective_damping import SelectiveDampingController
+from .servo_scaling import ServoScalingController
 from .svf import SingularValueFilterController
 from .transpose import JacobianTransposeController
 
@@ -72,6 +75,16 @@ REGISTRY: dict[str, ControllerSpec] = {
             "pink", PinkController, "Pink QP", "#e377c2", "--", ("damping", "lm_damping", "pink_limits")
         ),
         ControllerSpec("jparse", JParseController, "J-PARSE", "#17becf", "-.", ("gamma", "singular_gain")),
+        ControllerSpec("drake", DrakeController, "Drake DiffIK", "#98df8a", "-."),
+        ControllerSpec("mink", MinkController, "mink (daqp)", "#aec7e8", ":", ("damping", "lm_damping", "solver")),
+        ControllerSpec(
+            "servo-scaling",
+            ServoScalingController,
+            "MoveIt Servo scaling",
+            "#bcbd22",
+            "--",
+            ("lower_threshold", "hard_stop_threshold", "leaving_multiplier", "step_scale"),
+        ),
     )
 }
 

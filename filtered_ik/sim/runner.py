@@ -12,7 +12,14 @@ from typing import Any
 import numpy as np
 
 from ..controllers.base import Controller
-from ..errors import InvalidParameterError, NonFiniteError, PlantError, ResourceLimitError
+from ..errors import (
+    FilteredIKError,
+    InvalidParameterError,
+    NonFiniteError,
+    PlantError,
+    ResourceLimitError,
+    ServoFaultError,
+)
 from ..plant.base import Plant, PlantTrace
 from ..plant.kinematic import KinematicPlant
 from ..robot.model import Robot
@@ -206,6 +213,8 @@ def _run(
             ) from None
         if isinstance(stop.cause, NonFiniteError) and not isinstance(stop.cause, PlantError):
             reason = f"non-finite command at t = {(c0 + k) * dt:.3f} s: {stop.cause}"
+        elif isinstance(stop.cause, ServoFaultError):  # a plant's safety stop says what stopped it
+            reason = stop.cause.stop_reason
         else:
             reason = f"stopped at t = {(c0 + k) * dt:.3f} s: {stop.cause}"
         part = _partial(log, stored, reason, plant, c0 + k, targets if plant.records else None, step_s)
@@ -477,5 +486,8 @@ def _partial(
     if step_s is not None:
         log.step_s = step_s
     if targets is not None:
-        log.physics = _plant_trace(plant, ticks, targets)
+        try:
+            log.physics = _plant_trace(plant, ticks, targets)
+        except FilteredIKError:  # a diverged simulation: no trustworthy plant record
+            log.physics = None
     return log.truncated(rows)

@@ -18,7 +18,7 @@ import numpy as np
 
 from ...controllers.base import Controller
 from ...errors import InvalidParameterError, SingularStartWarning
-from ...plant.base import Plant
+from ...plant.base import Plant, PlantTrace
 from ...plant.kinematic import KinematicPlant
 from ...sim.log import SimulationError
 from ...sim.runner import simulate
@@ -39,7 +39,9 @@ class Trace:
         error: True tip position error ‖p_d − p‖ (N,) [m].
         rot_error: True orientation error angle (N,) [rad] (zeros for position tasks).
         step_s: Wall time of each ``controller.step`` call (N,) [s].
-        stop_reason: Empty when the run completed.
+        stop_reason: Empty when the run completed; ``"fault: <cause> on joint <name> at t = … s"``
+            when a plant's safety stop ended it.
+        physics: The plant's own record (measured q̇, torque ...) when run on a plant.
     """
 
     t: np.ndarray
@@ -49,6 +51,7 @@ class Trace:
     rot_error: np.ndarray
     step_s: np.ndarray
     stop_reason: str = ""
+    physics: PlantTrace | None = None
 
 
 def run_loop(
@@ -66,6 +69,7 @@ def run_loop(
     that stops a run whose |q| passes :data:`DIVERGED` — and reads the plant's trace."""
     if plant is not None and (noise or delay):
         raise InvalidParameterError("with a plant, give noise and latency to the plant, not to run_loop")
+    given = plant is not None
     if plant is None:
         plant = KinematicPlant(
             scenario.robot, controller.dt, noise=noise, latency=delay, seed=seed, diverged_at=DIVERGED
@@ -77,10 +81,14 @@ def run_loop(
             log = simulate(
                 controller, scenario.trajectory, scenario.q0, scenario.duration, plant=plant, timing=True
             )
-        except SimulationError as exc:
+        except SimulationError as exc:  # a fault ("fault: <cause> on joint … at t = … s"), a divergence
             log, stop = exc.log, exc.log.stop_reason
+    assert log.step_s is not None  # a timed run
     trace = log.physics
-    assert trace is not None and log.step_s is not None  # a recording plant, a timed run
+    if trace is None:  # the plant's record could not be finished (a diverged simulation)
+        steps = len(log)
+        return Trace(log.t, log.q, log.dq, log.error, log.rot_error, log.step_s[:steps], stop, None)
     steps = len(trace)
     t = np.arange(steps) * controller.dt
-    return Trace(t, trace.q, trace.u, trace.error, trace.rot_error, log.step_s[:steps], stop)
+    physics = trace if given else None  # the physics plant's own record (measured q̇, torque …)
+    return Trace(t, trace.q, trace.u, trace.error, trace.rot_error, log.step_s[:steps], stop, physics)

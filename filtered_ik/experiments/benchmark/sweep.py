@@ -40,15 +40,26 @@ VARIANTS: dict[str, tuple[float, int]] = {
     "clean": (0.0, 0),
     "noise": (5e-4, 0),
     "delay": (0.0, 3),
-    "physics": (0.0, 0),  # the MuJoCo plant (extra `mujoco`): servo, gravity, torque and joint limits
+    # the MuJoCo plant (extra `mujoco`): servo with anti-windup and safety stops, gravity, torque
+    # and joint limits; every method with the real-arm defaults (joint limits on)
+    "physics": (0.0, 0),
+    "physics-noise": (5e-4, 0),
+    "physics-delay": (0.0, 3),
+    # the same plant with every method's joint limits off (the first round's physics setting)
+    "physics-nolimits": (0.0, 0),
 }
 #: Variants run on the MuJoCo physics plant (:class:`~filtered_ik.plant.mujoco.MujocoPlant`,
-#: default servo interface) instead of q̇ = u.
-PHYSICS_VARIANTS = frozenset({"physics"})
-#: The variants of the default suite (the physics plant is opt-in: ``--variants physics``).
-DEFAULT_VARIANTS = ("clean", "noise", "delay")
+#: default servo interface and stops) instead of q̇ = u; its sensor noise and latency are the
+#: variant's σ_q and delay.
+PHYSICS_VARIANTS = frozenset({"physics", "physics-noise", "physics-delay", "physics-nolimits"})
+#: Physics variants whose methods keep their real-arm default limits (on for every arm but the
+#: Zebra-ZERO); elsewhere the benchmark compares the inverses without joint limits.
+LIMITS_ON_VARIANTS = frozenset({"physics", "physics-noise", "physics-delay"})
+#: The variants of the default suite: the ideal plant clean/noise/delay, and the physics plant
+#: with the real-arm defaults, clean/noise/latency (needs the extra `mujoco`; left out without it).
+DEFAULT_VARIANTS = ("clean", "noise", "delay", "physics", "physics-noise", "physics-delay")
 #: Methods whose constructor needs an optional package (and which one).
-OPTIONAL_METHODS = {"pink": "pink", "jparse": "jparse_robotics"}
+OPTIONAL_METHODS = {"pink": "pink", "jparse": "jparse_robotics", "mink": "mink", "drake": "pydrake"}
 #: The Γ × dt map: filter gains [1/(m² s)], control periods [s] and its scenarios.
 MAP_GAMMAS = (1.5e3, 1.5e4, 1.5e5, 1.5e6)
 MAP_DTS = (1e-3, 2e-3, 5e-3, 1e-2)
@@ -131,7 +142,7 @@ def available_methods() -> list[str]:
 def default_specs(
     methods: Sequence[str] | None = None,
     scenario_ids: Sequence[str] | None = None,
-    variants: Sequence[str] = DEFAULT_VARIANTS,
+    variants: Sequence[str] | None = None,
     with_map: bool = True,
     limits: Sequence[str] = (),
 ) -> list[RunSpec]:
@@ -140,6 +151,11 @@ def default_specs(
     :data:`MAP_SCENARIOS` that are among the chosen scenarios. A method may carry options,
     ``"filtered:gamma=1e3"`` (its constructor's keyword arguments, see the registry); ``limits``
     as :attr:`RunSpec.limits`."""
+    if variants is None:  # the default suite: the physics variants where MuJoCo is installed
+        import importlib.util
+
+        physics = importlib.util.find_spec("mujoco") is not None
+        variants = [v for v in DEFAULT_VARIANTS if physics or v not in PHYSICS_VARIANTS]
     entries = [named_options(m, "--methods") for m in (available_methods() if methods is None else methods)]
     scenario_ids = list(scenarios.DEFAULT_SCENARIOS if scenario_ids is None else scenario_ids)
     for m, opts in entries:
@@ -174,7 +190,7 @@ def default_specs(
                     f"variant '{v}' needs MuJoCo: pip install 'filtered-ik[mujoco]', or leave '{v}' out"
                 )
     specs = [
-        RunSpec(m, s, v, params=params[m], record=(v == "clean"), limits=lims)
+        RunSpec(m, s, v, params=params[m], record=(v in ("clean", "physics")), limits=lims)
         for s in scenario_ids
         for v in variants
         for m in methods
@@ -206,7 +222,8 @@ def run_one(spec: RunSpec) -> RunResult:
     sc = scenarios.build(spec.scenario, None, spec.scenario_params)
     cls = spec.controller if spec.controller is not None else controller_spec(spec.method).cls
     options: dict[str, Any] = dict(spec.params)
-    if spec.limits == ("on",):  # the robot's profile defaults (URDF position and velocity limits)
+    if spec.limits == ("on",) or (not spec.limits and spec.variant in LIMITS_ON_VARIANTS):
+        # the robot's profile defaults (URDF position and velocity limits): the physics variants
         options.setdefault("position_limits", True)
         options.setdefault("velocity_limits", True)
     elif spec.limits:
@@ -219,8 +236,10 @@ def run_one(spec: RunSpec) -> RunResult:
     if spec.variant in PHYSICS_VARIANTS:
         from ...plant.mujoco import MujocoPlant
 
-        plant = MujocoPlant(sc.robot, spec.dt)
-    trace = run_loop(controller, sc, spec.noise, spec.delay, spec.seed, plant=plant)
+        plant = MujocoPlant(sc.robot, spec.dt, noise=spec.noise, latency=spec.delay, seed=spec.seed)
+        trace = run_loop(controller, sc, plant=plant)
+    else:
+        trace = run_loop(controller, sc, spec.noise, spec.delay, spec.seed)
     row: dict[str, Any] = {
         "group": spec.group,
         "method": spec.method,
@@ -233,6 +252,8 @@ def run_one(spec: RunSpec) -> RunResult:
         "noise_rad": spec.noise,
         "delay_ticks": spec.delay,
         "plant": "mujoco" if plant is not None else "ideal",
+        "limits": "on" if (controller.position_limits or controller.velocity_limits) else "off",
+        "stops": "on" if plant is not None and plant.faults else "off",
         "params": spec.params_text,
         "gamma": dict(spec.params).get("gamma", math.nan),
         "seed": spec.seed,
@@ -240,9 +261,86 @@ def run_one(spec: RunSpec) -> RunResult:
     row |= metrics.compute(trace, sc, spec.dt)
     series = None
     if spec.record and trace.t.size:
-        speed = np.abs(trace.u).max(axis=1)
+        qd = trace.physics.qd if trace.physics is not None else trace.u  # measured on a plant
+        speed = np.abs(qd).max(axis=1)
         series = _downsample(trace.t, trace.error, speed)
     return RunResult(row, series)
+
+
+#: Methods of the family sweep (the fast ones and Pink; the Python-loop peers cost 5–10 s a run).
+FAMILY_METHODS = ("filtered", "dls", "pinv", "sdls", "svf", "nf", "pink")
+#: Variant of the family sweep (sensor noise: its re-seeding measures the tie band).
+FAMILY_VARIANT = "noise"
+#: Extra noise re-seeds of the filtered inverse per family path (the tie band).
+FAMILY_RESEEDS = 2
+
+
+def run_family_path(
+    scenario_id: str,
+    params: tuple[tuple[str, float], ...],
+    methods: Sequence[str] = FAMILY_METHODS,
+    variant: str = FAMILY_VARIANT,
+    reseeds: int = FAMILY_RESEEDS,
+) -> list[RunResult]:
+    """One family path (``params`` hold its ``seed``): every method on it, then the filtered
+    inverse again under ``reseeds`` other noise seeds (``reseed`` r = 1 … reseeds), in this
+    process, so the path and its reachability oracle are built once. Rows have group
+    ``"family"`` (``"reseed"`` for the re-seeded runs) and ``path_seed``."""
+    out: list[RunResult] = []
+    seed = dict(params).get("seed", math.nan)
+    specs = [RunSpec(m, scenario_id, variant, scenario_params=params, group="family") for m in methods]
+    specs += [
+        RunSpec("filtered", scenario_id, variant, scenario_params=(*params, ("reseed", float(r))), group="reseed")
+        for r in range(1, reseeds + 1)
+    ]
+    for spec in specs:
+        res = run_one(spec)
+        res.row["path_seed"] = seed
+        out.append(res)
+    return out
+
+
+def run_families(
+    families: Sequence[str],
+    paths: int = 30,
+    methods: Sequence[str] = FAMILY_METHODS,
+    jobs: int = 1,
+    progress: Callable[[str], None] | None = None,
+) -> list[RunResult]:
+    """Every path of every family (:func:`~filtered_ik.experiments.benchmark.scenarios.family`),
+    one task per path (:func:`run_family_path`), on ``jobs`` local processes; results in order."""
+    tasks = [member for fam in families for member in scenarios.family(fam, paths)]
+    return run_families_tasks(tasks, methods, jobs, progress)
+
+
+def run_families_tasks(
+    tasks: Sequence[tuple[str, tuple[tuple[str, float], ...]]],
+    methods: Sequence[str] = FAMILY_METHODS,
+    jobs: int = 1,
+    progress: Callable[[str], None] | None = None,
+) -> list[RunResult]:
+    """:func:`run_families` on given (scenario id, params) family members."""
+    say = progress if progress is not None else _stderr
+    start = time.perf_counter()
+    results: list[list[RunResult]] = [[] for _ in tasks]
+    if jobs == 1:
+        done = ((i, run_family_path(sid, prm, methods)) for i, (sid, prm) in enumerate(tasks))
+    else:
+        from joblib import Parallel, delayed
+
+        runner = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
+        done = runner(delayed(_family_indexed)(i, sid, prm, tuple(methods)) for i, (sid, prm) in enumerate(tasks))
+    for k, (i, res) in enumerate(done, 1):
+        results[i] = res
+        seed = dict(tasks[i][1])["seed"]
+        say(f"[{k}/{len(tasks)}] {tasks[i][0]} seed {seed:g} ({time.perf_counter() - start:.0f} s)")
+    return [r for rs in results for r in rs]
+
+
+def _family_indexed(
+    i: int, scenario_id: str, params: tuple[tuple[str, float], ...], methods: tuple[str, ...]
+) -> tuple[int, list[RunResult]]:
+    return i, run_family_path(scenario_id, params, methods)
 
 
 def _label(spec: RunSpec) -> str:
