@@ -11,7 +11,6 @@ pytest.importorskip("pydrake")
 
 from filtered_ik.controllers.drake_diffik import DrakeController
 from filtered_ik.controllers.registry import REGISTRY
-from filtered_ik.errors import InvalidParameterError
 from filtered_ik.robot.bundled import load_robot
 
 OFF = {"position_limits": False, "velocity_limits": False, "posture_gain": 0.0}
@@ -52,5 +51,9 @@ def test_bad_options_are_refused():
     from filtered_ik.limits import VelocityLimit
 
     robot = load_robot("panda")
-    with pytest.raises(InvalidParameterError, match="limits"):
-        DrakeController(robot, 1e-3, limits=[VelocityLimit(robot)])
+    # our limit objects are accepted and enforced on the peer's command, as on every controller's
+    ctrl = DrakeController(robot, 1e-3, limits=[VelocityLimit(robot, scale=0.1)])
+    q = robot.default_q0.copy()
+    ctrl.reset(q)
+    u = ctrl.step(q, robot.fk(q) + np.array([0.3, 0.0, 0.0]), np.zeros(3))
+    assert np.all(np.abs(u) <= 0.1 * robot.velocity_limit * (1 + 1e-9))

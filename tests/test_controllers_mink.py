@@ -69,5 +69,9 @@ def test_bad_options_are_refused():
     robot = load_robot("panda")
     with pytest.raises(InvalidParameterError):
         MinkController(robot, 1e-3, damping=-1.0)
-    with pytest.raises(InvalidParameterError, match="limits"):
-        MinkController(robot, 1e-3, limits=[VelocityLimit(robot)])
+    # our limit objects are accepted and enforced on the peer's command, as on every controller's
+    ctrl = MinkController(robot, 1e-3, limits=[VelocityLimit(robot, scale=0.1)])
+    q = robot.default_q0.copy()
+    ctrl.reset(q)
+    u = ctrl.step(q, robot.fk(q) + np.array([0.3, 0.0, 0.0]), np.zeros(3))
+    assert np.all(np.abs(u) <= 0.1 * robot.velocity_limit * (1 + 1e-9))

@@ -572,3 +572,20 @@ def _json_value(value: Any) -> Any:
     if isinstance(value, (list, tuple)):
         return [_json_value(v) for v in value]
     return value
+
+
+def peer_limit_switches(robot: Robot, kwargs: dict[str, Any]) -> tuple[bool, bool]:
+    """For a controller that wraps a peer library with limits of its own (mink, Drake): pop
+    ``position_limits`` / ``velocity_limits`` from ``kwargs`` as the switches of the PEER's
+    limits (default: the robot's profile, on for real arms), and set ours off unless
+    ``limits=[...]`` objects are given (those are enforced on the peer's command as on every
+    controller's). Returns (peer position limits, peer velocity limits)."""
+    default = profile_for(robot).limits
+    want_position = kwargs.pop("position_limits", None)
+    want_velocity = kwargs.pop("velocity_limits", None)
+    if kwargs.get("limits") is None:
+        kwargs["position_limits"] = kwargs["velocity_limits"] = False
+    return (
+        bool(default if want_position is None else want_position),
+        bool(default if want_velocity is None else want_velocity),
+    )

@@ -15,7 +15,7 @@ from ..errors import InvalidParameterError
 from ..linalg import svd_thin
 from ..robot.model import Robot
 from ..robot.mujoco_urdf import mujoco_urdf_text
-from .base import Controller, StepReport
+from .base import Controller, StepReport, peer_limit_switches
 from .spectral import pseudo_inverse
 
 
@@ -76,14 +76,18 @@ class DrakeController(Controller):
     name: ClassVar[str] = "drake"
 
     def __init__(self, robot: Robot, dt: float = 1e-3, **kwargs: Any) -> None:
-        default = robot.real_arm
-        want_position = kwargs.pop("position_limits", None)
-        want_velocity = kwargs.pop("velocity_limits", None)
-        if kwargs.get("limits") is not None:
-            raise InvalidParameterError(
-                "the drake controller takes position_limits/velocity_limits, not limits=[...]"
-            )
-        super().__init__(robot, dt, position_limits=False, velocity_limits=False, **kwargs)
+        own_position, own_velocity = peer_limit_switches(robot, kwargs)
+        super().__init__(robot, dt, **kwargs)
+        self.drake_position_limits, self.drake_velocity_limits = own_position, own_velocity
+        self._build_drake()
+        self._q = robot.default_q0.copy()
+        self.status = ""
+        """Drake's status of the last tick (``kSolutionFound``, ``kNoSolution``, ``kStuck``)."""
+
+    def _build_drake(self) -> None:
+        """Drake's plant, context, tip frame and DifferentialInverseKinematicsParameters for
+        this robot (made again after a copy or an unpickle: pydrake objects do not pickle)."""
+        robot, dt = self.robot, self.dt
         try:  # (through importlib: pydrake's stubs type arrays as ndarray[float64], which numpy's are not)
             ik: Any = importlib.import_module("pydrake.multibody.inverse_kinematics")
             parsing: Any = importlib.import_module("pydrake.multibody.parsing")
@@ -92,8 +96,6 @@ class DrakeController(Controller):
             raise InvalidParameterError(
                 "the drake controller needs pydrake: pip install 'filtered-ik[drake]'"
             ) from None
-        self.drake_position_limits = bool(default if want_position is None else want_position)
-        self.drake_velocity_limits = bool(default if want_velocity is None else want_velocity)
         text = drake_urdf_text(robot)
         plant = mbp.MultibodyPlant(time_step=0.0)
         try:
@@ -124,9 +126,16 @@ class DrakeController(Controller):
         if self.m == 3:
             params.set_end_effector_velocity_flag([False, False, False, True, True, True])
         self._params, self._ik = params, ik
-        self._q = robot.default_q0.copy()
-        self.status = ""
-        """Drake's status of the last tick (``kSolutionFound``, ``kNoSolution``, ``kStuck``)."""
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = super().__getstate__()
+        for transient in ("_plant", "_context", "_frame", "_params", "_ik"):
+            state.pop(transient, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        super().__setstate__(state)
+        self._build_drake()
 
     def _to_drake(self, x: np.ndarray) -> np.ndarray:
         out = np.empty(self.n)

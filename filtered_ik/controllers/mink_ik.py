@@ -15,7 +15,7 @@ from ..linalg import svd_thin
 from ..robot.model import Robot
 from ..robot.mujoco_urdf import mujoco_urdf_text
 from ..validation import non_negative
-from .base import Controller, StepReport
+from .base import Controller, StepReport, peer_limit_switches
 from .spectral import pseudo_inverse
 
 
@@ -75,14 +75,8 @@ class MinkController(Controller):
         solver: str = "daqp",
         **kwargs: Any,
     ) -> None:
-        default = robot.real_arm
-        want_position = kwargs.pop("position_limits", None)
-        want_velocity = kwargs.pop("velocity_limits", None)
-        if kwargs.get("limits") is not None:
-            raise InvalidParameterError(
-                "the mink controller takes position_limits/velocity_limits, not limits=[...]"
-            )
-        super().__init__(robot, dt, position_limits=False, velocity_limits=False, **kwargs)
+        own_position, own_velocity = peer_limit_switches(robot, kwargs)
+        super().__init__(robot, dt, **kwargs)
         try:
             import mink
             import mujoco
@@ -93,8 +87,7 @@ class MinkController(Controller):
         self.damping = non_negative(damping, "damping (mink solve_ik)")
         self.lm_damping = non_negative(lm_damping, "lm_damping (mink FrameTask)")
         self.solver = str(solver)
-        self.mink_position_limits = bool(default if want_position is None else want_position)
-        self.mink_velocity_limits = bool(default if want_velocity is None else want_velocity)
+        self.mink_position_limits, self.mink_velocity_limits = own_position, own_velocity
         try:
             model = mujoco.MjSpec.from_string(mujoco_urdf_text(robot)).compile()
         except ValueError as exc:
@@ -138,6 +131,17 @@ class MinkController(Controller):
             "mink_position_limits": self.mink_position_limits,
             "mink_velocity_limits": self.mink_velocity_limits,
         }
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = super().__getstate__()
+        state.pop("_mink", None)  # a module: imported again
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        super().__setstate__(state)
+        import mink
+
+        self._mink = mink
 
     def tick(
         self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray | None, v_des: np.ndarray

@@ -22,6 +22,7 @@ from ..errors import (
 )
 from ..plant.base import Plant, PlantTrace
 from ..plant.kinematic import KinematicPlant
+from ..resources import MEMORY_FRACTION, available_memory, size_text
 from ..robot.model import Robot
 from ..tasks import Task
 from ..trajectories.base import Trajectory, WithOrientation
@@ -35,8 +36,6 @@ MAX_STEPS = 2_000_000_000
 #: Ticks evaluated and simulated per chunk: the trajectory is sampled CHUNK_STEPS at a time,
 #: so its arrays never grow with the run length.
 CHUNK_STEPS = 20_000
-#: Fraction of the machine's available memory a run's log may take.
-MEMORY_FRACTION = 0.5
 
 
 def simulate(
@@ -339,38 +338,22 @@ def log_bytes_per_row(dof: int) -> int:
     return 8 * (1 + 2 * dof + 3 + 3 + 3) + 2
 
 
-def _available_memory() -> int | None:
-    """MemAvailable of /proc/meminfo [bytes], or None where unknown."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
-
-
 def _check_log_memory(rows: int, dof: int, max_log_bytes: int | None) -> None:
     need = rows * log_bytes_per_row(dof)
     if max_log_bytes is None:
-        avail = _available_memory()
+        avail = available_memory()
         if avail is None:
             return
-        limit, what = int(avail * MEMORY_FRACTION), f"half of the {_size(avail)} available"
+        limit, what = int(avail * MEMORY_FRACTION), f"half of the {size_text(avail)} available"
     else:
         limit, what = int(max_log_bytes), f"max_log_bytes = {max_log_bytes}"
     if need > limit:
         factor = math.ceil(need / max(limit, 1))
         raise ResourceLimitError(
-            f"the log of this run needs {_size(need)} ({rows} rows × {dof} joints), over {what}: "
+            f"the log of this run needs {size_text(need)} ({rows} rows × {dof} joints), over {what}: "
             f"log one tick in {factor} (log_every={factor}, CLI --log-every {factor}), or use a shorter "
             "run or a larger dt"
         )
-
-
-def _size(nbytes: float) -> str:
-    return f"{nbytes / 1e9:.2f} GB" if nbytes >= 1e8 else f"{nbytes / 1e6:.2f} MB"
 
 
 def _json_safe_meta(meta: dict[str, Any]) -> dict[str, Any]:
