@@ -97,6 +97,10 @@ def as_real_array(value: object, what: str) -> np.ndarray:
         return np.asarray(value, dtype=float)
     except OverflowError:  # an int of hundreds of digits
         raise InvalidParameterError(f"{what}: a number too large for a float ({_describe(value)})") from None
+    except (TypeError, ValueError):  # an object, a dict, a ragged list …
+        raise InvalidParameterError(
+            f"{what} must be a number or an array of numbers, got {_describe(value)}"
+        ) from None
 
 
 def control_period(dt: object, what: str = "dt (control period)") -> float:

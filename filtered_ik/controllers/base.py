@@ -34,7 +34,7 @@ from ..linalg import add_null_space
 from ..robot.model import Robot
 from ..settings import profile_for
 from ..tasks import Task, as_task, builtin_kernel_applies
-from ..validation import control_period, non_negative, positive
+from ..validation import as_real_array, control_period, non_negative, positive
 
 _frame_jacobian = pin.computeFrameJacobian
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -337,10 +337,10 @@ class Controller(ABC):
                     report = None
                 if report is not None:
                     return report.u
-            q = np.asarray(q, dtype=float)
+            q = as_real_array(q, "q")  # True, '1e5', complex: refused, not converted
             if q.shape != (self.n,):
                 raise ShapeError(f"q must have shape ({self.n},), got {q.shape}")
-            v_des = np.asarray(v_des, dtype=float)
+            v_des = as_real_array(v_des, "v_des")
             if v_des.shape != (self.m,):
                 raise ShapeError(f"v_des must have shape ({self.m},) for the {self.task} task, got {v_des.shape}")
             position, rotation = self.task_space.target(p_des)
@@ -534,6 +534,12 @@ def _resolve_limits(
                 f"AccelerationLimit, ...), got {bad[0]!r}"
             )
         return out
+    for what, flag in (("position_limits", position), ("velocity_limits", velocity)):
+        if flag is not None and not isinstance(flag, (bool, np.bool_)):
+            raise InvalidParameterError(
+                f"{what} must be True, False or None (the robot's profile), got {type(flag).__name__}; "
+                "give limit objects with limits=[...]"
+            )
     out = []
     if default if position is None else position:
         out.append(PositionLimit(robot))

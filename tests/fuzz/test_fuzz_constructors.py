@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 import pytest
 from fuzz_profile import fuzz
-from hypothesis import assume, given
+from hypothesis import given
 from hypothesis import strategies as st
 
 import filtered_ik as fi
@@ -47,14 +47,6 @@ def constructions(draw):
     return method, arm, {name: draw(SCALARS) for name in names}
 
 
-def _known_lead_defect(method: str, kwargs: dict) -> bool:
-    """Argument kinds that reach code the lead owns (controllers/base.py, estimator/*) and
-    raise a raw error there today: tested apart, as strict xfails, so this test stays a gate."""
-    if any(isinstance(kwargs.get(k), np.ndarray) for k in ("position_limits", "velocity_limits")):
-        return True
-    return method == "filtered" and "gamma" in kwargs and not isinstance(kwargs["gamma"], (int, float, list))
-
-
 def _specific(exc: BaseException) -> bool:
     return isinstance(exc, FilteredIKError) and type(exc) is not FilteredIKError
 
@@ -63,7 +55,6 @@ def _specific(exc: BaseException) -> bool:
 @given(constructions())
 def test_a_constructor_gives_a_working_controller_or_one_specific_error(case):
     method, arm, kwargs = case
-    assume(not _known_lead_defect(method, kwargs))
     _construct_and_step(method, arm, kwargs)
 
 
@@ -100,11 +91,6 @@ def _construct_and_step(method: str, arm: str, kwargs: dict) -> None:
         ("filtered", {"gamma": object()}),
     ],
     ids=["position_limits-array", "velocity_limits-empty", "gamma-text", "gamma-object"],
-)
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 22 (lead: controllers/base.py _resolve_limits takes any truthy value; estimator/"
-    "filtered_inverse.py parses gamma with a raw float()): a raw ValueError/TypeError, not a FilteredIKError",
 )
 def test_known_constructor_defects_in_lead_files(method, kwargs):
     _construct_and_step(method, "zebra_zero", kwargs)

@@ -258,11 +258,6 @@ KNOWN_WAYPOINT_CASES = {
 
 
 @pytest.mark.parametrize("name", sorted(KNOWN_WAYPOINT_CASES))
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 22: fixed on branch harden-robust (054cafe, strict numbers and field caps); "
-    "remove this marker once it is merged",
-)
 def test_known_waypoint_defects_are_refused(tmp_path, name):
     path = tmp_path / name
     path.write_text(KNOWN_WAYPOINT_CASES[name])

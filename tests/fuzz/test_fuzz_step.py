@@ -175,21 +175,12 @@ def test_malformed_input_is_refused_with_one_specific_error_and_no_state_change(
     _refused_and_untouched(REFUSED, case)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 22 (lead, controllers/base.py + validation.py): q/v_des that are not numbers raise a raw "
-    "TypeError/ValueError from np.asarray, numeric strings are parsed, a p_des error message spans lines",
-)
 @fuzz(quick=8, long=300)
 @given(cases(NOT_NUMBERS))
 def test_input_that_is_not_numbers_is_refused_with_one_specific_error(case):
     _refused_and_untouched(NOT_NUMBERS, case)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 22 silent-wrong (lead / harden-robust): complex and bool arrays are taken as numbers",
-)
 @fuzz(quick=6, long=200)
 @given(cases(SUSPECT))
 def test_numbers_of_the_wrong_kind_are_refused(case):
