@@ -6,8 +6,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..errors import InvalidParameterError
 from ..estimator.filtered_inverse import FilteredInverse
 from ..robot.model import Robot
+from ..validation import positive
 from . import compiled
 from .base import Controller
 
@@ -45,7 +47,25 @@ class FilteredInverseController(Controller):
         law: Update law, ``"composite"`` (34), ``"right"`` (29) or ``"left"`` (32).
         integrator: ``"exact"`` or ``"euler"`` (refuses unstable steps).
         theta0: Initial Θ (n×m), default zeros.
-        jit: Use the compiled step of :mod:`filtered_ik.estimator.compiled` where numba is installed.
+        jit: Use the compiled step of :mod:`filtered_ik.estimator.compiled` where numba is
+            installed; ``None`` (default): where installed and the options below allow it.
+        sigma_floor: σ_f, the singular-value floor of the filter (of the weighted K̃ = W K,
+            dimensionless) [1]: sets Γ = ``floor_rate`` / (dt σ_f²), so that modes with σ ≥ σ_f
+            converge within one tick and modes below are filtered (docs/method.md). Replaces
+            ``gamma``.
+        floor_rate: c = Γ dt σ_f² [1] (default 2.5: a composite-law mode at σ_f moves by
+            1 − e^{−5} of its gap to 1/σ each tick).
+        length: ℓ [m], the task weighting W = diag(I₃/ℓ, I₃) (pose) or I₃/ℓ (position): the
+            filter inverts K̃ = W K, dimensionless per rad; ``"reach"``: the arm's reach at its
+            default pose; ``None`` (default): W = I. The exact inverse is unchanged by W.
+        feedforward: The K̇ feed-forward (Zhang/ZNN) in Θ's flow on the converged modes
+            (σ ≥ σ_f) (numpy path only).
+        step_bound: η: each mode's joint step per tick is bounded by η σ̃_i [rad] (the fold
+            of the reach map is never crossed within a tick; numpy path only).
+        leak: Add the leak (σ_f² I − K̃ᵀK̃)₊ to Θ's Lyapunov function: Θ converges to K̃⁺ on
+            the modes above σ_f and to the damped σ/σ_f² below (numpy path only; docs/method.md).
+        row_space: Command Θ's part on K's row space only, the posture term's null-space part
+            by the exact projector (numpy path only; docs/method.md).
         **kwargs: Task, λ, posture and limit options of :class:`Controller`.
     """
 
@@ -61,18 +81,55 @@ class FilteredInverseController(Controller):
         law: str = "composite",
         integrator: str = "exact",
         theta0: np.ndarray | None = None,
-        jit: bool = True,
+        jit: bool | None = None,
+        sigma_floor: float | None = None,
+        floor_rate: float = 2.5,
+        length: float | str | None = None,
+        feedforward: bool = False,
+        step_bound: float | None = None,
+        row_space: bool = False,
+        leak: bool = False,
         **kwargs: Any,
     ) -> None:
         super().__init__(robot, dt, **kwargs)
+        self.sigma_floor = None if sigma_floor is None else positive(sigma_floor, "sigma_floor (σ_f)", "1")
+        self.floor_rate = positive(floor_rate, "floor_rate (c = Γ dt σ_f²)", "1")
+        if self.sigma_floor is not None:
+            if gamma is not None:
+                raise InvalidParameterError("give gamma (Γ) or sigma_floor (σ_f), not both: σ_f sets Γ")
+            gamma = self.floor_rate / (self.dt * self.sigma_floor**2)
         if gamma is None:
             gamma = REAL_ARM_GAMMA_DT / self.dt if robot.real_arm else PAPER_GAMMA
+        self.length = _task_length(robot, length)
+        # W of the task rows: position rows / ℓ, rotation rows × 1 (docs/method.md)
+        self._w = None if self.length is None else np.array([1.0 / self.length] * 3 + [1.0] * (self.m - 3))
         self.modified = bool(modified)
+        if leak and self.sigma_floor is None:
+            raise InvalidParameterError("leak needs sigma_floor (σ_f): the leak is (σ_f² I − KᵀK)₊")
+        options = bool(feedforward) or step_bound is not None or bool(row_space) or bool(leak)
+        if jit is None:
+            jit = not options
+        elif jit and options:
+            raise InvalidParameterError(
+                "feedforward, step_bound, row_space and leak run on the numpy path only (the compiled tick does not "
+                "have them): pass jit=False or leave jit unset"
+            )
         self.estimator = FilteredInverse(
-            self.m, self.n, gamma, law=law, integrator=integrator, theta0=theta0, jit=jit
+            self.m,
+            self.n,
+            gamma,
+            law=law,
+            integrator=integrator,
+            theta0=theta0,
+            jit=jit,
+            feedforward=feedforward,
+            converged_floor=self.sigma_floor or 0.0,
+            step_bound=step_bound,
+            row_space=row_space,
+            floor=(self.sigma_floor or 0.0) if leak else 0.0,
         )
         fused = self.estimator.fused_state()
-        if fused is not None and self.m <= self.n:  # the whole tick as one compiled call
+        if fused is not None and self.m <= self.n and self._w is None:  # the whole tick as one compiled call
             theta, gamma_scalar, law_code = fused
             h = gamma_scalar * self.dt
             if self._use_kernel(compiled.filtered_tick, theta, h, law_code, float(self.modified)):
@@ -104,6 +161,12 @@ class FilteredInverseController(Controller):
             "law": est.law,
             "integrator": est.integrator,
             "modified": self.modified,
+            "sigma_floor": self.sigma_floor,
+            "length": self.length,
+            "feedforward": est.feedforward,
+            "step_bound": est.step_bound,
+            "row_space": est.row_space,
+            "leak": est.floor > 0.0,
             "path": self.backend,  # "compiled" (numba) or "numpy"
         }
 
@@ -113,12 +176,49 @@ class FilteredInverseController(Controller):
     def _command(self, K: np.ndarray, v: np.ndarray, z: np.ndarray | None) -> tuple[np.ndarray, float]:
         # the estimator advances Θ over dt (K frozen), then u = Θ Θᵀ Kᵀ v (47) + (I − ΘK) z (9)
         est = self.estimator
+        w = self._w
+        if w is not None:  # the filter inverts K̃ = W K (the exact inverse is the same)
+            K = K * w[:, None]
+            v = v * w
         u = est.update_and_command(K, self.dt, v, z, modified=self.modified)
         if self._kernel is not None:  # keep σ where the compiled tick puts them
             self._sview[:] = est.singular_values
             est.singular_values = self._sview
-        return u, self._manipulability_from(est.singular_values)
+        return u, self._manipulability(est.singular_values)
+
+    def _manipulability(self, s: np.ndarray) -> float:
+        """w of K (Eq. 11) from the σ of K̃ = W K: Π σ̃_i ℓ³ (the three position rows)."""
+        w = self._manipulability_from(s)
+        return w if self.length is None else w * self.length**3
 
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        u = self.estimator.update_and_command(K, self.dt, v, modified=self.modified)
-        return u, self.estimator.theta, self._manipulability_from(self.estimator.singular_values)
+        w = self._w
+        if w is None:
+            u = self.estimator.update_and_command(K, self.dt, v, modified=self.modified)
+            return u, self.estimator.theta, self._manipulability(self.estimator.singular_values)
+        u = self.estimator.update_and_command(K * w[:, None], self.dt, v * w, modified=self.modified)
+        # Θ̃ W is the inverse of K (K̃⁺ W = K⁺ for full row rank)
+        return u, self.estimator.theta * w[None, :], self._manipulability(self.estimator.singular_values)
+
+
+def _task_length(robot: Robot, length: float | str | None) -> float | None:
+    """ℓ [m] of the task weighting: a positive length, ``"reach"`` (:func:`arm_reach`) or ``None``."""
+    if length is None:
+        return None
+    if isinstance(length, str):
+        if length != "reach":
+            raise InvalidParameterError(f"length must be a positive length [m], 'reach' or None, got {length!r}")
+        return arm_reach(robot)
+    return positive(length, "length (ℓ)", "m")
+
+
+def arm_reach(robot: Robot) -> float:
+    """The arm's reach [m]: the length of the polyline through its joint origins to the tip at
+    its default pose (≥ 1e-3 m)."""
+    import pinocchio as pin
+
+    data = robot.create_data()
+    pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(robot.default_q0))
+    pts = [data.oMi[j].translation for j in range(1, robot.model.njoints)]
+    pts.append(data.oMf[robot.tip_frame_id].translation)
+    return max(1e-3, float(sum(np.linalg.norm(b - a) for a, b in zip(pts[:-1], pts[1:], strict=True))))

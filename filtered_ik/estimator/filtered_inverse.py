@@ -22,6 +22,27 @@ increment of exactly zero (property P1), and the step is stable for any dt (|e^{
 An SPD matrix Γ (n×n) is handled exactly too, through the symmetric form of the vectorised
 law (see :func:`_matrix_gain_operator`).
 
+**Options of the method study (issue 19; derivations in docs/method.md)**, numpy path only:
+
+* ``feedforward`` — the time-varying-inverse (Zhang/ZNN) term: before the ZOH step,
+  Θ ← Θ − Θ_c (K_k − K_{k−1}) Θ_c, the first-order change of K⁺ (d K⁺ = −K⁺ dK K⁺ on the
+  range), with Θ_c = V_c V_cᵀ Θ U_c U_cᵀ restricted to the modes with σ ≥ ``converged_floor``
+  (so the term stays bounded by ‖ΔK‖/σ_f² near singularities);
+* ``step_bound`` η — in :meth:`update_and_command`, each mode's joint step per tick is bounded
+  by what the linearisation supports: |v_iᵀ u| dt ≤ η σ_i (K dimensionless, per rad): a
+  Newton-like step never crosses the fold of the reach map within one tick;
+* ``floor`` σ_f > 0 — the leak (σ_f² I − KᵀK)₊ added to the Lyapunov function:
+  V = V_c + ½ tr(Θᵀ M_n Θ) + ½ tr(Θ M_m Θᵀ), M_n = (σ_f² I_n − KᵀK)₊, M_m = (σ_f² I_m − KKᵀ)₊,
+  so Θ̇ = −Γ(S_ℓKᵀ + KᵀS_r + M_nΘ + ΘM_m). In the SVD basis every σ*² of the rates becomes
+  max(σ*², σ_f²), so ψ_ij decays at Γ(max(σ_i*², σ_f²) + max(σ_j*², σ_f²)) and the diagonal
+  fixed point is σ_i / max(σ_i², σ_f²): K⁺ on the modes above σ_f, the gain σ/σ_f² (≤ 1/σ_f)
+  below; the null-space rows of Θ decay at least at 2Γσ_f²;
+* ``row_space`` — the command is split along K's row space and null space: its row-space part
+  is Θ's (Θ_M v + (I − ΘK) z projected on it, then bounded by ``step_bound``), its null-space
+  part the exact (I − V_r V_rᵀ) z. Without it, Θ's null-space rows (which a rotating K fills
+  with the 1/σ of a near-singular mode, and which decay only at Γσ_min²) drive large null
+  motions that flip sign at the sampling rate beyond reach.
+
 **Forward Euler** (``integrator="euler"``) takes Θ += dt Θ̇ and refuses a step with
 dt·λ_max ≥ 2 (λ_max the fastest rate of the law at this K), which would diverge.
 """
@@ -32,7 +53,7 @@ import numpy as np
 
 from ..errors import InvalidParameterError, ShapeError, UnstableStepError
 from ..linalg import singular_values, svd_full
-from ..validation import as_finite_matrix, choice, positive
+from ..validation import as_finite_matrix, choice, non_negative, positive
 from . import compiled as kernels
 
 LAWS: tuple[str, ...] = ("composite", "right", "left")
@@ -72,6 +93,11 @@ class FilteredInverse:
         integrator: str = "exact",
         theta0: np.ndarray | None = None,
         jit: bool = True,
+        feedforward: bool = False,
+        converged_floor: float = 0.0,
+        step_bound: float | None = None,
+        row_space: bool = False,
+        floor: float = 0.0,
     ) -> None:
         if not (isinstance(m, (int, np.integer)) and isinstance(n, (int, np.integer)) and m >= 1 and n >= 1):
             raise ShapeError(f"K must be at least 1×1, got m={m!r}, n={n!r}")
@@ -91,6 +117,26 @@ class FilteredInverse:
         self._r = min(self.m, self.n)
         self._x = np.zeros((self.n, self.m))
         self._law_code = kernels.LAW_CODES[self.law]
+        self.feedforward = bool(feedforward)
+        self.converged_floor = non_negative(converged_floor, "converged_floor (σ_f of the feed-forward)", "units of K")
+        self.step_bound = None if step_bound is None else positive(step_bound, "step_bound (η)", "1")
+        self.row_space = bool(row_space)
+        self.floor = non_negative(floor, "floor (σ_f of the leak)", "units of K")
+        self.options = self.feedforward or self.step_bound is not None or self.row_space or self.floor > 0.0
+        """True when a study option is on (numpy path only: the compiled kernels do not have them)."""
+        if self.options and (self.integrator != "exact" or self._gsqrt is not None):
+            raise InvalidParameterError(
+                "feedforward, step_bound, row_space and floor need the exact integrator and a scalar gamma (Γ); "
+                f"got integrator={self.integrator!r}, gamma {'matrix' if self._gsqrt is not None else 'scalar'}"
+            )
+        if self.options and jit and kernels.usable():
+            raise InvalidParameterError(
+                "feedforward, step_bound, row_space and floor run on the numpy path only (the compiled kernels do not "
+                "have them); pass jit=False"
+            )
+        self._K_prev: np.ndarray | None = None
+        self._U = np.eye(self.m)
+        self._V = np.eye(self.n)
         use_compiled = jit and kernels.usable()
         self._jit = kernels.exact_update if use_compiled else None
         # the fused tick (update + command) exists for the exact integrator and scalar Γ
@@ -146,6 +192,7 @@ class FilteredInverse:
         if theta0 is not None:
             self._theta0 = as_finite_matrix(theta0, (self.n, self.m), "theta0").copy()
         self._theta[...] = self._theta0
+        self._K_prev = None
 
     def derivative(self, K: np.ndarray) -> np.ndarray:
         """Θ̇ of the chosen law at the current Θ and this K (Eqs. 29, 32, 34)."""
@@ -229,6 +276,10 @@ class FilteredInverse:
         self._advance(K, dt)
         theta = self._theta
         u = theta @ (theta.T @ (K.T @ v)) if modified else theta @ v
+        if self.row_space:
+            return self._split(u, theta, K, z, dt)
+        if self.step_bound is not None:
+            u = self._bounded(u, dt)
         if z is not None:
             u += z - theta @ (K @ z)
         return u
@@ -239,9 +290,50 @@ class FilteredInverse:
             return
         self._exact_scalar_numpy(K, dt)
 
+    def _bounded(self, u: np.ndarray, dt: float) -> np.ndarray:
+        """u with each mode's joint step bounded: |v_iᵀ u| dt ≤ η σ_i (i ≤ r, σ_i of the last K;
+        the null space of K is left alone)."""
+        r = self._r
+        Vr = self._V[:, :r]
+        c = Vr.T @ u
+        cap = self.step_bound * self.singular_values / dt  # type: ignore[operator]
+        clipped = np.clip(c, -cap, cap)
+        return u + Vr @ (clipped - c)
+
+    def _split(self, u: np.ndarray, theta: np.ndarray, K: np.ndarray, z: np.ndarray | None, dt: float) -> np.ndarray:
+        """Row-space part: V_r (bounded) V_rᵀ (u + (I − ΘK) z); null-space part: (I − V_r V_rᵀ) z."""
+        r = int(np.count_nonzero(self.singular_values > 0.0))
+        Vr = self._V[:, :r]
+        if z is not None:
+            u = u + (z - theta @ (K @ z))
+        c = Vr.T @ u
+        if self.step_bound is not None:
+            cap = self.step_bound * self.singular_values[:r] / dt
+            np.clip(c, -cap, cap, out=c)
+        out = Vr @ c
+        if z is not None:
+            out += z - Vr @ (Vr.T @ z)
+        return out
+
+    def _feedforward(self, K: np.ndarray, U: np.ndarray, s: np.ndarray, V: np.ndarray) -> None:
+        """Θ ← Θ − Θ_c ΔK Θ_c on the converged modes (σ ≥ converged_floor), ΔK = K − K_prev."""
+        prev = self._K_prev
+        self._K_prev = K.copy()
+        if prev is None:
+            return
+        keep = s >= max(self.converged_floor, self.floor, 1e-300)
+        if not keep.any():
+            return
+        Uc, Vc = U[:, : s.size][:, keep], V[:, : s.size][:, keep]
+        theta_c = Vc @ ((Vc.T @ self._theta @ Uc) @ Uc.T)
+        self._theta -= theta_c @ ((K - prev) @ theta_c)
+
     def _exact_scalar_numpy(self, K: np.ndarray, dt: float) -> None:
         U, s, V = svd_full(K)
         self.singular_values = s
+        self._U, self._V = U, V
+        if self.feedforward:
+            self._feedforward(K, U, s, V)
         r = self._r
         sn, sm = self._sn, self._sm
         sn[:r] = s
@@ -249,6 +341,10 @@ class FilteredInverse:
         h = self.gamma_scalar * dt  # type: ignore[operator]
         sn *= sn
         sm *= sm
+        f2 = self.floor * self.floor
+        if f2 > 0.0:  # the leak: every σ*² of the rates becomes max(σ*², σ_f²)
+            np.maximum(sn, f2, out=sn)
+            np.maximum(sm, f2, out=sm)
         x = self._x
         if self.law == "composite":
             np.add(sn[:, None], sm[None, :], out=x)
@@ -264,7 +360,10 @@ class FilteredInverse:
         # b = cΓσ for every law (43). Exactly 0 for σ = 0 (P1: E = 0 there, and the max()
         # only avoids 0/0); no 1/σ cancellation for small σ.
         stride = self.m + 1
-        dpsi.reshape(-1)[::stride][:r] -= E.reshape(-1)[::stride][:r] / np.maximum(s, 1e-300)
+        if f2 > 0.0:  # fixed point σ/max(σ², σ_f²) (b/a of each diagonal mode)
+            dpsi.reshape(-1)[::stride][:r] -= E.reshape(-1)[::stride][:r] * (s / sn[:r])
+        else:
+            dpsi.reshape(-1)[::stride][:r] -= E.reshape(-1)[::stride][:r] / np.maximum(s, 1e-300)
         self._theta += V @ dpsi @ U.T
 
     def _exact_matrix(self, K: np.ndarray, dt: float) -> None:

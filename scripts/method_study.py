@@ -1,0 +1,286 @@
+"""Method study of issue 19: the filtered inverse against every registered method, on a tuning
+set (the default suite's real-arm scenarios) and a held-out set (other arms, passes, stretches,
+steps, pose and position tasks), with the real-arm limits on and off.
+
+Every run is ``sweep``'s closed loop (q ← q + dt·u, dt = 1 ms, λ = 5, clean measurements) on a
+scenario built by :func:`~filtered_ik.experiments.benchmark.scenarios.build` (the
+reachability oracle decides the error window), metrics from
+:func:`~filtered_ik.experiments.benchmark.metrics.compute`: reachable-window RMS error [m], peak
+joint speed [rad/s], chatter (sign flips per joint per second) and recovery time [s]. Runs are
+deterministic (no noise, no timing in the tables).
+
+Judgement (issue 19) of each candidate on each scenario and limits setting:
+
+* ``dom``: another method is > 10 % more accurate (rms < rms_c / 1.1) and no worse in peak
+  joint speed and in chatter (Pareto-dominated);
+* ``x_best``: rms_c / (the most accurate method's rms); the rules: ≤ 2 on ≥ 80 % of the
+  scenarios, ≤ 5 on all;
+* speed: limits on, no time above the URDF velocity limits; limits off, peak ≤ 2× the gentlest
+  method's peak;
+* chatter ≤ 1 flip per joint per second.
+
+Run:  PYTHONPATH=. python scripts/method_study.py --out /tmp/study [--set tuning|heldout|both]
+      [--jobs 2] [--candidate NAME:key=value,key=value ...] [--methods filtered,sdls,...] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import sys
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+
+from filtered_ik.controllers.registry import REGISTRY  # noqa: E402
+from filtered_ik.experiments.benchmark import metrics, scenarios  # noqa: E402
+from filtered_ik.experiments.benchmark.loop import run_loop  # noqa: E402
+from filtered_ik.robot.bundled import example_robot_data_share  # noqa: E402
+
+ERD = example_robot_data_share() / "example-robot-data" / "robots"
+PLANAR_2R = str(HERE / "urdf" / "planar_2r.urdf")
+ELBOW_3R = str(HERE / "urdf" / "elbow_3r.urdf")
+UR3 = str(ERD / "ur_description/urdf/ur3_robot.urdf")
+XARM7 = str(ERD / "xarm_description/urdf/xarm7.urdf")
+Z1 = str(ERD / "z1_description/urdf/z1.urdf")
+
+
+@dataclass(frozen=True)
+class Case:
+    """A scenario: its id, an optional task override and scenario parameters."""
+
+    label: str
+    scenario: str
+    task: str | None = None
+    params: tuple[tuple[str, float], ...] = ()
+
+
+#: The tuning set: the default suite's real-arm scenarios (the Zebra keeps the paper profile).
+TUNING: tuple[Case, ...] = (
+    Case("ur5:wrist-pass", "ur5:wrist-pass"),
+    Case("ur5:elbow-pass", "ur5:elbow-pass"),
+    Case("ur5:shoulder-pass", "ur5:shoulder-pass"),
+    Case("ur5:approach", "ur5:approach"),
+    Case("panda:stretch", "panda:stretch"),
+    Case("kinova:stretch", "kinova:stretch"),
+    Case("panda:out-of-reach", "panda:out-of-reach"),
+)
+
+#: The held-out set: never used to choose a setting.
+HELDOUT: tuple[Case, ...] = (
+    Case("ur10:wrist-pass", "ur10:wrist-pass"),
+    Case("ur10:elbow-pass", "ur10:elbow-pass"),
+    Case("ur10:approach", "ur10:approach"),
+    Case("ur10:stretch", "ur10:stretch"),
+    Case("ur10:step-out", "ur10:out-of-reach", None, (("move", 0.1), ("overshoot", 0.5))),
+    Case("ur5:wrist-pass-fast", "ur5:wrist-pass", None, (("amplitude", 0.1), ("period", 2.0))),
+    Case("ur5:stretch-pose", "ur5:stretch", "pose"),
+    Case("panda:stretch-pose", "panda:stretch", "pose"),
+    Case("kinova:out-of-reach", "kinova:out-of-reach"),
+    Case("kinova:step-pose", "kinova:out-of-reach", "pose", (("move", 0.1), ("overshoot", 0.3))),
+    Case("ur3:stretch", f"{UR3}:stretch"),
+    Case("xarm7:stretch", f"{XARM7}:stretch"),
+    Case("xarm7:out-of-reach-pose", f"{XARM7}:out-of-reach", "pose"),
+    Case("z1:stretch", f"{Z1}:stretch"),
+    Case("3R:stretch", f"{ELBOW_3R}:stretch"),
+    Case("3R:step-out", f"{ELBOW_3R}:out-of-reach", None, (("move", 0.1),)),
+    Case("2R:stretch", f"{PLANAR_2R}:stretch"),
+)
+
+#: The baselines, each with its defaults.
+BASELINES: tuple[str, ...] = tuple(REGISTRY)
+
+
+def parse_candidate(text: str) -> tuple[str, dict[str, Any]]:
+    """``NAME:key=value,key=value`` → (NAME, options) of a filtered-inverse candidate."""
+    name, _, rest = text.partition(":")
+    opts: dict[str, Any] = {}
+    for item in filter(None, rest.split(",")):
+        key, _, value = item.partition("=")
+        try:
+            opts[key] = float(value)
+        except ValueError:
+            opts[key] = {"true": True, "false": False}.get(value.lower(), value)
+    return name, opts
+
+
+def run(job: tuple[str, str, dict[str, Any], Case, bool, float | None]) -> dict[str, Any]:
+    """One run: (label, registered method, options, case, limits on, duration override)."""
+    label, method, options, case, limits, duration = job
+    params = dict(case.params)
+    if duration is not None:
+        params["duration"] = duration
+        if "cycles" in params or case.scenario.endswith("pass"):
+            params.setdefault("cycles", 1.0)
+    sc = scenarios.build(case.scenario, case.task, tuple(sorted(params.items())))
+    opts = dict(options)
+    opts.setdefault("position_limits", limits)
+    opts.setdefault("velocity_limits", limits)
+    row: dict[str, Any] = {"method": label, "case": case.label, "limits": limits, "task": sc.task, "n": sc.robot.dof}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ctrl = REGISTRY[method].cls(sc.robot, 1e-3, task=sc.task, lam=5.0, **opts)
+            trace = run_loop(ctrl, sc, 0.0, 0, 0)
+    except Exception as exc:  # a method that cannot run a case is reported, not fatal
+        return row | {"status": f"error: {type(exc).__name__}: {exc}"[:200]}
+    m = metrics.compute(trace, sc, 1e-3)
+    m.pop("us_per_step", None)
+    return row | m
+
+
+def judge(rows: list[dict[str, Any]], candidates: list[str]) -> list[dict[str, Any]]:
+    """Per (case, limits) and candidate: the issue's rules (module doc)."""
+    out = []
+    keys = sorted({(r["case"], r["limits"]) for r in rows}, key=lambda k: (k[1], k[0]))
+    for case, lim in keys:
+        group = [r for r in rows if r["case"] == case and r["limits"] == lim and _ok(r)]
+        if not group:
+            continue
+        best = min(r["rms_error_m"] for r in group)
+        gentlest = min(r["peak_joint_speed"] for r in group)
+        for c in candidates:
+            me = next((r for r in group if r["method"] == c), None)
+            if me is None:
+                continue
+            dominators = [
+                r["method"]
+                for r in group
+                if r["method"] != c
+                and r["method"] not in candidates
+                and r["rms_error_m"] < me["rms_error_m"] / 1.1
+                and r["peak_joint_speed"] <= me["peak_joint_speed"]
+                and r["chatter_hz"] <= me["chatter_hz"]
+            ]
+            speed_ok = me["velocity_violation_s"] == 0.0 if lim else me["peak_joint_speed"] <= 2.0 * gentlest
+            out.append(
+                {
+                    "case": case,
+                    "limits": lim,
+                    "method": c,
+                    "rms_mm": me["rms_error_m"] * 1e3,
+                    "best_mm": best * 1e3,
+                    "best_by": min(group, key=lambda r: r["rms_error_m"])["method"],
+                    "x_best": me["rms_error_m"] / best if best > 0 else math.inf,
+                    "peak": me["peak_joint_speed"],
+                    "gentlest": gentlest,
+                    "chatter": me["chatter_hz"],
+                    "recovery_s": me["recovery_s"],
+                    "dominated_by": ",".join(dominators),
+                    "speed_ok": speed_ok,
+                }
+            )
+    return out
+
+
+def _ok(r: dict[str, Any]) -> bool:
+    return r.get("status") == "ok" and math.isfinite(r.get("rms_error_m", math.nan))
+
+
+def summary(verdicts: list[dict[str, Any]], candidates: list[str]) -> list[str]:
+    """One line per candidate and limits setting: how many rules it meets."""
+    lines = []
+    for c in candidates:
+        for lim in (True, False):
+            vs = [v for v in verdicts if v["method"] == c and v["limits"] == lim]
+            if not vs:
+                continue
+            n = len(vs)
+            x = np.array([v["x_best"] for v in vs])
+            lines.append(
+                f"{c:28s} limits {'on ' if lim else 'off'}: {n} cases; not dominated {sum(not v['dominated_by'] for v in vs)}/{n}; "
+                f"≤2× best {int((x <= 2).sum())}/{n}; ≤5× {int((x <= 5).sum())}/{n}; "
+                f"speed ok {sum(v['speed_ok'] for v in vs)}/{n}; chatter ≤1 {sum(v['chatter'] <= 1 for v in vs)}/{n}; "
+                f"geo-mean x_best {float(np.exp(np.mean(np.log(np.maximum(x, 1e-12))))):.2f}"
+            )
+    return lines
+
+
+def table(rows: list[dict[str, Any]], methods: list[str], lim: bool) -> list[str]:
+    """Markdown: per case, rms [mm] / peak [rad/s] / chatter [1/s] of each method."""
+    cases = list(dict.fromkeys(r["case"] for r in rows if r["limits"] == lim))
+    head = "| case | " + " | ".join(methods) + " |"
+    lines = [head, "|" + "---|" * (len(methods) + 1)]
+    for case in cases:
+        cells = []
+        for mth in methods:
+            r = next((r for r in rows if r["case"] == case and r["limits"] == lim and r["method"] == mth), None)
+            if r is None:
+                cells.append("")
+            elif not _ok(r):
+                cells.append(str(r.get("status", "?"))[:20])
+            else:
+                cells.append(f"{r['rms_error_m'] * 1e3:.3g} / {r['peak_joint_speed']:.3g} / {r['chatter_hz']:.2g}")
+        lines.append(f"| {case} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, required=True, help="output folder (rows.json, verdicts.json, report.md)")
+    ap.add_argument("--set", choices=("tuning", "heldout", "both"), default="both")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes (≤ 2 on a shared machine)")
+    ap.add_argument("--candidate", action="append", default=[], help="NAME:key=value,... filtered options")
+    ap.add_argument("--methods", default=",".join(BASELINES), help="baselines (registered names), comma-separated")
+    ap.add_argument("--cases", default="", help="only these case labels (comma-separated)")
+    ap.add_argument("--limits", choices=("on", "off", "both"), default="both")
+    ap.add_argument("--duration", type=float, default=None, help="shorter scenarios while exploring [s]")
+    ap.add_argument("--baseline", type=Path, default=None, help="reuse the rows.json of an earlier run for its methods")
+    args = ap.parse_args(argv)
+
+    cases = {"tuning": TUNING, "heldout": HELDOUT, "both": TUNING + HELDOUT}[args.set]
+    if args.cases:
+        want = set(args.cases.split(","))
+        cases = tuple(c for c in cases if c.label in want)
+    lims = {"on": (True,), "off": (False,), "both": (True, False)}[args.limits]
+    methods: list[tuple[str, str, dict[str, Any]]] = [(m, m, {}) for m in filter(None, args.methods.split(","))]
+    cands = [parse_candidate(c) for c in args.candidate]
+    methods += [(name, "filtered", opts) for name, opts in cands]
+    cand_names = [name for name, _ in cands] + (["filtered"] if any(m[0] == "filtered" for m in methods) else [])
+    jobs = [(label, mth, opts, case, lim, args.duration) for case in cases for lim in lims for label, mth, opts in methods]
+    if args.jobs > 1:
+        with multiprocessing.get_context("fork").Pool(args.jobs) as pool:
+            rows = pool.map(run, jobs, chunksize=1)
+    else:
+        rows = [run(j) for j in jobs]
+    if args.baseline is not None:
+        ran = {(r["method"], r["case"], r["limits"]) for r in rows}
+        wanted = {(c.label, lim) for c in cases for lim in lims}
+        old = json.loads((args.baseline / "rows.json").read_text(encoding="utf-8"))
+        old = [r for r in old if (r["case"], r["limits"]) in wanted and (r["method"], r["case"], r["limits"]) not in ran]
+        rows = old + rows
+        methods = [(m, m, {}) for m in dict.fromkeys(r["method"] for r in old)] + methods
+        if "filtered" in {r["method"] for r in old} and "filtered" not in cand_names:
+            cand_names.append("filtered")
+    verdicts = judge(rows, cand_names)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "rows.json").write_text(json.dumps(rows, indent=1, default=float), encoding="utf-8")
+    (args.out / "verdicts.json").write_text(json.dumps(verdicts, indent=1, default=float), encoding="utf-8")
+    names = [m[0] for m in methods]
+    report = ["# method study", "", f"cases: {', '.join(c.label for c in cases)}", "", *summary(verdicts, cand_names), ""]
+    for lim in lims:
+        report += ["", f"## limits {'on' if lim else 'off'}: rms [mm] / peak speed [rad/s] / chatter [1/s]", ""]
+        report += table(rows, names, lim)
+    report += ["", "## verdicts", ""]
+    for v in verdicts:
+        report.append(
+            f"{v['method']:24s} {v['case']:26s} lim={'on ' if v['limits'] else 'off'} rms {v['rms_mm']:.3g} mm "
+            f"(best {v['best_mm']:.3g} {v['best_by']}, x{v['x_best']:.2f}) peak {v['peak']:.3g} "
+            f"(gentlest {v['gentlest']:.3g}) chatter {v['chatter']:.2g} rec {v['recovery_s']:.2g}"
+            f"{'  DOMINATED by ' + v['dominated_by'] if v['dominated_by'] else ''}{'' if v['speed_ok'] else '  SPEED'}"
+        )
+    (args.out / "report.md").write_text("\n".join(report) + "\n", encoding="utf-8")
+    print("\n".join(summary(verdicts, cand_names)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

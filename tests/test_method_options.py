@@ -1,0 +1,238 @@
+"""The method-study options of the filtered inverse (issue 19, docs/method.md): the σ_f gain,
+the leak (σ_f² I − KᵀK)₊, the K̇ feed-forward, the per-mode step bound and the row-space split;
+and that with the options off the paper's law is unchanged bit for bit."""
+
+import numpy as np
+import pytest
+
+from filtered_ik.controllers.filtered import FilteredInverseController, arm_reach
+from filtered_ik.errors import InvalidParameterError
+from filtered_ik.estimator.filtered_inverse import FilteredInverse
+from filtered_ik.linalg import svd_full
+from filtered_ik.robot.bundled import load_robot
+
+
+def close(actual, expected, rtol, scale=None):
+    expected = np.asarray(expected, float)
+    s = float(np.abs(expected).max()) if scale is None else scale
+    np.testing.assert_allclose(actual, expected, rtol=rtol, atol=rtol * max(s, 1e-300))
+
+
+def psd_part(A):
+    """(A)₊: the positive part of a symmetric matrix."""
+    w, Q = np.linalg.eigh(A)
+    return (Q * np.maximum(w, 0.0)) @ Q.T
+
+
+def leaky_derivative(theta, K, gamma, floor):
+    """Θ̇ = −Γ(S_ℓKᵀ + KᵀS_r + M_nΘ + ΘM_m), M = (σ_f² I − ·)₊ (an independent oracle)."""
+    m, n = K.shape
+    Mn = psd_part(floor**2 * np.eye(n) - K.T @ K)
+    Mm = psd_part(floor**2 * np.eye(m) - K @ K.T)
+    sl = (theta @ K - np.eye(n)) @ K.T
+    sr = K.T @ (K @ theta - np.eye(m))
+    return -gamma * (sl + sr + Mn @ theta + theta @ Mm)
+
+
+@pytest.mark.parametrize("shape", [(3, 3), (3, 7), (6, 7), (3, 2)])
+def test_leak_exact_step_matches_fine_rk4(shape):
+    rng = np.random.default_rng(sum(shape))
+    m, n = shape
+    U, _, Vt = np.linalg.svd(rng.normal(size=shape))
+    r = min(m, n)
+    s = np.array([1.0, 0.3, 0.02, 0.005, 0.2, 0.1][:r])  # modes above and below σ_f
+    K = U[:, :r] @ np.diag(s) @ Vt[:r]
+    th0 = rng.normal(size=(n, m))
+    gamma, T, floor = 3.0, 0.4, 0.1
+    est = FilteredInverse(m, n, gamma, theta0=th0, floor=floor, jit=False)
+    est.update(K, T)
+    th, h = th0.copy(), T / 1000
+    for _ in range(1000):  # RK4 on the oracle's law
+        k1 = leaky_derivative(th, K, gamma, floor)
+        k2 = leaky_derivative(th + 0.5 * h * k1, K, gamma, floor)
+        k3 = leaky_derivative(th + 0.5 * h * k2, K, gamma, floor)
+        k4 = leaky_derivative(th + h * k3, K, gamma, floor)
+        th = th + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    close(est.theta, th, 1e-9)
+
+
+def test_leak_fixed_point_is_the_inverse_above_the_floor_and_damped_below():
+    rng = np.random.default_rng(1)
+    m, n, floor = 3, 6, 0.05
+    U, _, Vt = np.linalg.svd(rng.normal(size=(m, n)))
+    s = np.array([0.8, 0.2, 0.01])
+    K = U @ np.diag(s) @ Vt[:m]
+    est = FilteredInverse(m, n, 1e5, theta0=rng.normal(size=(n, m)), floor=floor, jit=False)
+    for _ in range(200):
+        est.update(K, 1e-2)
+    expected = Vt[:m].T @ np.diag(s / np.maximum(s, floor) ** 2) @ U.T
+    close(est.theta, expected, 1e-12)
+    # the null-space rows of Θ (rows of V beyond r) have decayed too
+    assert np.abs(Vt[m:] @ est.theta).max() <= 1e-12 * np.abs(expected).max()
+
+
+def test_leak_keeps_theta_bounded_through_singularities():
+    """Θ stays O(1/σ_f) on a K that passes through and sits at rank loss (P2–P4 with the leak;
+    P1 is replaced: with K ≡ 0 the leak lets Θ decay to 0 instead of holding it)."""
+    floor, dt = 0.02, 1e-3
+    est = FilteredInverse(3, 3, 2.5 / (dt * floor**2), floor=floor, jit=False)
+    worst = 0.0
+    for k in range(3000):
+        t = k * dt
+        K = np.diag([0.5, 0.3, 0.2 * np.cos(3.0 * t) ** 3])  # σ₃ passes 0 and stays near it
+        est.update(K, dt)
+        worst = max(worst, float(np.linalg.norm(est.theta, 2)))
+    assert worst <= 1.0 / floor * (1 + 1e-9)
+    theta_before = est.theta.copy()
+    est.update(np.zeros((3, 3)), dt)
+    assert np.linalg.norm(est.theta) < np.linalg.norm(theta_before)  # decays, never grows
+
+
+@pytest.mark.parametrize("c", [2.5, 20.0])
+def test_floor_gain_converges_modes_above_the_floor_within_a_tick(c):
+    """Γ dt σ_f² = c: from Θ = 0 one tick leaves each diagonal mode at (1 − e^{−2cσ²/σ_f²})/σ
+    (composite law), i.e. to rounding for c = 20 on every σ ≥ σ_f."""
+    robot = load_robot("ur5")
+    dt, floor = 1e-3, 0.05
+    ctrl = FilteredInverseController(robot, dt, sigma_floor=floor, floor_rate=c, jit=False)
+    assert ctrl.estimator.gamma_scalar == pytest.approx(c / (dt * floor**2), rel=1e-15)
+    rng = np.random.default_rng(2)
+    U, _, Vt = np.linalg.svd(rng.normal(size=(3, 6)))
+    s = np.array([0.9, 0.2, floor])
+    K = U @ np.diag(s) @ Vt[:3]
+    ctrl.estimator.update(K, dt)
+    d = np.diag(Vt[:3] @ ctrl.theta @ U)
+    close(d, -np.expm1(-2 * c * (s / floor) ** 2) / s, 1e-13)
+    if c == 20.0:
+        close(d, 1.0 / s, 1e-15)
+
+
+def test_feedforward_tracks_a_rotating_inverse():
+    """K(t) = R(ωt) Σ, Σ constant: without the feed-forward Θ lags K⁺ by O(ω/(Γσ²)); with it the
+    lag is O(ω² dt/(Γσ²)) (the first-order update errs by O((ωdt)²) per tick) and vanishes as
+    dt → 0, while the plain filter's does not."""
+    sig = np.diag([0.5, 0.2])
+
+    def lag(ff, dt):
+        est = FilteredInverse(2, 2, 300.0, feedforward=True if ff else False, jit=False)
+        for k in range(round(1.0 / dt)):
+            a = 2.0 * k * dt
+            R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+            K = R @ sig
+            est.update(K, dt)
+        return float(np.linalg.norm(est.theta - np.linalg.inv(K)) / np.linalg.norm(np.linalg.inv(K)))
+
+    plain, ff = lag(False, 1e-3), lag(True, 1e-3)
+    assert plain > 0.01  # the plain filter visibly lags ...
+    assert lag(False, 5e-4) > 0.9 * plain  # ... whatever dt
+    assert ff < 0.01 * plain
+    assert lag(True, 5e-4) < 0.6 * ff  # first order in dt: halving dt halves the lag
+
+
+def test_feedforward_leaves_modes_below_the_floor_alone():
+    """On modes with σ < converged_floor the feed-forward adds nothing (bounded near singularities)."""
+    K0 = np.diag([0.5, 1e-3])
+    K1 = np.diag([0.5, 2e-3])
+    a = FilteredInverse(2, 2, 10.0, feedforward=True, converged_floor=0.01, theta0=np.diag([2.0, 40.0]), jit=False)
+    b = FilteredInverse(2, 2, 10.0, theta0=np.diag([2.0, 40.0]), jit=False)
+    a.update(K0, 1e-3)
+    b.update(K0, 1e-3)
+    a.update(K1, 1e-3)
+    b.update(K1, 1e-3)
+    close(a.theta[1, 1], b.theta[1, 1], 1e-14)
+
+
+@pytest.mark.parametrize("row_space", [False, True])
+def test_step_bound_caps_each_modal_step(row_space):
+    rng = np.random.default_rng(3)
+    m, n, dt, eta = 3, 7, 1e-3, 0.3
+    est = FilteredInverse(m, n, 1e4, theta0=rng.normal(size=(n, m)) * 50, step_bound=eta, row_space=row_space, jit=False)
+    for _ in range(20):
+        K = rng.normal(size=(m, n)) * np.array([[1.0], [0.1], [1e-3]])
+        z = rng.normal(size=n) if row_space else None  # without the split only Θ's command is bounded
+        u = est.update_and_command(K, dt, rng.normal(size=m), z)
+        _, s, V = svd_full(K)
+        c = V[:, :m].T @ u
+        assert np.all(np.abs(c) <= eta * s / dt * (1 + 1e-12) + 1e-12 * np.abs(u).max())
+
+
+def test_row_space_split_is_exact_for_the_exact_inverse():
+    """With Θ = K⁺ the split command is the pseudoinverse's K⁺v + (I − K⁺K)z."""
+    rng = np.random.default_rng(4)
+    K = rng.normal(size=(3, 7))
+    Kp = np.linalg.pinv(K)
+    v, z = rng.normal(size=3), rng.normal(size=7)
+    est = FilteredInverse(3, 7, 1.0, theta0=Kp, row_space=True, jit=False)
+    est.update_and_command(K, 1e-300, v, z)  # dt → 0: Θ stays K⁺
+    est.reset(Kp)
+    u = est.update_and_command(K, 1e-300, v, z, modified=False)
+    close(u, Kp @ v + z - Kp @ (K @ z), 1e-10)
+
+
+def _old_exact_scalar(theta, K, h):
+    """The composite-law ZOH step as it was before the options (the oracle of bit identity)."""
+    U, s, V = svd_full(K)
+    m, n = K.shape
+    r = min(m, n)
+    sn, sm = np.zeros(n), np.zeros(m)
+    sn[:r] = s
+    sm[:r] = s
+    sn *= sn
+    sm *= sm
+    x = np.add(sn[:, None], sm[None, :])
+    x *= -h
+    E = np.expm1(x, out=x)
+    dpsi = V.T @ theta @ U
+    dpsi *= E
+    dpsi.reshape(-1)[:: m + 1][:r] -= E.reshape(-1)[:: m + 1][:r] / np.maximum(s, 1e-300)
+    return theta + V @ dpsi @ U.T
+
+
+def test_options_off_are_bit_identical_to_the_paper_law():
+    rng = np.random.default_rng(5)
+    est = FilteredInverse(3, 3, 1.5e5, jit=False)
+    theta = np.zeros((3, 3))
+    for _ in range(50):
+        K = rng.normal(size=(3, 3)) * 0.3
+        v = rng.normal(size=3)
+        u = est.update_and_command(K, 1e-3, v)
+        theta = _old_exact_scalar(theta, K, 1.5e5 * 1e-3)
+        assert np.array_equal(est.theta, theta)
+        assert np.array_equal(u, theta @ (theta.T @ (K.T @ v)))
+
+
+def test_paper_profile_is_unchanged():
+    ctrl = FilteredInverseController(load_robot("zebra_zero"))
+    cfg = ctrl.config()
+    assert cfg["gamma"] == 1.5e5 and cfg["sigma_floor"] is None and cfg["length"] is None
+    assert not (cfg["feedforward"] or cfg["row_space"] or cfg["leak"]) and cfg["step_bound"] is None
+
+
+def test_weighting_leaves_the_exact_inverse_unchanged():
+    """u of K̃ = W K with ṽ = W v equals u of K with v once Θ has converged (full row rank)."""
+    robot = load_robot("ur5")
+    q = robot.default_q0
+    a = FilteredInverseController(robot, task="pose", sigma_floor=1e-3, floor_rate=40.0, length="reach", jit=False)
+    b = FilteredInverseController(robot, task="pose", sigma_floor=1e-3, floor_rate=40.0, jit=False)
+    p = robot.pose(q)
+    target = p.homogeneous.copy()
+    target[:3, 3] += [0.01, -0.02, 0.005]
+    for _ in range(3):
+        ua, ub = a.step(q, target, np.zeros(6)), b.step(q, target, np.zeros(6))
+    close(ua, ub, 1e-9)
+    assert a.manipulability == pytest.approx(b.manipulability, rel=1e-9)
+    assert arm_reach(robot) == pytest.approx(a.length)
+
+
+def test_bad_options_are_refused():
+    robot = load_robot("ur5")
+    with pytest.raises(InvalidParameterError, match="not both"):
+        FilteredInverseController(robot, gamma=1e4, sigma_floor=0.05)
+    with pytest.raises(InvalidParameterError, match="sigma_floor"):
+        FilteredInverseController(robot, leak=True)
+    with pytest.raises(InvalidParameterError, match="length"):
+        FilteredInverseController(robot, length="far")
+    with pytest.raises(InvalidParameterError, match="> 0"):
+        FilteredInverseController(robot, sigma_floor=-1.0)
+    with pytest.raises(InvalidParameterError, match="exact integrator"):
+        FilteredInverse(3, 3, 1.0, integrator="euler", floor=0.1, jit=False)
