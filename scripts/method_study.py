@@ -48,7 +48,6 @@ from filtered_ik.robot.bundled import example_robot_data_share  # noqa: E402
 ERD = example_robot_data_share() / "example-robot-data" / "robots"
 PLANAR_2R = str(HERE / "urdf" / "planar_2r.urdf")
 ELBOW_3R = str(HERE / "urdf" / "elbow_3r.urdf")
-UR3 = str(ERD / "ur_description/urdf/ur3_robot.urdf")
 XARM7 = str(ERD / "xarm_description/urdf/xarm7.urdf")
 Z1 = str(ERD / "z1_description/urdf/z1.urdf")
 
@@ -86,7 +85,6 @@ HELDOUT: tuple[Case, ...] = (
     Case("panda:stretch-pose", "panda:stretch", "pose"),
     Case("kinova:out-of-reach", "kinova:out-of-reach"),
     Case("kinova:step-pose", "kinova:out-of-reach", "pose", (("move", 0.1), ("overshoot", 0.3))),
-    Case("ur3:stretch", f"{UR3}:stretch"),
     Case("xarm7:stretch", f"{XARM7}:stretch"),
     Case("xarm7:out-of-reach-pose", f"{XARM7}:out-of-reach", "pose"),
     Case("z1:stretch", f"{Z1}:stretch"),
@@ -94,6 +92,14 @@ HELDOUT: tuple[Case, ...] = (
     Case("3R:step-out", f"{ELBOW_3R}:out-of-reach", None, (("move", 0.1),)),
     Case("2R:stretch", f"{PLANAR_2R}:stretch"),
 )
+
+#: The held-out cases run when CPU is short (``--core``).
+CORE = frozenset(
+    {
+        "ur10:wrist-pass", "ur10:elbow-pass", "ur10:stretch", "ur10:step-out", "ur5:wrist-pass-fast",
+        "panda:stretch-pose", "kinova:step-pose", "xarm7:stretch", "3R:stretch", "2R:stretch",
+    }
+)  # fmt: skip
 
 #: The baselines, each with its defaults.
 BASELINES: tuple[str, ...] = tuple(REGISTRY)
@@ -120,12 +126,13 @@ def run(job: tuple[str, str, dict[str, Any], Case, bool, float | None]) -> dict[
         params["duration"] = duration
         if "cycles" in params or case.scenario.endswith("pass"):
             params.setdefault("cycles", 1.0)
-    sc = scenarios.build(case.scenario, case.task, tuple(sorted(params.items())))
     opts = dict(options)
     opts.setdefault("position_limits", limits)
     opts.setdefault("velocity_limits", limits)
-    row: dict[str, Any] = {"method": label, "case": case.label, "limits": limits, "task": sc.task, "n": sc.robot.dof}
+    row: dict[str, Any] = {"method": label, "case": case.label, "limits": limits}
     try:
+        sc = scenarios.build(case.scenario, case.task, tuple(sorted(params.items())))
+        row |= {"task": sc.task, "n": sc.robot.dof}
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             ctrl = REGISTRY[method].cls(sc.robot, 1e-3, task=sc.task, lam=5.0, **opts)
@@ -145,12 +152,16 @@ def judge(rows: list[dict[str, Any]], candidates: list[str]) -> list[dict[str, A
         group = [r for r in rows if r["case"] == case and r["limits"] == lim and _ok(r)]
         if not group:
             continue
-        best = min(r["rms_error_m"] for r in group)
-        gentlest = min(r["peak_joint_speed"] for r in group)
         for c in candidates:
             me = next((r for r in group if r["method"] == c), None)
             if me is None:
                 continue
+            # judged against the registered methods only (the other candidates are not there)
+            field = [
+                r for r in group if r["method"] == c or r["method"] not in candidates or r["method"] == "filtered"
+            ]
+            best = min(r["rms_error_m"] for r in field)
+            gentlest = min(r["peak_joint_speed"] for r in field)
             dominators = [
                 r["method"]
                 for r in group
@@ -168,7 +179,7 @@ def judge(rows: list[dict[str, Any]], candidates: list[str]) -> list[dict[str, A
                     "method": c,
                     "rms_mm": me["rms_error_m"] * 1e3,
                     "best_mm": best * 1e3,
-                    "best_by": min(group, key=lambda r: r["rms_error_m"])["method"],
+                    "best_by": min(field, key=lambda r: r["rms_error_m"])["method"],
                     "x_best": me["rms_error_m"] / best if best > 0 else math.inf,
                     "peak": me["peak_joint_speed"],
                     "gentlest": gentlest,
@@ -195,10 +206,12 @@ def summary(verdicts: list[dict[str, Any]], candidates: list[str]) -> list[str]:
                 continue
             n = len(vs)
             x = np.array([v["x_best"] for v in vs])
+            free = sum(not v["dominated_by"] for v in vs)
+            calm = sum(v["chatter"] <= 1 for v in vs)
             lines.append(
-                f"{c:28s} limits {'on ' if lim else 'off'}: {n} cases; not dominated {sum(not v['dominated_by'] for v in vs)}/{n}; "
+                f"{c:28s} limits {'on ' if lim else 'off'}: {n} cases; not dominated {free}/{n}; "
                 f"≤2× best {int((x <= 2).sum())}/{n}; ≤5× {int((x <= 5).sum())}/{n}; "
-                f"speed ok {sum(v['speed_ok'] for v in vs)}/{n}; chatter ≤1 {sum(v['chatter'] <= 1 for v in vs)}/{n}; "
+                f"speed ok {sum(v['speed_ok'] for v in vs)}/{n}; chatter ≤1 {calm}/{n}; "
                 f"geo-mean x_best {float(np.exp(np.mean(np.log(np.maximum(x, 1e-12))))):.2f}"
             )
     return lines
@@ -223,6 +236,15 @@ def table(rows: list[dict[str, Any]], methods: list[str], lim: bool) -> list[str
     return lines
 
 
+def load_rows(folder: Path) -> list[dict[str, Any]]:
+    """The rows of an earlier run: rows.json, or rows.jsonl of a run that did not finish."""
+    done = folder / "rows.json"
+    if done.exists():
+        return list(json.loads(done.read_text(encoding="utf-8")))
+    lines = (folder / "rows.jsonl").read_text(encoding="utf-8").splitlines()
+    return [json.loads(line) for line in lines if line.strip()]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="output folder (rows.json, verdicts.json, report.md)")
@@ -231,12 +253,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--candidate", action="append", default=[], help="NAME:key=value,... filtered options")
     ap.add_argument("--methods", default=",".join(BASELINES), help="baselines (registered names), comma-separated")
     ap.add_argument("--cases", default="", help="only these case labels (comma-separated)")
+    ap.add_argument("--core", action="store_true", help="the held-out core (10 cases) for a shared machine")
     ap.add_argument("--limits", choices=("on", "off", "both"), default="both")
     ap.add_argument("--duration", type=float, default=None, help="shorter scenarios while exploring [s]")
-    ap.add_argument("--baseline", type=Path, default=None, help="reuse the rows.json of an earlier run for its methods")
+    ap.add_argument(
+        "--baseline", type=Path, action="append", default=[], help="reuse the rows of earlier runs (repeatable)"
+    )
     args = ap.parse_args(argv)
 
     cases = {"tuning": TUNING, "heldout": HELDOUT, "both": TUNING + HELDOUT}[args.set]
+    if args.core:
+        cases = tuple(c for c in cases if c.label in CORE or c in TUNING)
     if args.cases:
         want = set(args.cases.split(","))
         cases = tuple(c for c in cases if c.label in want)
@@ -245,27 +272,53 @@ def main(argv: list[str] | None = None) -> int:
     cands = [parse_candidate(c) for c in args.candidate]
     methods += [(name, "filtered", opts) for name, opts in cands]
     cand_names = [name for name, _ in cands] + (["filtered"] if any(m[0] == "filtered" for m in methods) else [])
-    jobs = [(label, mth, opts, case, lim, args.duration) for case in cases for lim in lims for label, mth, opts in methods]
-    if args.jobs > 1:
-        with multiprocessing.get_context("fork").Pool(args.jobs) as pool:
-            rows = pool.map(run, jobs, chunksize=1)
-    else:
-        rows = [run(j) for j in jobs]
-    if args.baseline is not None:
+    jobs = [
+        (label, mth, opts, case, lim, args.duration)
+        for case in cases
+        for lim in lims
+        for label, mth, opts in methods
+    ]
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    with open(args.out / "rows.jsonl", "w", encoding="utf-8") as log:  # as they come: a crash keeps them
+        if args.jobs > 1:
+            with multiprocessing.get_context("fork").Pool(args.jobs) as pool:
+                for row in pool.imap(run, jobs, chunksize=1):
+                    rows.append(row)
+                    log.write(json.dumps(row, default=float) + "\n")
+                    log.flush()
+        else:
+            for job in jobs:
+                rows.append(run(job))
+                log.write(json.dumps(rows[-1], default=float) + "\n")
+                log.flush()
+    for folder in args.baseline:
         ran = {(r["method"], r["case"], r["limits"]) for r in rows}
         wanted = {(c.label, lim) for c in cases for lim in lims}
-        old = json.loads((args.baseline / "rows.json").read_text(encoding="utf-8"))
-        old = [r for r in old if (r["case"], r["limits"]) in wanted and (r["method"], r["case"], r["limits"]) not in ran]
+        old = load_rows(folder)
+        old = [
+            r
+            for r in old
+            if (r["case"], r["limits"]) in wanted and (r["method"], r["case"], r["limits"]) not in ran
+        ]
         rows = old + rows
         methods = [(m, m, {}) for m in dict.fromkeys(r["method"] for r in old)] + methods
-        if "filtered" in {r["method"] for r in old} and "filtered" not in cand_names:
-            cand_names.append("filtered")
+        for name in dict.fromkeys(r["method"] for r in old):
+            if (name not in REGISTRY or name == "filtered") and name not in cand_names:
+                cand_names.append(name)  # earlier candidates and the old default are judged too
     verdicts = judge(rows, cand_names)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "rows.json").write_text(json.dumps(rows, indent=1, default=float), encoding="utf-8")
     (args.out / "verdicts.json").write_text(json.dumps(verdicts, indent=1, default=float), encoding="utf-8")
-    names = [m[0] for m in methods]
-    report = ["# method study", "", f"cases: {', '.join(c.label for c in cases)}", "", *summary(verdicts, cand_names), ""]
+    names = list(dict.fromkeys(m[0] for m in methods))
+    report = [
+        "# method study",
+        "",
+        f"cases: {', '.join(c.label for c in cases)}",
+        "",
+        *summary(verdicts, cand_names),
+        "",
+    ]
     for lim in lims:
         report += ["", f"## limits {'on' if lim else 'off'}: rms [mm] / peak speed [rad/s] / chatter [1/s]", ""]
         report += table(rows, names, lim)
@@ -275,7 +328,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{v['method']:24s} {v['case']:26s} lim={'on ' if v['limits'] else 'off'} rms {v['rms_mm']:.3g} mm "
             f"(best {v['best_mm']:.3g} {v['best_by']}, x{v['x_best']:.2f}) peak {v['peak']:.3g} "
             f"(gentlest {v['gentlest']:.3g}) chatter {v['chatter']:.2g} rec {v['recovery_s']:.2g}"
-            f"{'  DOMINATED by ' + v['dominated_by'] if v['dominated_by'] else ''}{'' if v['speed_ok'] else '  SPEED'}"
+            + (f"  DOMINATED by {v['dominated_by']}" if v["dominated_by"] else "")
+            + ("" if v["speed_ok"] else "  SPEED")
         )
     (args.out / "report.md").write_text("\n".join(report) + "\n", encoding="utf-8")
     print("\n".join(summary(verdicts, cand_names)))

@@ -114,7 +114,7 @@ def test_feedforward_tracks_a_rotating_inverse():
     sig = np.diag([0.5, 0.2])
 
     def lag(ff, dt):
-        est = FilteredInverse(2, 2, 300.0, feedforward=True if ff else False, jit=False)
+        est = FilteredInverse(2, 2, 300.0, feedforward=bool(ff), jit=False)
         for k in range(round(1.0 / dt)):
             a = 2.0 * k * dt
             R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
@@ -146,7 +146,9 @@ def test_feedforward_leaves_modes_below_the_floor_alone():
 def test_step_bound_caps_each_modal_step(row_space):
     rng = np.random.default_rng(3)
     m, n, dt, eta = 3, 7, 1e-3, 0.3
-    est = FilteredInverse(m, n, 1e4, theta0=rng.normal(size=(n, m)) * 50, step_bound=eta, row_space=row_space, jit=False)
+    est = FilteredInverse(
+        m, n, 1e4, theta0=rng.normal(size=(n, m)) * 50, step_bound=eta, row_space=row_space, jit=False
+    )
     for _ in range(20):
         K = rng.normal(size=(m, n)) * np.array([[1.0], [0.1], [1e-3]])
         z = rng.normal(size=n) if row_space else None  # without the split only Θ's command is bounded
@@ -236,3 +238,63 @@ def test_bad_options_are_refused():
         FilteredInverseController(robot, sigma_floor=-1.0)
     with pytest.raises(InvalidParameterError, match="exact integrator"):
         FilteredInverse(3, 3, 1.0, integrator="euler", floor=0.1, jit=False)
+
+
+def test_demand_floor_leaves_a_mode_that_is_asked_little_undamped():
+    """Mode floor² = min(σ_f², β|u_iᵀv| dt): with v along the first mode only, the second
+    (σ < σ_f, asked nothing) converges to 1/σ, the first stays damped if its demand is large."""
+    K = np.diag([0.01, 0.02])  # both below σ_f = 0.05
+    v = np.array([100.0, 0.0])  # demand β|u₁ᵀv|dt = 4·100·1e-3 = 0.4 ≫ σ_f² on mode 1, 0 on mode 2
+    est = FilteredInverse(2, 2, 2.5 / (1e-3 * 0.05**2), floor=0.05, demand=4.0, jit=False)
+    for _ in range(3000):
+        est.update_and_command(K, 1e-3, v)
+    close(np.diag(est.theta), [0.01 / 0.05**2, 1 / 0.02], 1e-9)
+
+
+def _fold_run(est, steps=3000, dt=1e-3, lam=5.0, kappa=0.3, overshoot=0.05):
+    """A one-joint fold: p(s) = −κs²/2 (reach 0 at s = 0), target ``overshoot`` beyond reach.
+    Returns (fold crossings: sign changes of s, peak |u| [rad/s])."""
+    s, crossings, peak = 0.3, 0, 0.0
+    for _ in range(steps):
+        K = np.array([[-kappa * s]])
+        v = np.array([lam * (overshoot + kappa * s * s / 2)])
+        u = float(est.update_and_command(K, dt, v)[0])
+        peak = max(peak, abs(u))
+        crossings += (s + dt * u) * s < 0
+        s += dt * u
+    return crossings, peak
+
+
+def test_fold_is_crossed_by_a_pseudoinverse_like_gain_and_not_with_the_floor():
+    """§3 of docs/method.md: the Newton-like step crosses the fold when σ² < κλE dt (here
+    0.3·5·0.05·1e-3 ⇒ σ < 8.7e-3) once Θ has reached 1/σ there: a gain fast enough for that
+    (Γ = 1.5e8) jumps across it at tens of rad/s; with the leak's floor σ_f² > κλE dt
+    (σ_f = 0.03) the gain stays ≤ 1/σ_f and the arm never crosses."""
+    crossings, peak = _fold_run(FilteredInverse(1, 1, 1.5e8, jit=False))
+    assert crossings >= 3 and peak > 50.0
+    for demand in (None, 4.0):
+        est = FilteredInverse(1, 1, 2.5 / (1e-3 * 0.03**2), floor=0.03, demand=demand, jit=False)
+        crossings, peak = _fold_run(est)
+        assert crossings == 0 and peak < 5.0 * 0.1 / 0.03  # λE_max/σ_f with E ≤ 0.1
+
+
+def test_limit_demand_sets_the_qp_damping_from_the_commanded_task_speed(monkeypatch):
+    import filtered_ik.controllers.base as base
+
+    seen = []
+    real = base.enforce
+
+    def spy(K, u, lo, hi, **kw):
+        seen.append((float(np.linalg.norm(K @ u)), kw["damping"]))
+        return real(K, u, lo, hi, **kw)
+
+    monkeypatch.setattr(base, "enforce", spy)
+    robot = load_robot("ur5")
+    ctrl = FilteredInverseController(robot, sigma_floor=0.03, leak=True, length="reach", limit_demand=1.0)
+    q = robot.default_q0
+    target = robot.pose(q).translation + np.array([0.5, 0.0, 0.0])  # far: the velocity limits bind
+    ctrl.step(q, target, np.zeros(3))
+    assert seen, "the limits did not bind"
+    speed, mu = seen[-1]
+    assert mu == pytest.approx(max(ctrl.limit_damping, 1.0 * ctrl.length * speed * ctrl.dt), rel=1e-12)
+    assert ctrl.limit_damping == 1e-5  # the configured μ is not changed

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from typing import Any, ClassVar
 
 import numpy as np
@@ -64,6 +65,12 @@ class FilteredInverseController(Controller):
             of the reach map is never crossed within a tick; numpy path only).
         leak: Add the leak (σ_f² I − K̃ᵀK̃)₊ to Θ's Lyapunov function: Θ converges to K̃⁺ on
             the modes above σ_f and to the damped σ/σ_f² below (numpy path only; docs/method.md).
+        demand: β of the demand floor: mode i's floor² is min(σ_f², β |ũ_iᵀṽ| dt), so a mode
+            asked little (a reachable singular pose) is not damped (needs ``leak``).
+        limit_demand: β_q: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²] on
+            the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the free
+            joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
+            (docs/method.md §3).
         row_space: Command Θ's part on K's row space only, the posture term's null-space part
             by the exact projector (numpy path only; docs/method.md).
         **kwargs: Task, λ, posture and limit options of :class:`Controller`.
@@ -89,6 +96,8 @@ class FilteredInverseController(Controller):
         step_bound: float | None = None,
         row_space: bool = False,
         leak: bool = False,
+        demand: float | None = None,
+        limit_demand: float | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(robot, dt, **kwargs)
@@ -103,15 +112,19 @@ class FilteredInverseController(Controller):
         self.length = _task_length(robot, length)
         # W of the task rows: position rows / ℓ, rotation rows × 1 (docs/method.md)
         self._w = None if self.length is None else np.array([1.0 / self.length] * 3 + [1.0] * (self.m - 3))
+        self.limit_demand = None if limit_demand is None else positive(limit_demand, "limit_demand (β_q)", "1")
         self.modified = bool(modified)
         if leak and self.sigma_floor is None:
             raise InvalidParameterError("leak needs sigma_floor (σ_f): the leak is (σ_f² I − KᵀK)₊")
         options = bool(feedforward) or step_bound is not None or bool(row_space) or bool(leak)
+        if demand is not None and not leak:
+            raise InvalidParameterError("demand (β) lowers the leak's floor: it needs leak=True")
         if jit is None:
             jit = not options
         elif jit and options:
             raise InvalidParameterError(
-                "feedforward, step_bound, row_space and leak run on the numpy path only (the compiled tick does not "
+                "feedforward, step_bound, row_space and leak run on the numpy path only (the compiled tick "
+                "does not "
                 "have them): pass jit=False or leave jit unset"
             )
         self.estimator = FilteredInverse(
@@ -127,6 +140,7 @@ class FilteredInverseController(Controller):
             step_bound=step_bound,
             row_space=row_space,
             floor=(self.sigma_floor or 0.0) if leak else 0.0,
+            demand=demand,
         )
         fused = self.estimator.fused_state()
         if fused is not None and self.m <= self.n and self._w is None:  # the whole tick as one compiled call
@@ -167,8 +181,34 @@ class FilteredInverseController(Controller):
             "step_bound": est.step_bound,
             "row_space": est.row_space,
             "leak": est.floor > 0.0,
+            "demand": est.demand,
+            "limit_demand": self.limit_demand,
             "path": self.backend,  # "compiled" (numba) or "numpy"
         }
+
+    def _enforce(
+        self, K: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray, code: int
+    ) -> tuple[np.ndarray, bool, bool]:
+        if self.limit_demand is None:
+            return super()._enforce(K, u, lo, hi, code)
+        base = self.limit_damping
+        scale = self.length if self.length is not None else 1.0
+        self.limit_damping = max(base, self.limit_demand * scale * float(np.linalg.norm(K @ u)) * self.dt)
+        try:
+            return super()._enforce(K, u, lo, hi, code)
+        finally:
+            self.limit_damping = base
+
+    def _apply_limits(self, q: np.ndarray, u: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, bool, bool]:
+        if self.limit_demand is None:
+            return super()._apply_limits(q, u, K)
+        base = self.limit_damping
+        scale = self.length if self.length is not None else 1.0
+        self.limit_damping = max(base, self.limit_demand * scale * float(np.linalg.norm(K @ u)) * self.dt)
+        try:
+            return super()._apply_limits(q, u, K)
+        finally:
+            self.limit_damping = base
 
     def _reset_state(self) -> None:
         self.estimator.reset()
@@ -221,4 +261,4 @@ def arm_reach(robot: Robot) -> float:
     pin.framesForwardKinematics(robot.model, data, robot.to_pinocchio(robot.default_q0))
     pts = [data.oMi[j].translation for j in range(1, robot.model.njoints)]
     pts.append(data.oMf[robot.tip_frame_id].translation)
-    return max(1e-3, float(sum(np.linalg.norm(b - a) for a, b in zip(pts[:-1], pts[1:], strict=True))))
+    return max(1e-3, float(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(pts))))

@@ -37,6 +37,10 @@ law (see :func:`_matrix_gain_operator`).
   max(σ*², σ_f²), so ψ_ij decays at Γ(max(σ_i*², σ_f²) + max(σ_j*², σ_f²)) and the diagonal
   fixed point is σ_i / max(σ_i², σ_f²): K⁺ on the modes above σ_f, the gain σ/σ_f² (≤ 1/σ_f)
   below; the null-space rows of Θ decay at least at 2Γσ_f²;
+* ``demand`` β — the demand floor: mode i's floor² is min(σ_f², β |u_iᵀ v| dt) in
+  :meth:`update_and_command` (v the task velocity): the per-tick crossing condition of a
+  Newton-like step across a fold is σ² < κ |u_iᵀ v| dt (κ the fold's curvature), so a floor
+  β δ with β > κ never lets it cross, and a mode that is asked little is not damped;
 * ``row_space`` — the command is split along K's row space and null space: its row-space part
   is Θ's (Θ_M v + (I − ΘK) z projected on it, then bounded by ``step_bound``), its null-space
   part the exact (I − V_r V_rᵀ) z. Without it, Θ's null-space rows (which a rotating K fills
@@ -98,6 +102,7 @@ class FilteredInverse:
         step_bound: float | None = None,
         row_space: bool = False,
         floor: float = 0.0,
+        demand: float | None = None,
     ) -> None:
         if not (isinstance(m, (int, np.integer)) and isinstance(n, (int, np.integer)) and m >= 1 and n >= 1):
             raise ShapeError(f"K must be at least 1×1, got m={m!r}, n={n!r}")
@@ -118,10 +123,16 @@ class FilteredInverse:
         self._x = np.zeros((self.n, self.m))
         self._law_code = kernels.LAW_CODES[self.law]
         self.feedforward = bool(feedforward)
-        self.converged_floor = non_negative(converged_floor, "converged_floor (σ_f of the feed-forward)", "units of K")
+        self.converged_floor = non_negative(
+            converged_floor, "converged_floor (σ_f of the feed-forward)", "units of K"
+        )
         self.step_bound = None if step_bound is None else positive(step_bound, "step_bound (η)", "1")
         self.row_space = bool(row_space)
         self.floor = non_negative(floor, "floor (σ_f of the leak)", "units of K")
+        self.demand = None if demand is None else positive(demand, "demand (β of the demand floor)", "units of K")
+        if self.demand is not None and self.floor == 0.0:
+            raise InvalidParameterError("demand (β) lowers the leak's floor: it needs floor (σ_f) > 0")
+        self._demand_v: np.ndarray | None = None
         self.options = self.feedforward or self.step_bound is not None or self.row_space or self.floor > 0.0
         """True when a study option is on (numpy path only: the compiled kernels do not have them)."""
         if self.options and (self.integrator != "exact" or self._gsqrt is not None):
@@ -131,7 +142,8 @@ class FilteredInverse:
             )
         if self.options and jit and kernels.usable():
             raise InvalidParameterError(
-                "feedforward, step_bound, row_space and floor run on the numpy path only (the compiled kernels do not "
+                "feedforward, step_bound, row_space and floor run on the numpy path only (the compiled "
+                "kernels do not "
                 "have them); pass jit=False"
             )
         self._K_prev: np.ndarray | None = None
@@ -273,7 +285,9 @@ class FilteredInverse:
                 kernels.reraise_interrupt(exc)
             self.singular_values = s
             return u
+        self._demand_v = v
         self._advance(K, dt)
+        self._demand_v = None
         theta = self._theta
         u = theta @ (theta.T @ (K.T @ v)) if modified else theta @ v
         if self.row_space:
@@ -300,7 +314,9 @@ class FilteredInverse:
         clipped = np.clip(c, -cap, cap)
         return u + Vr @ (clipped - c)
 
-    def _split(self, u: np.ndarray, theta: np.ndarray, K: np.ndarray, z: np.ndarray | None, dt: float) -> np.ndarray:
+    def _split(
+        self, u: np.ndarray, theta: np.ndarray, K: np.ndarray, z: np.ndarray | None, dt: float
+    ) -> np.ndarray:
         """Row-space part: V_r (bounded) V_rᵀ (u + (I − ΘK) z); null-space part: (I − V_r V_rᵀ) z."""
         r = int(np.count_nonzero(self.singular_values > 0.0))
         Vr = self._V[:, :r]
@@ -345,6 +361,12 @@ class FilteredInverse:
         if f2 > 0.0:  # the leak: every σ*² of the rates becomes max(σ*², σ_f²)
             np.maximum(sn, f2, out=sn)
             np.maximum(sm, f2, out=sm)
+            v = self._demand_v
+            if self.demand is not None and v is not None:
+                # demand floor: mode i's floor² is min(σ_f², β |u_iᵀ v| dt) (never above σ_f)
+                fi = np.minimum(f2, self.demand * np.abs(U[:, :r].T @ v) * dt)
+                sn[:r] = np.maximum(s * s, fi)
+                sm[:r] = sn[:r]
         x = self._x
         if self.law == "composite":
             np.add(sn[:, None], sm[None, :], out=x)
@@ -361,7 +383,7 @@ class FilteredInverse:
         # only avoids 0/0); no 1/σ cancellation for small σ.
         stride = self.m + 1
         if f2 > 0.0:  # fixed point σ/max(σ², σ_f²) (b/a of each diagonal mode)
-            dpsi.reshape(-1)[::stride][:r] -= E.reshape(-1)[::stride][:r] * (s / sn[:r])
+            dpsi.reshape(-1)[::stride][:r] -= E.reshape(-1)[::stride][:r] * (s / np.maximum(sn[:r], 1e-300))
         else:
             dpsi.reshape(-1)[::stride][:r] -= E.reshape(-1)[::stride][:r] / np.maximum(s, 1e-300)
         self._theta += V @ dpsi @ U.T

@@ -1,0 +1,96 @@
+"""The stretch with the real-arm limits on, on example-robot-data chains the issue-19 survey
+named (limits-step chatter, arms pinned far from a reachable target), for filtered-inverse
+settings given on the command line.
+
+Each chain: ``load_robot(urdf, tip)`` (its default pose: the best-conditioned candidate), the
+package's stretch (:func:`~filtered_ik.trajectories.scenarios.singular`: reach 10 % beyond
+full stretch and back, the target back at the start at t = 10 s), position task, dt = 1 ms,
+λ = 5, limits on. Columns: chatter (sign flips per joint per second over the run), peak |u|,
+ticks with a velocity-limited command, and the error at the end (t = ``--duration``, the
+start pose, reachable) [mm].
+
+Run:  PYTHONPATH=. python scripts/chain_stretch.py [--duration 10] [--setting NAME:key=value,...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+
+import filtered_ik as fi  # noqa: E402
+from filtered_ik.controllers.filtered import FilteredInverseController  # noqa: E402
+from filtered_ik.experiments.benchmark.loop import run_loop  # noqa: E402
+from filtered_ik.experiments.benchmark.scenarios import Scenario  # noqa: E402
+from filtered_ik.robot.bundled import example_robot_data_share  # noqa: E402
+from filtered_ik.trajectories.base import WithOrientation  # noqa: E402
+from filtered_ik.trajectories.scenarios import singular  # noqa: E402
+
+sys.path.insert(0, str(HERE))
+from method_study import parse_candidate  # noqa: E402
+
+ERD = example_robot_data_share() / "example-robot-data" / "robots"
+CHAINS: tuple[tuple[str, str, str], ...] = (
+    ("PR2 left arm", "pr2_description/urdf/pr2.urdf", "l_gripper_tool_frame"),
+    ("PR2 left wrist", "pr2_description/urdf/pr2.urdf", "l_wrist_roll_link"),
+    ("Talos left", "talos_data/robots/talos_reduced.urdf", "gripper_left_base_link"),
+    ("Talos right", "talos_data/robots/talos_reduced.urdf", "gripper_right_base_link"),
+    ("G1 left hand", "g1_description/urdf/g1_29dof_rev_1_0.urdf", "left_rubber_hand"),
+    ("G1 right hand", "g1_description/urdf/g1_29dof_rev_1_0.urdf", "right_rubber_hand"),
+    ("Alex right wrist", "alex_description/urdf/alex_nub_hands.urdf", "RightWristRollLink"),
+    ("human left leg", "human_description/robots/human.urdf", "left_foot"),
+    ("human right arm", "human_description/robots/human.urdf", "right_hand"),
+    ("TIAGo arm", "tiago_description/robots/tiago.urdf", "arm_tool_link"),
+)
+
+
+def run(chain: tuple[str, str, str], options: dict[str, object], duration: float) -> str:
+    label, urdf, tip = chain
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        robot = fi.load_robot(ERD / urdf, tip)
+        base = singular(robot, "position")
+        R0 = robot.pose(base.q0).rotation.copy()
+        sc = Scenario(
+            label, robot, "position", WithOrientation(base.trajectory, R0), base.q0, duration, 0.0,
+            np.array([0.0]), np.array([True]), "",
+        )  # fmt: skip
+        ctrl = FilteredInverseController(robot, 1e-3, task="position", lam=5.0, **options)  # type: ignore[arg-type]
+        tr = run_loop(ctrl, sc)
+    u = tr.u
+    signs = np.sign(np.where(np.abs(u) > 1e-6, u, 0.0))
+    flips = int((signs[1:] * signs[:-1] < 0).sum())
+    limited = int((np.abs(u) >= robot.velocity_limit * (1 - 1e-9)).any(axis=1).sum())
+    return (
+        f"| {label} | {robot.dof} | {flips / (robot.dof * u.shape[0] * 1e-3):.3g} | {np.abs(u).max():.3g} | "
+        f"{limited} | {tr.error[-1] * 1e3:.3g} |{' ' + tr.stop_reason if tr.stop_reason else ''}"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--setting", action="append", default=[], help="NAME:key=value,... (default: the defaults)")
+    ap.add_argument("--chains", default="", help="only chains whose label contains one of these (comma-separated)")
+    args = ap.parse_args(argv)
+    settings = [parse_candidate(s) for s in args.setting] or [("default", {})]
+    chains = [c for c in CHAINS if not args.chains or any(w in c[0] for w in args.chains.split(","))]
+    for name, opts in settings:
+        print(
+            f"\n{name}: {opts}\n\n"
+            "| chain | n | chatter [1/s] | peak [rad/s] | velocity-limited ticks | end error [mm] |"
+        )
+        print("|---|---|---|---|---|---|")
+        for chain in chains:
+            print(run(chain, opts, args.duration), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
