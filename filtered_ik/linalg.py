@@ -1,7 +1,8 @@
 """Small dense decompositions through eigenpy (Eigen, which Pinocchio is built on).
 
-numpy's ``linalg`` wrappers cost ~10 µs per call on 3×3 to 7×7 matrices, mostly overhead;
-Eigen's BDCSVD through eigenpy costs ~3 µs. Results are the same to rounding.
+numpy's ``linalg`` wrappers on 3×3 to 7×7 matrices cost mostly call overhead; Eigen's BDCSVD
+through eigenpy costs a fraction of it (docs' "Performance" page). Results are the same to
+rounding.
 """
 
 from __future__ import annotations
@@ -28,3 +29,11 @@ def svd_thin(K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def singular_values(K: np.ndarray) -> np.ndarray:
     """Singular values of K, descending."""
     return eigenpy.BDCSVD(K, 0).singularValues()
+
+
+def add_null_space(u: np.ndarray, X: np.ndarray, K: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """u + (I − X K) z in place (Eq. 9): the posture velocity z (n,) projected onto the null
+    space of the task Jacobian K (m×n) through its generalised inverse X (n×m). The numpy
+    reference of :func:`filtered_ik.estimator.compiled.null_space_command`."""
+    u += z - X @ (K @ z)
+    return u

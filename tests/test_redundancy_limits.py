@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from numeric import assert_close
 
 import filtered_ik as fi
 
@@ -40,7 +41,7 @@ def test_posture_pull_over_time_keeps_the_tip(panda, cls):
     d1 = np.linalg.norm(log.q[-1] - panda.default_q0)
     assert d1 < 0.8 * d0  # measured 0.67 → 0.43 rad
     no_pull = fi.simulate(panda, cls(panda, 1e-3, posture_gain=0.0), hold, q0, 2.0)
-    assert np.allclose(no_pull.q[-1], q0, atol=1e-9)
+    assert_close(no_pull.q[-1], q0, rtol=1e-9)
 
 
 def test_position_limits_never_left(panda):
@@ -50,7 +51,8 @@ def test_position_limits_never_left(panda):
     far = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ panda.fk(q0)
     ctrl = fi.FilteredInverseController(panda, 1e-3, position_limits=True, posture_gain=0.0)
     log = fi.simulate(panda, ctrl, fi.Harmonic(far), q0, 3.0)
-    assert np.all(log.q <= panda.upper + 1e-12) and np.all(log.q >= panda.lower - 1e-12)
+    slack = 1e-12 * np.maximum(np.abs(panda.lower), np.abs(panda.upper))  # rounding of q's size
+    assert np.all(log.q <= panda.upper + slack) and np.all(log.q >= panda.lower - slack)
     assert log.position_limited.any()
     assert log.summary().position_limited_steps > 0
     assert log.error[-1] < 1e-4  # the other joints take over
@@ -69,12 +71,12 @@ def test_velocity_limits_keep_the_task_in_least_squares(panda):
     ctrl = fi.DLSController(panda, 1e-3, velocity_limits=True, position_limits=False)
     lim = ctrl.step(q, target, np.zeros(3))
     assert np.max(np.abs(free) / panda.velocity_limit) > 1 and ctrl.report.velocity_limited
-    assert np.all(np.abs(lim) <= panda.velocity_limit + 1e-9)
+    assert np.all(np.abs(lim) <= panda.velocity_limit * (1 + 1e-9))
     # oracle: min ‖K(u − u_free)‖² + μ‖u − u_free‖² over the box (scipy bounded least squares)
     K, mu = panda.jacobian(q), ctrl.limit_damping
     A = np.vstack([K, np.sqrt(mu) * np.eye(7)])
     ref = lsq_linear(A, A @ free, bounds=(-panda.velocity_limit, panda.velocity_limit), tol=1e-12).x
-    assert np.allclose(lim, ref, atol=1e-6)
+    assert_close(lim, ref, rtol=1e-6)  # the solvers' tolerances
 
 
 def test_velocity_limits_through_the_singular_trajectory(panda):
@@ -82,7 +84,7 @@ def test_velocity_limits_through_the_singular_trajectory(panda):
 
     sc = singular(panda, "position")
     log = fi.simulate(panda, fi.PseudoInverseController(panda, 1e-3, velocity_limits=True), sc.trajectory, sc.q0)
-    assert np.all(np.abs(log.dq) <= panda.velocity_limit + 1e-9)
+    assert np.all(np.abs(log.dq) <= panda.velocity_limit * (1 + 1e-9))
     assert log.velocity_limited.sum() > 0
 
 

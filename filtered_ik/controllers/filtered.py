@@ -10,15 +10,16 @@ import numpy as np
 from ..errors import InvalidParameterError
 from ..estimator.filtered_inverse import FilteredInverse
 from ..robot.model import Robot
+from ..settings import PAPER, REAL_ARM
 from ..validation import positive
 from . import compiled
 from .base import Controller
 
-PAPER_GAMMA = 1.5e5
-"""The paper's Γ = 15 cm⁻²s⁻¹ in SI [1/(m²·s)] (Section V)."""
+PAPER_GAMMA = PAPER.filter_gain(1.0)
+"""The paper's Γ = 15 cm⁻²s⁻¹ in SI [1/(m²·s)] (Section V); :data:`filtered_ik.settings.PAPER`."""
 
-REAL_ARM_GAMMA_DT = 10.0
-"""Γ·dt of the default Γ on real arms [1/m²]: Γ = 10/dt, i.e. 1e4 at dt = 1 ms."""
+REAL_ARM_GAMMA_DT = REAL_ARM.gamma_dt
+"""Γ·dt of the default Γ on real arms [1/m²] (:data:`filtered_ik.settings.REAL_ARM`)."""
 
 
 class FilteredInverseController(Controller):
@@ -108,7 +109,7 @@ class FilteredInverseController(Controller):
                 raise InvalidParameterError("give gamma (Γ) or sigma_floor (σ_f), not both: σ_f sets Γ")
             gamma = self.floor_rate / (self.dt * self.sigma_floor**2)
         if gamma is None:
-            gamma = REAL_ARM_GAMMA_DT / self.dt if robot.real_arm else PAPER_GAMMA
+            gamma = self.profile.filter_gain(self.dt)
         self.length = _task_length(robot, length)
         # W of the task rows: position rows / ℓ, rotation rows × 1 (docs/method.md)
         self._w = None if self.length is None else np.array([1.0 / self.length] * 3 + [1.0] * (self.m - 3))
@@ -123,10 +124,15 @@ class FilteredInverseController(Controller):
             jit = not options
         elif jit and options:
             raise InvalidParameterError(
-                "feedforward, step_bound, row_space and leak run on the numpy path only (the compiled tick "
-                "does not "
-                "have them): pass jit=False or leave jit unset"
+                "feedforward, step_bound, row_space and leak run on the numpy path only (the compiled "
+                "tick does not have them): pass jit=False or leave jit unset"
             )
+        self.jit = bool(jit)
+        self.feedforward = bool(feedforward)
+        self.step_bound = step_bound
+        self.row_space = bool(row_space)
+        self.leak = bool(leak)
+        self.demand = demand
         self.estimator = FilteredInverse(
             self.m,
             self.n,
@@ -147,9 +153,8 @@ class FilteredInverseController(Controller):
             theta, gamma_scalar, law_code = fused
             h = gamma_scalar * self.dt
             if self._use_kernel(compiled.filtered_tick, theta, h, law_code, float(self.modified)):
-                r = min(self.m, self.n)
                 # σ of each tick's K: the compiled tick writes them here (a view, rewritten each tick)
-                self._sview = self._out[self.n + 3 + self.m : self.n + 3 + self.m + r]
+                self._sview = self._buf.sigma
                 self.estimator.singular_values = self._sview
         if self._kernel is None:
             self.estimator.warm_up()  # compile/load the estimator's tick now, not inside the first tick
@@ -164,27 +169,26 @@ class FilteredInverseController(Controller):
         """Current estimate Θ of K⁺ (n×m), read-only."""
         return self.estimator.theta
 
-    def config(self) -> dict[str, Any]:
-        """:meth:`Controller.config` plus Γ [1/(m²·s)], the law, the integrator, ``modified``
-        and which code path runs the tick (``compiled`` numba kernel or ``numpy``)."""
+    @property
+    def gamma(self) -> float | list[list[float]]:
+        """Γ [1/(m²·s)]: the scalar, or the SPD matrix as nested lists."""
         est = self.estimator
-        gamma = est.gamma_scalar if est.gamma_scalar is not None else np.asarray(est.gamma).tolist()
-        return {
-            **super().config(),
-            "gamma": gamma,
-            "law": est.law,
-            "integrator": est.integrator,
-            "modified": self.modified,
-            "sigma_floor": self.sigma_floor,
-            "length": self.length,
-            "feedforward": est.feedforward,
-            "step_bound": est.step_bound,
-            "row_space": est.row_space,
-            "leak": est.floor > 0.0,
-            "demand": est.demand,
-            "limit_demand": self.limit_demand,
-            "path": self.backend,  # "compiled" (numba) or "numpy"
-        }
+        return est.gamma_scalar if est.gamma_scalar is not None else np.asarray(est.gamma).tolist()
+
+    @property
+    def law(self) -> str:
+        """The update law: ``"composite"`` (34), ``"right"`` (29) or ``"left"`` (32)."""
+        return self.estimator.law
+
+    @property
+    def integrator(self) -> str:
+        """``"exact"`` (zero-order hold) or ``"euler"``."""
+        return self.estimator.integrator
+
+    @property
+    def theta0(self) -> np.ndarray:
+        """Θ(0), the value :meth:`reset` restores (n×m)."""
+        return self.estimator.theta0
 
     def _enforce(
         self, K: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray, code: int
@@ -212,6 +216,17 @@ class FilteredInverseController(Controller):
 
     def _reset_state(self) -> None:
         self.estimator.reset()
+
+    def _rebind(self) -> None:
+        super()._rebind()
+        self._sview = self._buf.sigma
+        self.estimator.singular_values = self._sview
+
+    def _save_state(self) -> Any:
+        return self.estimator.theta.copy()
+
+    def _restore_state(self, saved: Any) -> None:
+        self.estimator.restore(saved)
 
     def _command(self, K: np.ndarray, v: np.ndarray, z: np.ndarray | None) -> tuple[np.ndarray, float]:
         # the estimator advances Θ over dt (K frozen), then u = Θ Θᵀ Kᵀ v (47) + (I − ΘK) z (9)

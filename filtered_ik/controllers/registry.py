@@ -45,12 +45,6 @@ class ControllerSpec:
     line_style: str = "-"
     options: tuple[str, ...] = ()
 
-    @property
-    def rgb(self) -> tuple[float, float, float]:
-        """:attr:`colour` as three floats in [0, 1]."""
-        h = self.colour.lstrip("#")
-        return (int(h[0:2], 16) / 255.0, int(h[2:4], 16) / 255.0, int(h[4:6], 16) / 255.0)
-
 
 REGISTRY: dict[str, ControllerSpec] = {
     spec.name: spec
@@ -74,7 +68,9 @@ REGISTRY: dict[str, ControllerSpec] = {
             "svf", SingularValueFilterController, "SV filter (Colomé–Torras)", "#8c564b", "-.", ("nu", "sigma0")
         ),
         ControllerSpec("jt", JacobianTransposeController, "Jacobian transpose", "#7f7f7f", ":", ("alpha",)),
-        ControllerSpec("pink", PinkController, "Pink QP", "#e377c2", "--", ("damping", "lm_damping", "limits")),
+        ControllerSpec(
+            "pink", PinkController, "Pink QP", "#e377c2", "--", ("damping", "lm_damping", "pink_limits")
+        ),
         ControllerSpec("jparse", JParseController, "J-PARSE", "#17becf", "-.", ("gamma", "singular_gain")),
     )
 }

@@ -56,7 +56,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InvalidParameterError, ShapeError, UnstableStepError
-from ..linalg import singular_values, svd_full
+from ..linalg import add_null_space, singular_values, svd_full
 from ..validation import as_finite_matrix, choice, non_negative, positive
 from . import compiled as kernels
 
@@ -199,12 +199,22 @@ class FilteredInverse:
         v.flags.writeable = False
         return v
 
+    @property
+    def theta0(self) -> np.ndarray:
+        """Θ(0), what :meth:`reset` restores (n×m), a copy."""
+        return self._theta0.copy()
+
     def reset(self, theta0: np.ndarray | None = None) -> None:
         """Set Θ back to its initial value (or to ``theta0``, n×m)."""
         if theta0 is not None:
             self._theta0 = as_finite_matrix(theta0, (self.n, self.m), "theta0").copy()
         self._theta[...] = self._theta0
         self._K_prev = None
+
+    def restore(self, theta: np.ndarray) -> None:
+        """Set Θ to ``theta`` (n×m), e.g. a copy of :attr:`theta` taken before a refused tick;
+        the initial value used by :meth:`reset` is kept."""
+        self._theta[...] = as_finite_matrix(theta, (self.n, self.m), "theta")
 
     def derivative(self, K: np.ndarray) -> np.ndarray:
         """Θ̇ of the chosen law at the current Θ and this K (Eqs. 29, 32, 34)."""
@@ -295,7 +305,7 @@ class FilteredInverse:
         if self.step_bound is not None:
             u = self._bounded(u, dt)
         if z is not None:
-            u += z - theta @ (K @ z)
+            add_null_space(u, theta, K, z)
         return u
 
     def _exact_scalar(self, K: np.ndarray, dt: float) -> None:

@@ -14,12 +14,9 @@ inside the box (``FREE``, no solve: the common case). Otherwise it solves one of
   singular value σ (nil for σ² ≫ μ); where it does not, the task error ‖K(u − u_ref)‖ is the
   smallest the box allows (degrades by least squares, task before posture). Why damped:
   keeping the task *exactly* re-inverts K restricted to the unsaturated joints, which near a
-  singularity is ill-conditioned — measured on the Panda pose stretch, the exact QP turns a
-  saturated joint into a tick-to-tick alternation growing ×3.3 per tick on the others, up to
-  the velocity limits (420 sign flips/s); with μ = 1e-5 (or 1e-4): 0.6 flips/s, peak q̈
-  52 rad/s². A larger μ gives up more task accuracy where the limits bind (TIAGo Pro circle
-  of scripts/real_arms.py: rms 7.6e-3 m at μ = 1e-5, 2.1e-2 at 1e-4; 1e-6 chatters there,
-  77 flips/s).
+  singularity is ill-conditioned: a saturated joint turns into a tick-to-tick alternation on
+  the others. A larger μ gives up more task accuracy where the limits bind. The measurements
+  behind the default μ are on the docs' "Real arms" page (``scripts/real_arms.py``).
 * **exact** (``damping = 0``): the task is kept exactly where feasible,
 
       min ½‖u − u_ref‖²  s.t.  K u = K u_ref,  lo ≤ u ≤ hi          (``TASK_KEPT``)
@@ -32,8 +29,8 @@ inside the box (``FREE``, no solve: the common case). Otherwise it solves one of
 (an exact-mode box that excludes u = 0, e.g. an acceleration limit).
 
 Solvers: the damped QP (simple bounds only, H = KᵀK + μI SPD, unconstrained minimiser u_ref)
-is solved by a compiled primal active-set method (:func:`filtered_ik.limits.compiled.damped_box_qp`,
-~1–3 µs for 7 joints; agrees with DAQP to 1e-6, tested), with DAQP as the fallback and the
+is solved by a compiled primal active-set method (:func:`filtered_ik.limits.compiled.damped_box_qp`;
+agrees with DAQP to 1e-6, tested), with DAQP as the fallback and the
 path without numba; the exact QP by DAQP (a dual active-set solver in C).
 
 Why a QP rather than Saturation in the Null Space (Flacco, Khatib &
@@ -73,6 +70,8 @@ def enforce(
     tol: float = 1e-12,
     damping: float = 0.0,
     known_outside: bool = False,
+    G: np.ndarray | None = None,
+    h: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float, LimitStatus]:
     """The command closest to ``u_ref`` inside ``lo ≤ u ≤ hi`` that keeps the task (see module).
 
@@ -83,43 +82,24 @@ def enforce(
         tol: Slack [rad/s] under which u_ref counts as inside the box.
         damping: μ ≥ 0 [σ² units]: > 0 the damped QP, 0 the exact one (see module).
         known_outside: Skip the in-box test (the caller has done it).
+        G, h: Extra linear constraints G u ≤ h (k×n, k) from limits that are not boxes
+            (:meth:`~filtered_ik.limits.Limit.constraint`), solved by DAQP with the box.
 
     Returns:
         (u, s, status): the command, the task scale s (1 unless ``TASK_SCALED``, where
         K u = s·K u_ref with the largest feasible s), and the :class:`LimitStatus`.
     """
-    if not known_outside and not ((u_ref < lo - tol).any() or (u_ref > hi + tol).any()):
+    outside = bool((u_ref < lo - tol).any() or (u_ref > hi + tol).any())
+    if G is not None and h is not None and G.shape[0] > 0:
+        if not (known_outside or outside or (G @ u_ref > h + tol * (1.0 + np.abs(h))).any()):
+            return u_ref, 1.0, LimitStatus.FREE
+        return _enforce_general(K, u_ref, lo, hi, damping, G, h)
+    if not known_outside and not outside:
         return u_ref, 1.0, LimitStatus.FREE
-    m, n = K.shape
     if damping > 0.0:
         return _enforce_damped(K, u_ref, lo, hi, damping)
-    b = K @ u_ref
-    # DAQP: the first n entries of the bound vectors are simple bounds on x; the rest bound A x
-    finite_lo = np.where(np.isfinite(lo), lo, -1e30)
-    finite_hi = np.where(np.isfinite(hi), hi, 1e30)
-    sense = np.zeros(n + m, dtype=np.int32)
-    sense[n:] = _EQ
-    x, _, flag, _ = daqp.solve(
-        np.eye(n), -u_ref, np.ascontiguousarray(K), np.r_[finite_hi, b], np.r_[finite_lo, b], sense
-    )
-    if flag == 1:
-        return np.clip(x, lo, hi), 1.0, LimitStatus.TASK_KEPT
-    # scaled task: x = [u; s], cost ½‖u − s u_ref‖² + ½ρ(1 − s)², K u − s b = 0
-    rho = _RHO * (1.0 + float(u_ref @ u_ref))
-    H = np.zeros((n + 1, n + 1))
-    H[:n, :n] = np.eye(n)
-    H[:n, n] = H[n, :n] = -u_ref
-    H[n, n] = float(u_ref @ u_ref) + rho
-    f = np.zeros(n + 1)
-    f[n] = -rho
-    A = np.hstack([K, -b[:, None]])
-    sense = np.zeros(n + 1 + m, dtype=np.int32)
-    sense[n + 1 :] = _EQ
-    zeros = np.zeros(m)
-    x, _, flag, _ = daqp.solve(H, f, A, np.r_[finite_hi, 1.0, zeros], np.r_[finite_lo, 0.0, zeros], sense)
-    if flag == 1:
-        return np.clip(x[:n], lo, hi), float(min(max(x[n], 0.0), 1.0)), LimitStatus.TASK_SCALED
-    return np.clip(u_ref, lo, hi), 0.0, LimitStatus.CLAMPED
+    n = K.shape[1]
+    return _enforce_general(K, u_ref, lo, hi, 0.0, np.zeros((0, n)), np.zeros(0))
 
 
 def _load_compiled_qp() -> Any:
@@ -139,7 +119,7 @@ def _enforce_damped(
 ) -> tuple[np.ndarray, float, LimitStatus]:
     n = K.shape[1]
     global _compiled_qp
-    if _compiled_qp is not None:  # primal active set, compiled (~1 µs); DAQP if it gives up
+    if _compiled_qp is not None:  # primal active set, compiled; DAQP if it gives up
         x = np.empty(n)
         try:
             iterations = _compiled_qp(K, u_ref, lo, hi, mu, x)
@@ -168,4 +148,80 @@ def _enforce_damped(
     if flag == 1:
         np.clip(x, lo, hi, out=x)
         return x, 1.0, LimitStatus.TASK_KEPT
+    return np.clip(u_ref, lo, hi), 0.0, LimitStatus.CLAMPED
+
+
+def _enforce_general(
+    K: np.ndarray, u_ref: np.ndarray, lo: np.ndarray, hi: np.ndarray, mu: float, G: np.ndarray, h: np.ndarray
+) -> tuple[np.ndarray, float, LimitStatus]:
+    """The box plus G u ≤ h by DAQP: min ½‖K(u − u_ref)‖² + ½μ‖u − u_ref‖² (μ > 0), or with
+    μ = 0 the exact task-keeping QP min ½‖u − u_ref‖² s.t. K u = K u_ref (scaled along
+    u_ref, as :func:`enforce`, where that is infeasible)."""
+    n = K.shape[1]
+    k = G.shape[0]
+    finite_lo = np.where(np.isfinite(lo), lo, -1e30)
+    finite_hi = np.where(np.isfinite(hi), hi, 1e30)
+    h_up = np.where(np.isfinite(h), h, 1e30)
+    h_lo = np.full(k, -1e30)
+    if mu > 0.0:
+        H = K.T @ K
+        H.flat[:: n + 1] += mu
+        sense = np.zeros(n + k, dtype=np.int32)
+        x, _, flag, _ = daqp.solve(
+            H, -(H @ u_ref), np.ascontiguousarray(G), np.r_[finite_hi, h_up], np.r_[finite_lo, h_lo], sense
+        )
+        if flag == 1:
+            return np.clip(x, lo, hi), 1.0, LimitStatus.TASK_KEPT
+        return _clamped(u_ref, lo, hi, G, h)
+    m = K.shape[0]
+    b = K @ u_ref
+    A = np.vstack([G, K])
+    sense = np.zeros(n + k + m, dtype=np.int32)
+    sense[n + k :] = _EQ
+    x, _, flag, _ = daqp.solve(
+        np.eye(n), -u_ref, np.ascontiguousarray(A), np.r_[finite_hi, h_up, b], np.r_[finite_lo, h_lo, b], sense
+    )
+    if flag == 1:
+        return np.clip(x, lo, hi), 1.0, LimitStatus.TASK_KEPT
+    rho = _RHO * (1.0 + float(u_ref @ u_ref))
+    Hs = np.zeros((n + 1, n + 1))
+    Hs[:n, :n] = np.eye(n)
+    Hs[:n, n] = Hs[n, :n] = -u_ref
+    Hs[n, n] = float(u_ref @ u_ref) + rho
+    f = np.zeros(n + 1)
+    f[n] = -rho
+    As = np.vstack([np.hstack([G, np.zeros((k, 1))]), np.hstack([K, -b[:, None]])])
+    sense = np.zeros(n + 1 + k + m, dtype=np.int32)
+    sense[n + 1 + k :] = _EQ
+    zeros = np.zeros(m)
+    x, _, flag, _ = daqp.solve(
+        Hs,
+        f,
+        np.ascontiguousarray(As),
+        np.r_[finite_hi, 1.0, h_up, zeros],
+        np.r_[finite_lo, 0.0, h_lo, zeros],
+        sense,
+    )
+    if flag == 1:
+        return np.clip(x[:n], lo, hi), float(min(max(x[n], 0.0), 1.0)), LimitStatus.TASK_SCALED
+    return _clamped(u_ref, lo, hi, G, h)
+
+
+def _clamped(
+    u_ref: np.ndarray, lo: np.ndarray, hi: np.ndarray, G: np.ndarray, h: np.ndarray
+) -> tuple[np.ndarray, float, LimitStatus]:
+    """Last resort when the constraints cannot all hold: the nearest command to u_ref in them
+    (min ½‖u − u_ref‖², no task), or u_ref clipped to the box if even that fails (or if there
+    are no rows: that is the nearest point of a box)."""
+    n = u_ref.shape[0]
+    k = G.shape[0]
+    if k == 0:
+        return np.clip(u_ref, lo, hi), 0.0, LimitStatus.CLAMPED
+    x, _, flag, _ = daqp.solve(
+        np.eye(n), -u_ref, np.ascontiguousarray(G),
+        np.r_[np.where(np.isfinite(hi), hi, 1e30), np.where(np.isfinite(h), h, 1e30)],
+        np.r_[np.where(np.isfinite(lo), lo, -1e30), np.full(k, -1e30)], np.zeros(n + k, dtype=np.int32),
+    )  # fmt: skip
+    if flag == 1:
+        return np.clip(x, lo, hi), 0.0, LimitStatus.CLAMPED
     return np.clip(u_ref, lo, hi), 0.0, LimitStatus.CLAMPED
