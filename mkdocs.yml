@@ -39,6 +39,7 @@ nav:
       - Reproducing the paper: reproduction.md
       - The singularity benchmark: benchmark.md
       - Performance: performance.md
+      - "The method study (issue 19)": method.md
   - Architecture: architecture.md
   - Adding a controller: adding-a-controller.md
   - Bad input: bad_input.md

@@ -253,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--candidate", action="append", default=[], help="NAME:key=value,... filtered options")
     ap.add_argument("--methods", default=",".join(BASELINES), help="baselines (registered names), comma-separated")
     ap.add_argument("--cases", default="", help="only these case labels (comma-separated)")
+    ap.add_argument("--show", default="", help="only these methods in the report's tables (comma-separated)")
     ap.add_argument("--core", action="store_true", help="the held-out core (10 cases) for a shared machine")
     ap.add_argument("--limits", choices=("on", "off", "both"), default="both")
     ap.add_argument("--duration", type=float, default=None, help="shorter scenarios while exploring [s]")
@@ -311,6 +312,8 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "rows.json").write_text(json.dumps(rows, indent=1, default=float), encoding="utf-8")
     (args.out / "verdicts.json").write_text(json.dumps(verdicts, indent=1, default=float), encoding="utf-8")
     names = list(dict.fromkeys(m[0] for m in methods))
+    if args.show:
+        names = [n for n in args.show.split(",") if n in names]
     report = [
         "# method study",
         "",

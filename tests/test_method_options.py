@@ -298,3 +298,25 @@ def test_limit_demand_sets_the_qp_damping_from_the_commanded_task_speed(monkeypa
     speed, mu = seen[-1]
     assert mu == pytest.approx(max(ctrl.limit_damping, 1.0 * ctrl.length * speed * ctrl.dt), rel=1e-12)
     assert ctrl.limit_damping == 1e-5  # the configured μ is not changed
+
+
+def test_floor_law_runs_on_numpy_and_refuses_the_compiled_path():
+    import json
+
+    from filtered_ik.controllers.filtered import FLOOR_LAW
+
+    robot = load_robot("panda")
+    ctrl = FilteredInverseController(robot, **FLOOR_LAW)
+    assert ctrl.backend == "numpy"
+    cfg = json.loads(json.dumps(ctrl.config()))
+    assert cfg["sigma_floor"] == 0.03 and cfg["leak"] and cfg["demand"] == 4.0 and cfg["limit_demand"] == 1.0
+    assert cfg["length"] == pytest.approx(arm_reach(robot))
+    assert ctrl.estimator.gamma_scalar == pytest.approx(2.5 / (1e-3 * 0.03**2), rel=1e-15)
+    with pytest.raises(InvalidParameterError, match="numpy path only"):
+        FilteredInverseController(robot, **FLOOR_LAW, jit=True)
+    # never silently ignored: the estimator refuses them on the compiled path too
+    from filtered_ik.estimator import compiled
+
+    if compiled.usable():
+        with pytest.raises(InvalidParameterError, match="numpy path only"):
+            FilteredInverse(3, 7, 1.0, floor=0.03)

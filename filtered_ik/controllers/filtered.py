@@ -18,6 +18,18 @@ from .base import Controller
 PAPER_GAMMA = PAPER.filter_gain(1.0)
 """The paper's Γ = 15 cm⁻²s⁻¹ in SI [1/(m²·s)] (Section V); :data:`filtered_ik.settings.PAPER`."""
 
+FLOOR_LAW: dict[str, object] = {
+    "sigma_floor": 0.03,
+    "length": "reach",
+    "leak": True,
+    "demand": 4.0,
+    "limit_demand": 1.0,
+}
+"""The settings the method study (docs/method.md) chose on its tuning set for real arms: the
+floor σ_f = 0.03 of K̃ = W K with ℓ = the arm's reach, the leak, the demand floor β = 4 and the
+demand-scaled limit-QP damping β_q = 1; ``FilteredInverseController(robot, **FLOOR_LAW)``.
+Numpy path only for now, so not the real-arm default yet."""
+
 REAL_ARM_GAMMA_DT = REAL_ARM.gamma_dt
 """Γ·dt of the default Γ on real arms [1/m²] (:data:`filtered_ik.settings.REAL_ARM`)."""
 
