@@ -9,6 +9,7 @@ folder, not an input) before anything runs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import re
@@ -22,6 +23,7 @@ from typing import Any, ClassVar, NoReturn
 import numpy as np
 
 from .errors import FilteredIKError, FilteredIKWarning, InvalidParameterError
+from .validation import MAX_LATENCY_TICKS
 
 EXIT_INPUT = 2
 EXIT_RUN = 1
@@ -58,14 +60,28 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cap(message: str) -> str:
-    one = " ".join(str(message).split())
+    """One line of at most :data:`MAX_ERROR_CHARS` characters, long digit runs shortened."""
+    from .validation import shorten_numbers
+
+    one = shorten_numbers(" ".join(str(message).split()))
     return one if len(one) <= MAX_ERROR_CHARS else one[: MAX_ERROR_CHARS - 1] + "…"
+
+
+def _float(text: str) -> float:
+    """One decimal number, strictly (no ``0_4``, no 400-digit literal; see
+    :func:`filtered_ik.validation.parse_number`)."""
+    from .validation import parse_number
+
+    try:
+        return parse_number(text, "value")
+    except InvalidParameterError:
+        raise ValueError(text) from None
 
 
 def _floats(text: str) -> list[float]:
     """Comma-separated finite numbers (spaces around commas allowed, not inside a number)."""
     try:
-        vals = [float(x) for x in text.split(",") if x.strip()]
+        vals = [_float(x) for x in text.split(",") if x.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"expected comma-separated numbers, e.g. 0.1,0.2,0.3; got '{_cap(text)}'"
@@ -87,14 +103,16 @@ def _number(lo: float, hi: float, unit: str = "", *, lo_open: bool = True) -> Ca
 
     def parse(text: str) -> float:
         try:
-            x = float(text)
+            x = _float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"invalid float value: '{_cap(text)}'") from None
         ok = math.isfinite(x) and (x > lo if lo_open else x >= lo) and x <= hi
         if not ok:
             u = f" [{unit}]" if unit else ""
             left = "(" if lo_open else "["
-            raise argparse.ArgumentTypeError(f"must be a finite number in {left}{lo:g}, {hi:g}]{u}, got '{text}'")
+            raise argparse.ArgumentTypeError(
+                f"must be a finite number in {left}{lo:g}, {hi:g}]{u}, got '{_cap(text)}'"
+            )
         return x
 
     return parse
@@ -103,6 +121,8 @@ def _number(lo: float, hi: float, unit: str = "", *, lo_open: bool = True) -> Ca
 def _count(lo: int, hi: int) -> Callable[[str], int]:
     def parse(text: str) -> int:
         try:
+            if not re.fullmatch(r"\s*[+-]?[0-9]{1,30}\s*", text):  # ASCII digits, no 1_000
+                raise ValueError(text)
             k = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a whole number, got '{_cap(text)}'") from None
@@ -128,7 +148,33 @@ def _on_off(text: str) -> bool:
     raise argparse.ArgumentTypeError(f"expected on or off, got '{_cap(text)}'")
 
 
-_DT = _number(1e-6, 1.0, "s")  # 1 µs … 1 s control periods
+def _output_file(text: str) -> Path:
+    """An output file name: refused at parse time when it ends in a path separator (``newdir/``
+    names a folder; it used to be written as a file called ``newdir``)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a file name, got ''")
+    if text.endswith(("/", os.sep)):
+        raise argparse.ArgumentTypeError(
+            f"'{_cap(text)}' ends in '/', i.e. names a folder; give a file name (e.g. {text.rstrip('/')}/run.csv)"
+        )
+    return Path(text)
+
+
+def _out_folder(text: str) -> Path:
+    """An output folder: refused at parse time when empty (``Path('')`` would mean '.')."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a folder, got ''")
+    return Path(text)
+
+
+def _dt(text: str) -> float:
+    """``--dt``: :func:`filtered_ik.validation.control_period`, the rule the API applies too."""
+    from .validation import MAX_DT, MIN_DT
+
+    return _number(MIN_DT, MAX_DT, "s", lo_open=False)(text)
+
+
+_DT = _dt  # 1 µs … 1 s control periods, both ends included
 _DURATION = _number(0.0, 1e7, "s")
 _GAIN = _number(0.0, 1e15)
 _PERIOD = _number(1e-3, 1e7, "s")
@@ -223,26 +269,54 @@ def _add_plant_args(p: argparse.ArgumentParser) -> None:
         help="ideal (q̇ = u), kinematic (q̇ = u with --noise/--latency) or mujoco (physics; "
         "pip install 'filtered-ik[mujoco]') [ideal]",
     )
-    g.add_argument("--noise", type=float, default=0.0, help="sensor noise std on each joint [rad] [0]")
-    g.add_argument("--latency", type=int, default=0, help="command latency [ticks] [0]")
-    g.add_argument("--seed", type=int, default=0, help="seed of the sensor noise [0]")
+    g.add_argument(
+        "--noise",
+        type=_number(0.0, 1e3, "rad", lo_open=False),
+        default=0.0,
+        help="sensor noise std on each joint [rad] [0]",
+    )
+    g.add_argument(
+        "--latency",
+        type=_count(0, MAX_LATENCY_TICKS),
+        default=0,
+        help=f"command latency [ticks], 0…{MAX_LATENCY_TICKS} and shorter than the run [0]",
+    )
+    g.add_argument("--seed", type=_count(0, 2**32 - 1), default=0, help="seed of the sensor noise, 0…2³²−1 [0]")
     g.add_argument(
         "--interface",
         default="servo",
         help="mujoco actuators: servo (position + feed-forward) or velocity [servo]",
     )
-    g.add_argument("--bandwidth", type=float, default=10.0, help="mujoco servo bandwidth [Hz] [10]")
-    g.add_argument("--substeps", type=int, default=1, help="mujoco physics steps per control period [1]")
     g.add_argument(
-        "--armature", type=float, default=0.1, help="mujoco reflected rotor inertia per joint [kg·m²] [0.1]"
+        "--bandwidth", type=_number(0.0, 1e6, "Hz"), default=10.0, help="mujoco servo bandwidth [Hz] [10]"
     )
-    g.add_argument("--joint-damping", type=float, help="mujoco viscous damping per joint [N·m·s/rad] [URDF's]")
+    g.add_argument(
+        "--substeps", type=_count(1, 10_000), default=1, help="mujoco physics steps per control period [1]"
+    )
+    g.add_argument(
+        "--armature",
+        type=_number(0.0, 1e6, "kg·m²", lo_open=False),
+        default=0.1,
+        help="mujoco reflected rotor inertia per joint [kg·m²] [0.1]",
+    )
+    g.add_argument(
+        "--joint-damping",
+        type=_number(0.0, 1e9, "N·m·s/rad", lo_open=False),
+        help="mujoco viscous damping per joint [N·m·s/rad] [URDF's]",
+    )
     g.add_argument(
         "--torque-limits", type=_on_off, default=True, help="mujoco: clip torques to the URDF effort (on/off) [on]"
     )
     g.add_argument(
         "--joint-limits", type=_on_off, default=True, help="mujoco: enforce the URDF joint limits (on/off) [on]"
     )
+
+
+def _controller_names() -> str:
+    """The registered controllers, for the help texts (the registry is the one list)."""
+    from .controllers.registry import REGISTRY
+
+    return ", ".join(REGISTRY)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -257,17 +331,17 @@ def build_parser() -> argparse.ArgumentParser:
         "run", help="simulate one controller on one trajectory", epilog=EPILOG, formatter_class=fmt
     )
     _add_run_args(run)
-    run.add_argument("--controller", default="filtered", help="filtered, dls or pinv [filtered]")
-    run.add_argument("--csv", type=Path, help="write the log as CSV")
-    run.add_argument("--npz", type=Path, help="write the log as NPZ (for `filtered-ik view`)")
-    run.add_argument("--plot", type=Path, help="write a figure (‖e‖ and w against time)")
-    run.add_argument("--html", type=Path, help="write a self-contained HTML replay")
+    run.add_argument("--controller", default="filtered", help=f"one of {_controller_names()} [filtered]")
+    run.add_argument("--csv", type=_output_file, help="write the log as CSV")
+    run.add_argument("--npz", type=_output_file, help="write the log as NPZ (for `filtered-ik view`)")
+    run.add_argument("--plot", type=_output_file, help="write a figure (‖e‖ and w against time)")
+    run.add_argument("--html", type=_output_file, help="write a self-contained HTML replay")
     run.add_argument("--view", action="store_true", help="replay in a live meshcat viewer")
     run.add_argument("--host", default="127.0.0.1", help="live viewer address [127.0.0.1]")
     run.add_argument("--open", action="store_true", help="open the live viewer in a browser")
 
     paper = sub.add_parser("paper", help="reproduce the paper's Figs. 6–8 into a folder")
-    paper.add_argument("--out", type=Path, default=Path("results"), help="output folder [results]")
+    paper.add_argument("--out", type=_out_folder, default=Path("results"), help="output folder [results]")
     paper.add_argument("--dt", type=_DT, default=1e-3, help="control period [s], 1e-6…1 [0.001]")
     paper.add_argument("--no-html", action="store_true", help="skip the HTML replays")
     paper.add_argument(
@@ -284,23 +358,23 @@ def build_parser() -> argparse.ArgumentParser:
         "--controllers",
         default="filtered,dls",
         help="comma-separated controllers, each optionally with its own gains: "
-        '"filtered,filtered:gamma=1e3,dls:alpha0=0.01" [filtered,dls]',
+        f'"filtered,filtered:gamma=1e3,dls:alpha0=0.01"; controllers: {_controller_names()} [filtered,dls]',
     )
-    compare.add_argument("--html", type=Path, help="write a self-contained HTML replay")
-    compare.add_argument("--plot", type=Path, help="write a figure of all runs")
+    compare.add_argument("--html", type=_output_file, help="write a self-contained HTML replay")
+    compare.add_argument("--plot", type=_output_file, help="write a figure of all runs")
     compare.add_argument("--view", action="store_true", help="replay in a live meshcat viewer")
     compare.add_argument("--host", default="127.0.0.1", help="live viewer address [127.0.0.1]")
     compare.add_argument("--open", action="store_true", help="open the live viewer in a browser")
 
     view = sub.add_parser("view", help="replay saved .npz logs in the viewer")
     view.add_argument("logs", nargs="+", type=Path, help="logs written by `run --npz`")
-    view.add_argument("--html", type=Path, help="write a self-contained HTML replay instead")
+    view.add_argument("--html", type=_output_file, help="write a self-contained HTML replay instead")
     view.add_argument("--host", default="127.0.0.1", help="live viewer address [127.0.0.1]")
     view.add_argument("--open", action="store_true", help="open the live viewer in a browser")
     view.add_argument("--speed", type=_number(0.0, 1e3), default=1.0, help="playback speed [1]")
 
     bench = sub.add_parser("bench", help="µs per controller step next to the Pinocchio floor")
-    bench.add_argument("--json", type=Path, help="also write the results as JSON")
+    bench.add_argument("--json", type=_output_file, help="also write the results as JSON")
     bench.add_argument("--calls", type=_count(1, 10**7), default=2000, help="calls per repeat, >= 1 [2000]")
     bench.add_argument("--repeats", type=_count(1, 1000), default=5, help="repeats, >= 1 [5]")
     bench.add_argument(
@@ -310,13 +384,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     suite = sub.add_parser("benchmark", help="the singularity benchmark: methods × scenarios sweep into a folder")
     suite.add_argument(
-        "--out", type=Path, required=True, help="output folder (table.md, table.csv/.parquet, plots/)"
+        "--out", type=_out_folder, required=True, help="output folder (table.md, table.csv/.parquet, plots/)"
     )
+    from .experiments.benchmark.scenarios import DEFAULT_SCENARIOS, KINDS
+
     suite.add_argument(
         "--methods",
         type=_names,
-        help="comma-separated controllers, each optionally with options, e.g. filtered,filtered:gamma=1e3,dls "
-        "[all installed]",
+        help=f"comma-separated controllers, of {_controller_names()}, each optionally with options, e.g. "
+        "filtered,filtered:gamma=1e3,dls [all installed]",
+    )
+    suite.add_argument(
+        "--scenarios",
+        type=_names,
+        help=f"comma-separated ARM:KIND ids, ARM a bundled arm or URDF, KIND one of {', '.join(KINDS)} "
+        f"[the default suite: {','.join(DEFAULT_SCENARIOS)}]",
     )
     suite.add_argument(
         "--limit",
@@ -325,7 +407,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="joint limits every method enforces, repeatable (as run --limit; 'on' = the URDF position and "
         "velocity limits) [none: the inverses compared without limits]",
     )
-    suite.add_argument("--scenarios", type=_names, help="comma-separated ARM:KIND ids [the default suite]")
     suite.add_argument(
         "--variants",
         type=_names,
@@ -431,11 +512,18 @@ class _Progress:
             print(file=sys.stderr)
 
 
-def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> list[Any]:
+def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> tuple[Any, list[Any]]:
+    """(the robot, one log per run spec)."""
     from .sim.runner import simulate
     from .trajectories.scenarios import resolve_trajectory
 
     robot = _robot(args)
+    if robot.tip_chosen:
+        print(
+            f"robot {robot.name}: {robot.dof} DoF ({', '.join(robot.joint_names)}), tip '{robot.tip}' "
+            "chosen automatically (the URDF's only leaf link; --tip to choose another)"
+        )
+    _check_outputs_against_robot(args, robot)
     parsed = [parse_run_spec(s) for s in specs]
     controllers = [_controller(n, robot, args, o) for n, o in parsed]
     labels = [run_label(n, o) for n, o in parsed]
@@ -461,6 +549,17 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> list[Any]:
         from .viz.scene import check_replayable
 
         check_replayable(robot, duration)  # a replay that cannot be drawn fails before the run
+    if duration is not None and math.isfinite(duration):
+        share, radius = unreachable_share(robot, traj.position(np.linspace(0.0, duration, 1001)))
+        if share > 0:
+            warnings.warn(
+                f"the target lies beyond {robot.name}'s reach (it stays within {radius:.3g} m of its first "
+                f"joint) for {100 * share:.0f}% of the run: the tip cannot follow it there"
+                + (" (the run will count as failed)" if share > UNREACHABLE_FAIL_SHARE else ""),
+                FilteredIKWarning,
+                stacklevel=2,
+            )
+    _compile_notice()
     for ctrl, label in zip(controllers, labels, strict=True):
         plant = _plant(args, robot, ctrl.dt)  # built first: the message below means the run starts
         if duration is not None:
@@ -479,15 +578,50 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> list[Any]:
                 log_every=args.log_every,
                 progress=progress,
                 plant=plant,
+                required_torque=plant is None,
             )
         finally:
             progress.close()
-        if plant is None:
-            from .sim.plant_metrics import attach_required_torque
-
-            attach_required_torque(robot, log)
         logs.append(log)
-    return logs
+    return robot, logs
+
+
+#: A run whose target lies beyond the arm's reach bound for more than this share of its ticks
+#: is a failed run (exit status 1): the request was impossible (``--radius 5`` on a Panda).
+UNREACHABLE_FAIL_SHARE = 0.5
+
+
+def unreachable_share(robot: Any, targets: np.ndarray) -> tuple[float, float]:
+    """(share of ``targets`` [m] outside ``robot.reach_bound()``, its radius [m])."""
+    centre, radius = robot.reach_bound()
+    if not math.isfinite(radius) or len(targets) == 0:
+        return 0.0, radius
+    far = np.linalg.norm(np.asarray(targets, float) - centre, axis=1) > radius
+    return float(far.mean()), radius
+
+
+def _unreachable_failure(robot: Any, log: Any) -> int:
+    """One summary line when the target was out of reach; :data:`EXIT_RUN` when for more
+    than :data:`UNREACHABLE_FAIL_SHARE` of the run, else 0."""
+    share, radius = unreachable_share(robot, log.p_des)
+    if share == 0:
+        return 0
+    line = (
+        f"the target was beyond the arm's reach (over {radius:.3g} m from its first joint) for "
+        f"{100 * share:.1f}% of the run"
+    )
+    if share > UNREACHABLE_FAIL_SHARE:
+        print(f"filtered-ik: error: {line}: the request is impossible for this arm", file=sys.stderr)
+        return EXIT_RUN
+    print(f"  {line}")
+    return 0
+
+
+def _compile_notice() -> None:
+    """One line on stderr when the first step will compile the kernels (a cold cache)."""
+    from .estimator.jit_cache import compile_notice
+
+    compile_notice()
 
 
 def _plant(args: argparse.Namespace, robot: Any, dt: float) -> Any:
@@ -497,10 +631,8 @@ def _plant(args: argparse.Namespace, robot: Any, dt: float) -> Any:
 
     kind = choice(args.plant, ("ideal", "kinematic", "mujoco"), "plant")
     common = {"noise": args.noise, "latency": args.latency, "seed": args.seed}
-    if kind == "ideal" and (args.noise or args.latency):
-        kind = "kinematic"  # noise or latency without dynamics
     if kind != "mujoco":
-        return make_plant(kind, robot, dt, **common) if kind == "kinematic" else None
+        return make_plant(kind, robot, dt, **common)
     return make_plant(
         "mujoco",
         robot,
@@ -527,21 +659,35 @@ def _print_summary(log: Any) -> None:
 
 
 def _write_outputs(logs: list[Any], args: argparse.Namespace) -> None:
+    """Write every output, then say so (a stdout that fails — a closed pipe — cannot cost
+    the files)."""
     from .sim.io import save_csv, save_npz
     from .viz.plotting import plot_logs
 
     log = logs[0]
+    wrote: list[str] = []
     if getattr(args, "csv", None):
-        print(f"wrote {save_csv(log, args.csv)}")
+        wrote.append(str(save_csv(log, args.csv)))
     if getattr(args, "npz", None):
-        print(f"wrote {save_npz(log, args.npz)}")
+        wrote.append(str(save_npz(log, args.npz)))
     if getattr(args, "plot", None):
         plot_logs(logs, args.plot, str(log.meta["trajectory"]))
-        print(f"wrote {args.plot}")
+        wrote.append(str(args.plot))
     if getattr(args, "html", None):
         from .viz.viewer import export_html
 
-        print(f"wrote {export_html(logs, args.html)}")
+        wrote.append(str(export_html(logs, args.html)))
+    for path in wrote:
+        print(f"wrote {path}")
+
+
+def _report(logs: list[Any], args: argparse.Namespace) -> None:
+    """The summaries, then the outputs — written even when printing the summaries fails."""
+    try:
+        for log in logs:
+            _print_summary(log)
+    finally:
+        _write_outputs(logs, args)
 
 
 _OUTPUT_OPTIONS = ("csv", "npz", "plot", "html", "json")
@@ -563,7 +709,21 @@ def _check_outputs(args: argparse.Namespace, inputs: Sequence[tuple[str, Any]] =
     if getattr(args, "view", False) or (args.command == "view" and not args.html):
         from .viz.server import check_host
 
-        check_host(args.host)  # before any run: a bad address must not cost the run
+        args.host = check_host(args.host)  # before any run: a bad address must not cost the run
+
+
+def _check_outputs_against_robot(args: argparse.Namespace, robot: Any) -> None:
+    """Once the robot is loaded (before the run): no output is its URDF or one of the URDF's
+    mesh files, and a replay's meshes are within the size limits."""
+    from .atomic import check_distinct
+    from .viz.geometry import check_mesh_sizes, urdf_mesh_files
+
+    outputs = [(f"--{name}", getattr(args, name)) for name in _OUTPUT_OPTIONS if getattr(args, name, None)]
+    urdf = Path(robot.urdf_path)
+    meshes = urdf_mesh_files(urdf, robot.package_dirs)
+    check_distinct(outputs, [("URDF", urdf), *((f"mesh of {urdf.name}", m) for m in meshes)])
+    if getattr(args, "html", None) or getattr(args, "view", False):
+        check_mesh_sizes(urdf, robot.package_dirs)
 
 
 def _run_inputs(args: argparse.Namespace) -> list[tuple[str, Any]]:
@@ -580,7 +740,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     _check_outputs(args, _run_inputs(args))
     try:
-        logs = _simulate_runs(args, [args.controller])
+        robot, logs = _simulate_runs(args, [args.controller])
     except SimulationInterrupted as exc:
         _save_partial(exc.log, args)
         print("filtered-ik: interrupted; partial log saved", file=sys.stderr)
@@ -589,13 +749,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         _save_partial(exc.log, args)
         print(f"filtered-ik: error: {exc} (log up to that step saved)", file=sys.stderr)
         return EXIT_RUN
-    _print_summary(logs[0])
-    _write_outputs(logs, args)
+    _report(logs, args)
+    status = _unreachable_failure(robot, logs[0])
     if args.view:
         from .viz.viewer import play_live
 
         play_live(logs, host=args.host, open_browser=args.open)
-    return 0
+    return status
 
 
 def _save_partial(log: Any, args: argparse.Namespace) -> None:
@@ -616,6 +776,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     positive(args.dt, "dt", "s")
     t0 = time.perf_counter()
     choice(args.plant, ("ideal", "mujoco"), "plant")
+    _compile_notice()
     paths = run_paper(args.out, dt=args.dt, html=not args.no_html, plant=args.plant)
     for p in paths:
         print(f"wrote {p}")
@@ -642,15 +803,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if not names:
         raise InvalidParameterError("--controllers needs at least one name, e.g. filtered,dls")
     _check_outputs(args, _run_inputs(args))
-    logs = _simulate_runs(args, names)
-    for log in logs:
-        _print_summary(log)
-    _write_outputs(logs, args)
+    robot, logs = _simulate_runs(args, names)
+    _report(logs, args)
+    status = _unreachable_failure(robot, logs[0])  # one target for all runs
     if args.view:
         from .viz.viewer import play_live
 
         play_live(logs, host=args.host, open_browser=args.open)
-    return 0
+    return status
 
 
 def cmd_view(args: argparse.Namespace) -> int:
@@ -661,6 +821,10 @@ def cmd_view(args: argparse.Namespace) -> int:
     _check_outputs(args, [("log", p) for p in args.logs])
     logs = [load_npz(p) for p in args.logs]
     if args.html:
+        from .viz.scene import robot_for
+
+        for log in logs[:1]:  # runs side by side share one robot: its URDF and meshes are inputs too
+            _check_outputs_against_robot(args, robot_for(log))
         from .viz.viewer import export_html
 
         print(f"wrote {export_html(logs, args.html, speed=args.speed)}")
@@ -683,6 +847,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_benchmark(args: argparse.Namespace) -> int:
     from .experiments.benchmark.suite import run_benchmark
 
+    _compile_notice()
     paths = run_benchmark(
         args.out,
         methods=args.methods,
@@ -740,10 +905,15 @@ def _one_line_warning(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``filtered-ik`` console script."""
+    _tolerant_streams()
     parser = build_parser()
     raw = list(sys.argv[1:] if argv is None else argv)
     try:
-        args = parser.parse_args(join_negative_values(raw, value_options(parser)))
+        try:
+            args = parser.parse_args(join_negative_values(raw, value_options(parser)))
+        except SystemExit as exc:  # --help, --version, or a refused argument (its line is printed)
+            return exc.code if isinstance(exc.code, int) else EXIT_INPUT
+        _check_environment()
         with warnings.catch_warnings():
             warnings.simplefilter("always", FilteredIKWarning)
             warnings.showwarning = _one_line_warning
@@ -762,6 +932,45 @@ def main(argv: Sequence[str] | None = None) -> int:
             "filtered-ik: error: out of memory; use --log-every N, a shorter run or a larger dt", file=sys.stderr
         )
         return EXIT_RUN
+    except Exception as exc:
+        if not _is_worker_death(exc):
+            raise
+        print(
+            f"filtered-ik: error: a worker process died ({_cap(str(exc)) or type(exc).__name__})", file=sys.stderr
+        )
+        return EXIT_RUN
+
+
+def _is_worker_death(exc: BaseException) -> bool:
+    """A process-pool worker killed or crashed (concurrent.futures / joblib / loky)."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    return isinstance(exc, BrokenProcessPool) or type(exc).__name__ in ("TerminatedWorkerError", "WorkerLostError")
+
+
+def _tolerant_streams() -> None:
+    """stdout/stderr that never fail on a character their encoding lacks (``LC_ALL=C``,
+    ``PYTHONIOENCODING=ascii``): such characters are written as ``\\uXXXX`` escapes."""
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            with contextlib.suppress(ValueError, OSError):  # a closed or detached stream
+                reconfigure(errors="backslashreplace")
+
+
+def _check_environment() -> None:
+    """Environment variables that would fail deep inside a run, checked first."""
+    backend = os.environ.get("MPLBACKEND")
+    if backend:
+        try:
+            import matplotlib  # noqa: F401  (reads and validates MPLBACKEND)
+        except ValueError:
+            raise InvalidParameterError(
+                f"MPLBACKEND='{_cap(backend)[:40]}' is not a matplotlib backend; "
+                "unset it or use e.g. MPLBACKEND=Agg"
+            ) from None
+        except ImportError:
+            pass
 
 
 def _silence_stdout() -> None:

@@ -22,10 +22,11 @@ validated public call, FK + Jacobian included) vs Pink's ``set_target`` + ``solv
 ``integrate_inplace`` (its FK + Jacobian), medians over the run's steps, same process; and
 ``step_unchecked`` (the same tick without input validation) at the start pose, for reference.
 
-Run:  PYTHONPATH=. python scripts/real_arms.py [--duration 10] [--out real_arms.md] [--page docs/real-arms.md]
-      [--no-page]
+Run:  PYTHONPATH=. python scripts/real_arms.py [--duration 10] [--out results/real_arms.md]
+      [--page docs/real-arms.md]
 
-The table goes to ``--out`` and between the ``real-arms-table`` markers of the docs page.
+The table goes to ``--out`` and, with ``--page``, between the ``real-arms-table`` markers of that
+docs page (nothing in the source tree is written by default).
 """
 
 from __future__ import annotations
@@ -224,9 +225,9 @@ def stretch_table() -> list[str]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0)
-    ap.add_argument("--out", default="real_arms.md")
-    ap.add_argument("--page", type=Path, default=DOCS / "real-arms.md", help="docs page with the markers")
-    ap.add_argument("--no-page", action="store_true", help="write --out only")
+    ap.add_argument("--out", default="results/real_arms.md")
+    ap.add_argument("--page", type=Path, default=None, help=f"page with the markers, e.g. {DOCS / 'real-arms.md'}")
+    ap.add_argument("--no-page", action="store_true", help="write --out only (the default without --page)")
     args = ap.parse_args()
     if not args.duration > SETTLE:
         ap.error(f"--duration must exceed the {SETTLE:g} s the errors are measured after (got {args.duration:g})")
@@ -296,9 +297,10 @@ def main() -> None:
         f"≥ {min_speed_unchecked:.1f}× with `step_unchecked`.",
     ]
     lines += stretch_table()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {args.out}")
-    if not args.no_page:
+    if args.page is not None and not args.no_page:
         try:
             replace_block(args.page, "real-arms-table", "\n".join(lines))
         except MissingBlockError as exc:

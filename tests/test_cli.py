@@ -226,7 +226,8 @@ def test_ctrl_c_saves_partial_log_and_exits_130(tmp_path):
     proc.send_signal(signal.SIGINT)
     _out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    assert "partial log saved" in err and len(err.strip().splitlines()) == 1
+    said = [ln for ln in err.strip().splitlines() if "warning:" not in ln]  # (paper-2 past 30 s leaves the reach)
+    assert "partial log saved" in err and len(said) == 1
     text = (tmp_path / "o.csv").read_text()
     assert text.rstrip().splitlines()[-1].startswith("# partial: interrupted at t = ")
     log = load_npz(tmp_path / "o.npz")
@@ -262,11 +263,9 @@ def test_run_with_negative_q0_end_to_end(tmp_path):
 def test_version_and_help_have_no_raw_rst_and_show_examples_and_defaults(capsys):
     from filtered_ik import __version__
 
-    with pytest.raises(SystemExit) as info:
-        main(["--version"])
-    assert info.value.code == 0 and capsys.readouterr().out.strip() == f"filtered-ik {__version__}"
-    with pytest.raises(SystemExit):
-        main(["run", "--help"])
+    assert main(["--version"]) == 0  # argparse's exits are return codes of main()
+    assert capsys.readouterr().out.strip() == f"filtered-ik {__version__}"
+    assert main(["run", "--help"]) == 0
     text = capsys.readouterr().out
     assert "``" not in text and "examples:" in text and "filtered-ik run --q0 -0.5" in text
     flat = " ".join(text.split())
@@ -297,7 +296,7 @@ def test_compare_labels_and_config_reach_meta():
         ["compare", "--controllers", "dls:alpha0=0.01,filtered:law=right", "--duration", "0.01"]
     )
     assert isinstance(args, argparse.Namespace)
-    logs = _simulate_runs(args, args.controllers.split(","))
+    _, logs = _simulate_runs(args, args.controllers.split(","))
     assert [lg.meta["label"] for lg in logs] == ["dls (alpha0=0.01)", "filtered (law=right)"]
     assert logs[0].meta["config"]["alpha0"] == 0.01 and logs[1].meta["config"]["law"] == "right"
 
