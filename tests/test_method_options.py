@@ -320,3 +320,16 @@ def test_floor_law_runs_on_numpy_and_refuses_the_compiled_path():
     if compiled.usable():
         with pytest.raises(InvalidParameterError, match="numpy path only"):
             FilteredInverse(3, 7, 1.0, floor=0.03)
+
+
+def test_cli_takes_the_floor_law_options(capsys):
+    from filtered_ik.cli import main
+
+    spec = "filtered:sigma_floor=0.03:length=reach:leak=on:demand=4:limit_demand=1"
+    code = main(
+        ["compare", "--robot", "ur5", "--trajectory", "singular", "--duration", "0.05", "--controllers", spec]
+    )
+    assert code == 0, capsys.readouterr().err
+    code = main(["compare", "--robot", "ur5", "--duration", "0.05", "--controllers", "filtered:demand=4"])
+    assert code == 2  # demand without the leak: one line on stderr
+    assert "leak" in capsys.readouterr().err
