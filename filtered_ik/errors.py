@@ -192,3 +192,11 @@ class CommandStreamError(ServoError, ValueError):
 class ProtocolMessageError(RobotInterfaceError, ValueError):
     """A message between a servo and a robot process is not msgpack, not a map, carries the wrong
     session token or malformed fields (it is ignored and counted, never applied)."""
+
+
+class CompiledPathWarning(FilteredIKWarning, RuntimeWarning):
+    """The compiled kernels could not be loaded or compiled; the numpy path is used."""
+
+
+class GeometryError(RobotModelError):
+    """The robot's geometry cannot be loaded or drawn."""

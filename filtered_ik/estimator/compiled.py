@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from .jit_cache import CompiledPathWarning, clear_disk_cache, njit_cached
+from ..errors import CompiledPathWarning
+from .jit_cache import clear_disk_cache, njit_cached
 
 LAW_CODES = {"composite": 0, "right": 1, "left": 2}
 

@@ -42,10 +42,6 @@ from typing import Any
 from ..errors import KernelCacheWarning
 
 
-class CompiledPathWarning(RuntimeWarning):
-    """The compiled kernels could not be loaded or compiled; the numpy path is used."""
-
-
 def _version(dist: str) -> str:
     try:
         return metadata.version(dist)

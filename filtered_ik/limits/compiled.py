@@ -128,7 +128,7 @@ def fused_box(limits: Sequence[Limit], n: int) -> BoxFunction | None:
     except Exception as exc:  # a kernel that cannot compile here: the numpy path, said once
         import warnings
 
-        from ..estimator.jit_cache import CompiledPathWarning
+        from ..errors import CompiledPathWarning
 
         warnings.warn(
             f"compiled limits box unavailable ({type(exc).__name__}); using numpy", CompiledPathWarning, 2

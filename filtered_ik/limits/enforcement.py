@@ -130,7 +130,7 @@ def _enforce_damped(
         except Exception as exc:  # cannot compile here: DAQP from now on, said once
             import warnings
 
-            from ..estimator.jit_cache import CompiledPathWarning
+            from ..errors import CompiledPathWarning
 
             warnings.warn(
                 f"compiled limit QP unavailable ({type(exc).__name__}); using DAQP", CompiledPathWarning, 2

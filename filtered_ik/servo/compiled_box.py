@@ -91,7 +91,7 @@ def servo_box(n: int) -> Callable[..., int] | None:
     except Exception as exc:
         import warnings
 
-        from ..estimator.jit_cache import CompiledPathWarning
+        from ..errors import CompiledPathWarning
 
         warnings.warn(
             f"compiled servo box unavailable ({type(exc).__name__}); using numpy", CompiledPathWarning, 2

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import RobotModelError, UnsafeMeshPathError
+from ..errors import GeometryError, UnsafeMeshPathError
 from ..robot.meshes import confined_urdf
 from ..validation import choice
 
@@ -29,10 +29,6 @@ GEOMETRIES = ("auto", "visual", "collision")
 #: Bytes of mesh files per robot above which ``geometry="auto"`` draws the collision shapes.
 VISUAL_MESH_BUDGET = 2_000_000
 _MESH_FORMATS = {".stl": "stl", ".obj": "obj", ".dae": "dae"}
-
-
-class GeometryError(RobotModelError):
-    """The robot's geometry cannot be loaded or drawn."""
 
 
 @dataclass
