@@ -51,11 +51,9 @@ class FilteredInverseController(Controller):
             value σ, so with the paper's Γ at 1 kHz (Γσ²dt = 150σ²) Θ is K⁺ within a tick down
             to σ ≈ 0.08 and within a few ticks down to σ ≈ 3e-3: beyond reach the command is the
             pseudoinverse's, ~v/σ, and the discrete loop overshoots the singular configuration
-            every tick (Panda pose stretch: 176 rad/s, sign flips at the sampling rate). With
-            Γ dt = 10 (Γσ²dt = 10σ²) Θ lags, bounded, where σ ≲ 0.3 changes faster than
-            10σ²/dt. Measured (limits on): Γ dt = 10 gives 0.6 flips/s and peak q̈ 102 rad/s² on
-            the Panda stretch, Γ dt = 30 already 155 flips/s; reachable circles are tracked to
-            1e-5–5e-5 m (scripts/real_arms.py), 6e-4 m where σ_min dips to 0.03 on the way.
+            every tick. With Γ dt = 10 (Γσ²dt = 10σ²) Θ lags, bounded, where σ ≲ 0.3 changes
+            faster than 10σ²/dt. The measurements behind the default are on the docs' "Real
+            arms" page (``scripts/real_arms.py``); docs/method.md derives the opt-in floor law.
         modified: Use the modified law (47) u = Θ Θᵀ Kᵀ v (default, the paper's proposal);
             ``False`` commands u = Θ v.
         law: Update law, ``"composite"`` (34), ``"right"`` (29) or ``"left"`` (32).
