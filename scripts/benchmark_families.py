@@ -29,7 +29,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "benchmark_families")
+    ap.add_argument(
+        "--out", type=Path, default=Path("results/benchmark_families"), help="[results/benchmark_families]"
+    )
     ap.add_argument("--paths", type=int, default=30)
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=2)

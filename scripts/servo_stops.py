@@ -77,7 +77,12 @@ def row(sid: str, method: str, limits: bool, windup: bool, halve: bool = False, 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "benchmark_physics" / "stops.md")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/benchmark_physics/stops.md"),
+        help="[results/benchmark_physics/stops.md]",
+    )
     a = ap.parse_args()
     lines = [
         "# What the safety stops see",

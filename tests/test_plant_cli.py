@@ -115,6 +115,4 @@ def test_a_servo_fault_ends_the_run_with_exit_1_and_the_stops_can_be_switched_of
     err = capsys.readouterr().err
     assert "fault: following error on joint shoulder at t = " in err
     assert main([*args, "--stops", "off", "--anti-windup", "off"]) == 0
-    with pytest.raises(SystemExit) as info:  # argparse: one line, exit 2
-        main([*args, "--stops", "maybe"])
-    assert info.value.code == 2
+    assert main([*args, "--stops", "maybe"]) == 2  # argparse: one line, exit 2
