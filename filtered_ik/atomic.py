@@ -37,7 +37,7 @@ import shutil
 import stat
 import sys
 import tempfile
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 
 from .errors import OutputError
@@ -259,21 +259,32 @@ def move_into(src: str | Path, inside: str | Path, path: str | Path) -> Path:
     with ``O_NOFOLLOW`` (a planted link refused), and the rename replaces whatever entry is
     at the name (a planted link is replaced, never followed). Same file system only."""
     parts = _below(Path(path), Path(inside))
-    fd = open_folder(inside, parts[:-1], create=True)
-    try:
+    with _folder_descriptor(inside, parts[:-1], f"cannot move '{src}' to '{path}'", create=True) as fd:
         st = None
         with contextlib.suppress(FileNotFoundError):
             st = os.stat(parts[-1], dir_fd=fd, follow_symlinks=False)
         if st is not None and stat.S_ISDIR(st.st_mode):
             raise OutputError(f"cannot write '{path}': it is a folder")
         os.replace(src, parts[-1], dst_dir_fd=fd)
+    return Path(path)
+
+
+@contextlib.contextmanager
+def _folder_descriptor(
+    inside: str | Path, parts: Sequence[str], failure: str, *, create: bool = False
+) -> Iterator[int]:
+    """:func:`open_folder`'s descriptor for the block, closed after it; an ``OSError`` in the
+    block becomes one :class:`OutputError` ``"<failure>: <reason>"`` (an ``OutputError``
+    passes as it is)."""
+    fd = open_folder(inside, parts, create=create)
+    try:
+        yield fd
+    except OutputError:
+        raise
     except OSError as exc:
-        if isinstance(exc, OutputError):
-            raise
-        raise OutputError(f"cannot move '{src}' to '{path}': {exc.strerror or exc}") from None
+        raise OutputError(f"{failure}: {exc.strerror or exc}") from None
     finally:
         os.close(fd)
-    return Path(path)
 
 
 @contextlib.contextmanager
@@ -283,8 +294,7 @@ def _atomic_inside(p: Path, inside: Path, what: str) -> Iterator[Path]:
     name = parts[-1]
     if len(os.fsencode(name)) > NAME_MAX:
         raise OutputError(f"{what} file name '{name[:40]}…' is longer than {NAME_MAX} bytes")
-    dfd = open_folder(inside, parts[:-1])
-    try:
+    with _folder_descriptor(inside, parts[:-1], f"cannot write {what} '{p}'") as dfd:
         try:
             st: os.stat_result | None = os.stat(name, dir_fd=dfd, follow_symlinks=False)
         except FileNotFoundError:
@@ -321,12 +331,6 @@ def _atomic_inside(p: Path, inside: Path, what: str) -> Iterator[Path]:
             with contextlib.suppress(OSError):
                 os.unlink(tmp, dir_fd=dfd)
             raise
-    except OSError as exc:
-        if isinstance(exc, OutputError):
-            raise
-        raise OutputError(f"cannot write {what} '{p}': {exc.strerror or exc}") from None
-    finally:
-        os.close(dfd)
 
 
 @contextlib.contextmanager
