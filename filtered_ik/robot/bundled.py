@@ -59,6 +59,22 @@ class BundledArm:
 
 _UR_WRIST_SINGULAR = (0.0, -_PI / 2, _PI / 2, -_PI / 2, 0.0, 0.0)  # wrist_2 = 0: wrist_1 ∥ wrist_3
 
+
+def _universal_robot(model: str) -> BundledArm:
+    """A Universal Robots arm of example-robot-data (``"ur5"``, ``"ur10"``): the models share
+    the joint layout, hence the tool frame, the start pose and the wrist singularity."""
+    return BundledArm(
+        model,
+        f"ur_description/urdf/{model}_robot.urdf",
+        "tool0",
+        (0.0, -_PI / 2, _PI / 2, -_PI / 2, -_PI / 2, 0.0),
+        "example-robot-data",
+        f"Universal Robots {model.upper()}, 6-DoF",
+        singularity="wrist",
+        singular_q=_UR_WRIST_SINGULAR,
+    )
+
+
 BUNDLED_ARMS: dict[str, BundledArm] = {
     arm.name: arm
     for arm in (
@@ -80,26 +96,7 @@ BUNDLED_ARMS: dict[str, BundledArm] = {
             "example-robot-data",
             "Franka Emika Panda, 7-DoF (fingers locked)",
         ),
-        BundledArm(
-            "ur5",
-            "ur_description/urdf/ur5_robot.urdf",
-            "tool0",
-            (0.0, -_PI / 2, _PI / 2, -_PI / 2, -_PI / 2, 0.0),
-            "example-robot-data",
-            "Universal Robots UR5, 6-DoF",
-            singularity="wrist",
-            singular_q=_UR_WRIST_SINGULAR,
-        ),
-        BundledArm(
-            "ur10",
-            "ur_description/urdf/ur10_robot.urdf",
-            "tool0",
-            (0.0, -_PI / 2, _PI / 2, -_PI / 2, -_PI / 2, 0.0),
-            "example-robot-data",
-            "Universal Robots UR10, 6-DoF",
-            singularity="wrist",
-            singular_q=_UR_WRIST_SINGULAR,
-        ),
+        *(_universal_robot(model) for model in ("ur5", "ur10")),
         BundledArm(
             "kinova",
             "kinova_description/robots/kinova.urdf",
