@@ -114,14 +114,20 @@ def control_period(dt: object, what: str = "dt (control period)") -> float:
     return x
 
 
-def as_finite_vector(value: object, size: int, what: str) -> np.ndarray:
-    """``value`` as a float vector of length ``size``, or a specific error saying what is wrong."""
+def _numeric_array(value: object, what: str, expected: str) -> np.ndarray:
+    """:func:`as_real_array`, with anything numpy cannot read as numbers (ragged lists, text)
+    refused as a :class:`ShapeError` "``what`` must be ``expected``, got …"."""
     try:
-        arr = as_real_array(value, what)
+        return as_real_array(value, what)
     except InvalidParameterError:
         raise
     except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{what} must be a vector of {size} numbers, got {_describe(value)}") from exc
+        raise ShapeError(f"{what} must be {expected}, got {_describe(value)}") from exc
+
+
+def as_finite_vector(value: object, size: int, what: str) -> np.ndarray:
+    """``value`` as a float vector of length ``size``, or a specific error saying what is wrong."""
+    arr = _numeric_array(value, what, f"a vector of {size} numbers")
     if arr.ndim != 1 or arr.shape[0] != size:
         raise ShapeError(f"{what} must have shape ({size},), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -131,12 +137,7 @@ def as_finite_vector(value: object, size: int, what: str) -> np.ndarray:
 
 def as_finite_matrix(value: object, shape: tuple[int, int] | None, what: str) -> np.ndarray:
     """``value`` as a finite 2-D float array (of ``shape`` when given)."""
-    try:
-        arr = as_real_array(value, what)
-    except InvalidParameterError:
-        raise
-    except (TypeError, ValueError) as exc:
-        raise ShapeError(f"{what} must be a 2-D array of numbers, got {_describe(value)}") from exc
+    arr = _numeric_array(value, what, "a 2-D array of numbers")
     if arr.ndim != 2 or (shape is not None and arr.shape != shape):
         want = f"shape {shape}" if shape is not None else "a 2-D array"
         raise ShapeError(f"{what} must have {want}, got shape {arr.shape}")
