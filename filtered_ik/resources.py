@@ -25,15 +25,21 @@ def size_text(nbytes: float) -> str:
     return f"{nbytes / 1e9:.2f} GB" if nbytes >= 1e8 else f"{nbytes / 1e6:.2f} MB"
 
 
+def memory_bound(limit: int | None = None, name: str | None = None) -> tuple[int, str] | None:
+    """(the bytes one allocation may take, how a refusal names that bound): ``limit`` when given
+    (named ``name``, by default ``the limit of 1.23 GB``), else :data:`MEMORY_FRACTION` of the
+    memory available now (``half of the … available``); None when that is unknown."""
+    if limit is not None:
+        return limit, name if name is not None else f"the limit of {size_text(limit)}"
+    avail = available_memory()
+    if avail is None:
+        return None
+    return int(avail * MEMORY_FRACTION), f"half of the {size_text(avail)} available"
+
+
 def check_memory(need: int, what: str, advice: str, limit: int | None = None) -> None:
     """Refuse (:class:`ResourceLimitError`) an allocation of ``need`` bytes over ``limit``
     (default: :data:`MEMORY_FRACTION` of the memory available now), before it is made."""
-    if limit is None:
-        avail = available_memory()
-        if avail is None:
-            return
-        limit, of = int(avail * MEMORY_FRACTION), f"half of the {size_text(avail)} available"
-    else:
-        of = f"the limit of {size_text(limit)}"
-    if need > limit:
-        raise ResourceLimitError(f"{what} needs {size_text(need)}, over {of}: {advice}")
+    bound = memory_bound(limit)
+    if bound is not None and need > bound[0]:
+        raise ResourceLimitError(f"{what} needs {size_text(need)}, over {bound[1]}: {advice}")

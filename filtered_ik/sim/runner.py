@@ -22,7 +22,7 @@ from ..errors import (
 )
 from ..plant.base import Plant, PlantTrace
 from ..plant.kinematic import KinematicPlant
-from ..resources import MEMORY_FRACTION, available_memory, size_text
+from ..resources import memory_bound, size_text
 from ..robot.model import Robot
 from ..tasks import Task
 from ..trajectories.base import Trajectory, WithOrientation
@@ -62,7 +62,7 @@ def simulate(
         progress: Called as ``progress(ticks_done, ticks_total)`` after every chunk of
             :data:`CHUNK_STEPS` ticks.
         max_log_bytes: Refuse runs whose log would exceed this many bytes; default
-            :data:`MEMORY_FRACTION` of the memory available now.
+            :data:`~filtered_ik.resources.MEMORY_FRACTION` of the memory available now.
         plant: What the commands drive (:mod:`filtered_ik.plant`): None for the ideal q̇ = u
             (Eq. 3, a :class:`~filtered_ik.plant.KinematicPlant` without a trace), or a
             kinematic plant with sensor noise and latency, or MuJoCo physics. The controller
@@ -340,13 +340,10 @@ def log_bytes_per_row(dof: int) -> int:
 
 def _check_log_memory(rows: int, dof: int, max_log_bytes: int | None) -> None:
     need = rows * log_bytes_per_row(dof)
-    if max_log_bytes is None:
-        avail = available_memory()
-        if avail is None:
-            return
-        limit, what = int(avail * MEMORY_FRACTION), f"half of the {size_text(avail)} available"
-    else:
-        limit, what = int(max_log_bytes), f"max_log_bytes = {max_log_bytes}"
+    bound = memory_bound(None if max_log_bytes is None else int(max_log_bytes), f"max_log_bytes = {max_log_bytes}")
+    if bound is None:
+        return
+    limit, what = bound
     if need > limit:
         factor = math.ceil(need / max(limit, 1))
         raise ResourceLimitError(
