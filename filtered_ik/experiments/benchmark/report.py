@@ -210,11 +210,17 @@ def _safe_name(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")[:80] or "scenario"
 
 
-def _save(fig: Any, path: Path, inside: Path | None) -> None:
+def _save(fig: Any, path: Path, inside: Path | None) -> Path:
+    """Lay ``fig`` out, write it as a PNG at ``path`` (atomically) and close it; returns ``path``."""
+    import matplotlib.pyplot as plt
+
     def write(p: Path) -> None:
         fig.savefig(p, dpi=110, format="png")
 
+    fig.tight_layout()
     write_atomic(path, write, "benchmark figure", inside=inside)
+    plt.close(fig)
+    return path
 
 
 def _make(out: Path, inside: Path | None) -> None:
@@ -251,11 +257,7 @@ def plot_scenarios(series: dict[str, dict[str, list[float]]], out: Path, inside:
         ax_u.set_xlabel("t [s]")
         ax_e.set_title(scenario)
         ax_e.legend(fontsize=7, ncol=2)
-        fig.tight_layout()
-        path = out / f"{_safe_name(scenario)}.png"
-        _save(fig, path, inside)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(_save(fig, out / f"{_safe_name(scenario)}.png", inside))
     return paths
 
 
@@ -312,9 +314,5 @@ def plot_gamma_dt_map(df: Any, out: Path, inside: Path | None = None) -> list[Pa
         ax.set_ylabel("Γ [1/(m² s)]")
         ax.set_title(f"{scenario}: RMS error filtered / DLS (✓: peak speed also ≤ DLS)", fontsize=9)
         fig.colorbar(im, ax=ax, label="log₁₀ ratio (< 0: filtered better)")
-        fig.tight_layout()
-        path = out / f"gamma_dt_{_safe_name(scenario)}.png"
-        _save(fig, path, inside)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(_save(fig, out / f"gamma_dt_{_safe_name(scenario)}.png", inside))
     return paths
