@@ -87,9 +87,11 @@ class TwistSweep(Trajectory):
         return w[0] if scalar else w
 
 
-def _stretch(robot: Robot, q0: np.ndarray) -> SingularScenario:
-    """Reach out horizontally from the shoulder to 10% beyond the arm's reach and back, twice:
-    the arm passes its full-stretch (workspace-boundary) singularity at every reach."""
+def reach_geometry(robot: Robot, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(shoulder, tip, reach) at ``q0``: the origin of the second joint (of the first on a
+    one-joint arm) [m], the tip position [m], and the reach, the summed lengths of the chain of
+    joint origins from the shoulder to the tip [m] (the tip's distance from the shoulder at
+    full stretch)."""
     data = robot.create_data()
     pin.forwardKinematics(robot.model, data, robot.to_pinocchio(q0))
     pin.updateFramePlacements(robot.model, data)
@@ -97,7 +99,13 @@ def _stretch(robot: Robot, q0: np.ndarray) -> SingularScenario:
     tip = data.oMf[robot.tip_frame_id].translation.copy()
     shoulder = origins[1] if len(origins) > 1 else origins[0]
     chain = [*origins[1:], tip]
-    reach = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(chain))
+    return shoulder, tip, sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise(chain))
+
+
+def _stretch(robot: Robot, q0: np.ndarray) -> SingularScenario:
+    """Reach out horizontally from the shoulder to 10% beyond the arm's reach and back, twice:
+    the arm passes its full-stretch (workspace-boundary) singularity at every reach."""
+    shoulder, tip, reach = reach_geometry(robot, q0)
     d = tip - shoulder
     d[2] = 0.0
     d = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-6 else np.array([1.0, 0.0, 0.0])

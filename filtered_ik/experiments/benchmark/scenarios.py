@@ -43,7 +43,7 @@ from ...errors import InvalidParameterError
 from ...robot.bundled import load_robot
 from ...robot.model import Robot
 from ...trajectories.base import ArrayLike, Trajectory, WithOrientation, min_jerk, paper_trajectory
-from ...trajectories.scenarios import TwistSweep, singular
+from ...trajectories.scenarios import TwistSweep, reach_geometry, singular
 
 #: Sampling period of the reachability oracle [s].
 ORACLE_PERIOD = 0.02
@@ -383,18 +383,10 @@ def _family_stretch(
 ) -> tuple[str, Trajectory, np.ndarray, float, float, str]:
     """A seeded stretch: from a perturbed start, out along a turned horizontal direction to
     2–20 % beyond the reach and back (cosine, one period of 6–15 s)."""
-    import itertools
-
     from ...trajectories.base import Harmonic
 
     q0 = _perturbed(robot, robot.default_q0, rng)
-    data = robot.create_data()
-    pin.forwardKinematics(robot.model, data, robot.to_pinocchio(q0))
-    pin.updateFramePlacements(robot.model, data)
-    origins = [data.oMi[j].translation.copy() for j in range(1, robot.model.njoints)]
-    tip = data.oMf[robot.tip_frame_id].translation.copy()
-    shoulder = origins[1] if len(origins) > 1 else origins[0]
-    reach = sum(float(np.linalg.norm(b - a)) for a, b in itertools.pairwise([*origins[1:], tip]))
+    shoulder, tip, reach = reach_geometry(robot, q0)
     radial = tip - shoulder
     radial[2] = 0.0
     d = _turned(_unit(radial), rng.uniform(-math.pi / 4, math.pi / 4))
