@@ -313,3 +313,14 @@ def named_options(text: str, what: str) -> tuple[str, dict[str, bool | float | s
         k = key.strip().replace("-", "_")
         out[k] = option_value(value, f"{name.strip()}:{k}")
     return name.strip(), out
+
+
+def plain_data(value: object) -> object:
+    """A numpy scalar as its Python number, a numpy array as (nested) lists: the forms JSON and
+    MessagePack store (a serialiser's ``default`` hook); :class:`TypeError` naming the type of
+    anything else."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(type(value).__name__)

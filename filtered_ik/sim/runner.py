@@ -26,7 +26,7 @@ from ..resources import memory_bound, size_text
 from ..robot.model import Robot
 from ..tasks import Task
 from ..trajectories.base import Trajectory, WithOrientation
-from ..validation import as_rotations, positive
+from ..validation import as_rotations, plain_data, positive
 from .log import LOG_ARRAYS, SimulationError, SimulationInterrupted, SimulationLog
 from .metrics import rotation_angle
 from .plant_metrics import attach_required_torque
@@ -358,13 +358,7 @@ def _json_safe_meta(meta: dict[str, Any]) -> dict[str, Any]:
     store (it is saved in .npz logs as JSON) is refused now, not after the run."""
 
     def convert(obj: object) -> object:
-        if isinstance(obj, np.generic):
-            return obj.item()
-        if isinstance(obj, np.ndarray):
-            return obj.tolist()
-        if isinstance(obj, Path):
-            return str(obj)
-        raise TypeError(type(obj).__name__)
+        return str(obj) if isinstance(obj, Path) else plain_data(obj)
 
     try:
         return json.loads(json.dumps(meta, default=convert, allow_nan=True))

@@ -13,6 +13,8 @@ from typing import Any
 import msgpack
 import numpy as np
 
+from ..validation import plain_data
+
 #: meshcat's MessagePack extension code of a Float32Array.
 FLOAT32_ARRAY = 0x17
 
@@ -27,13 +29,12 @@ def _default(obj: Any) -> Any:
 
     if isinstance(obj, umsgpack.Ext):
         return msgpack.ExtType(obj.type, obj.data)
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
     if isinstance(obj, tuple):
         return list(obj)
-    raise TypeError(f"cannot pack {type(obj).__name__} into a meshcat command")
+    try:
+        return plain_data(obj)
+    except TypeError:
+        raise TypeError(f"cannot pack {type(obj).__name__} into a meshcat command") from None
 
 
 def packb(command: Any) -> bytes:
