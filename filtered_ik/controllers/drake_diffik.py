@@ -5,18 +5,16 @@ Needs ``pip install 'filtered-ik[drake]'`` (the ``drake`` wheel, about 42 MB, 17
 
 from __future__ import annotations
 
-import importlib
 import xml.etree.ElementTree as ET
 from typing import Any, ClassVar
 
 import numpy as np
 
 from ..errors import InvalidParameterError
-from ..linalg import svd_thin
 from ..robot.model import Robot
 from ..robot.mujoco_urdf import mujoco_urdf_text
-from .base import Controller, StepReport, peer_limit_switches
-from .spectral import pseudo_inverse
+from .base import peer_limit_switches
+from .peers import ConfigurationController, import_peer
 
 
 def drake_urdf_text(robot: Robot) -> str:
@@ -43,7 +41,7 @@ def _root_link(urdf: str) -> str:
     return roots[0]
 
 
-class DrakeController(Controller):
+class DrakeController(ConfigurationController):
     """u = Drake's DoDifferentialInverseKinematics(plant, context, V_WE = v, frame_E = tip, parameters).
 
     Source: Drake (drake.mit.edu, ``pip install drake``, used at 1.51.1),
@@ -80,7 +78,6 @@ class DrakeController(Controller):
         super().__init__(robot, dt, **kwargs)
         self.drake_position_limits, self.drake_velocity_limits = own_position, own_velocity
         self._build_drake()
-        self._q = robot.default_q0.copy()
         self.status = ""
         """Drake's status of the last tick (``kSolutionFound``, ``kNoSolution``, ``kStuck``)."""
 
@@ -88,14 +85,15 @@ class DrakeController(Controller):
         """Drake's plant, context, tip frame and DifferentialInverseKinematicsParameters for
         this robot (made again after a copy or an unpickle: pydrake objects do not pickle)."""
         robot, dt = self.robot, self.dt
-        try:  # (through importlib: pydrake's stubs type arrays as ndarray[float64], which numpy's are not)
-            ik: Any = importlib.import_module("pydrake.multibody.inverse_kinematics")
-            parsing: Any = importlib.import_module("pydrake.multibody.parsing")
-            mbp: Any = importlib.import_module("pydrake.multibody.plant")
-        except ImportError:
-            raise InvalidParameterError(
-                "the drake controller needs pydrake: pip install 'filtered-ik[drake]'"
-            ) from None
+        # (through importlib, typed Any: pydrake's stubs type arrays as ndarray[float64], which numpy's are not)
+        ik, parsing, mbp = import_peer(
+            self.name,
+            "pydrake",
+            "drake",
+            "pydrake.multibody.inverse_kinematics",
+            "pydrake.multibody.parsing",
+            "pydrake.multibody.plant",
+        )
         text = drake_urdf_text(robot)
         plant = mbp.MultibodyPlant(time_step=0.0)
         try:
@@ -150,12 +148,6 @@ class DrakeController(Controller):
             "drake_velocity_limits": self.drake_velocity_limits,
         }
 
-    def tick(
-        self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray | None, v_des: np.ndarray
-    ) -> StepReport:
-        self._q = q
-        return super().tick(q, position, rotation, v_des)
-
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         robot = self.robot
         q = np.clip(self._q, robot.lower, robot.upper) if self.drake_position_limits else self._q
@@ -168,5 +160,4 @@ class DrakeController(Controller):
         self.status = str(result.status).rsplit(".", 1)[-1]
         v_next = result.joint_velocities
         u = np.zeros(self.n) if v_next is None else np.asarray(v_next, dtype=float).ravel()[self._perm]
-        U, s, Vs = svd_thin(K)
-        return u, pseudo_inverse(U, s, Vs), self._manipulability_from(s)
+        return self._with_pseudo_inverse(u, K)

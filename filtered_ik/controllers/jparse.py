@@ -15,6 +15,7 @@ from ..linalg import svd_thin
 from ..robot.model import Robot
 from ..validation import non_negative, positive
 from .base import Controller
+from .peers import import_peer
 from .spectral import pseudo_inverse
 
 
@@ -45,18 +46,13 @@ class JParseController(Controller):
         self, robot: Robot, dt: float = 1e-3, *, gamma: float = 0.1, singular_gain: float = 1.0, **kwargs: Any
     ) -> None:
         super().__init__(robot, dt, **kwargs)
-        try:
-            from jparse_robotics import JParseCore
-        except ImportError:
-            raise InvalidParameterError(
-                "the jparse controller needs the jparse-robotics package: pip install 'filtered-ik[peers]'"
-            ) from None
+        (jparse_robotics,) = import_peer(self.name, "the jparse-robotics package", "peers", "jparse_robotics")
         g = positive(gamma, "gamma (J-PARSE threshold)")
         if not g < 1.0:
             raise InvalidParameterError(f"gamma (J-PARSE threshold) must be in (0, 1), got {gamma!r}")
         self.gamma = g
         self.singular_gain = non_negative(singular_gain, "singular_gain (J-PARSE singular-direction gain)", "1/s")
-        self._core = JParseCore(gamma=self.gamma)
+        self._core = jparse_robotics.JParseCore(gamma=self.gamma)
         self._dims = {"position_dimensions": 3, "angular_dimensions": 3} if self.m == 6 else {}
 
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:

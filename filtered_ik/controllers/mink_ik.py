@@ -10,13 +10,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import InvalidParameterError, NonFiniteError
-from ..linalg import svd_thin
+from ..errors import InvalidParameterError
 from ..robot.model import Robot
 from ..robot.mujoco_urdf import mujoco_urdf_text
-from ..validation import non_negative
-from .base import Controller, StepReport, peer_limit_switches
-from .spectral import pseudo_inverse
+from .base import StepReport, peer_limit_switches
+from .peers import PeerQPController, import_peer
 
 
 def _exp3(w: np.ndarray) -> np.ndarray:
@@ -29,7 +27,7 @@ def _exp3(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
 
 
-class MinkController(Controller):
+class MinkController(PeerQPController):
     """u = mink.solve_ik(FrameTask on the tip, ConfigurationLimit, VelocityLimit, solver "daqp").
 
     Source: K. Zakka, mink — Python inverse kinematics based on MuJoCo
@@ -64,28 +62,12 @@ class MinkController(Controller):
     """
 
     name: ClassVar[str] = "mink"
+    damping_roles: ClassVar[tuple[str, str]] = ("mink solve_ik", "mink FrameTask")
 
-    def __init__(
-        self,
-        robot: Robot,
-        dt: float = 1e-3,
-        *,
-        damping: float = 1e-12,
-        lm_damping: float = 0.0,
-        solver: str = "daqp",
-        **kwargs: Any,
-    ) -> None:
+    def __init__(self, robot: Robot, dt: float = 1e-3, *, solver: str = "daqp", **kwargs: Any) -> None:
         own_position, own_velocity = peer_limit_switches(robot, kwargs)
-        super().__init__(robot, dt, **kwargs)
-        try:
-            import mink
-            import mujoco
-        except ImportError:
-            raise InvalidParameterError(
-                "the mink controller needs mink (and MuJoCo): pip install 'filtered-ik[peers]'"
-            ) from None
-        self.damping = non_negative(damping, "damping (mink solve_ik)")
-        self.lm_damping = non_negative(lm_damping, "lm_damping (mink FrameTask)")
+        super().__init__(robot, dt, **kwargs)  # damping, lm_damping: PeerQPController's
+        mink, mujoco = import_peer(self.name, "mink (and MuJoCo)", "peers", "mink", "mujoco")
         self.solver = str(solver)
         self.mink_position_limits, self.mink_velocity_limits = own_position, own_velocity
         try:
@@ -118,16 +100,12 @@ class MinkController(Controller):
             }
             limits.append(mink.VelocityLimit(model, vlim))
         self._limits = limits
-        self._q = robot.default_q0.copy()
         self._target: tuple[np.ndarray, np.ndarray | None, np.ndarray] = (np.zeros(3), None, np.zeros(self.m))
 
     def config(self) -> dict[str, Any]:
-        """:meth:`Controller.config` plus mink's settings (its limits in place of ours)."""
+        """:meth:`Controller.config` plus mink's limits (in place of ours)."""
         return {
             **super().config(),
-            "damping": self.damping,
-            "lm_damping": self.lm_damping,
-            "solver": self.solver,
             "mink_position_limits": self.mink_position_limits,
             "mink_velocity_limits": self.mink_velocity_limits,
         }
@@ -146,7 +124,6 @@ class MinkController(Controller):
     def tick(
         self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray | None, v_des: np.ndarray
     ) -> StepReport:
-        self._q = q
         self._target = (position, rotation, v_des)
         return super().tick(q, position, rotation, v_des)
 
@@ -161,11 +138,9 @@ class MinkController(Controller):
         else:
             R_t = _exp3(v_des[3:] / self.lam) @ rotation
         self._task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(R_t), p_t))
-        try:
-            u = mink.solve_ik(
+        return self._solved(
+            lambda: mink.solve_ik(
                 self._config, [self._task], self.dt, self.solver, damping=self.damping, limits=self._limits
-            )
-        except Exception as exc:  # mink raises NoSolutionFound / solver errors
-            raise NonFiniteError(f"mink found no solution: {exc}") from None
-        U, s, V = svd_thin(K)
-        return np.asarray(u, dtype=float), pseudo_inverse(U, s, V), self._manipulability_from(s)
+            ),
+            K,
+        )

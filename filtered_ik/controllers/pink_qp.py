@@ -9,12 +9,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import InvalidParameterError, NonFiniteError
-from ..linalg import svd_thin
+from ..errors import InvalidParameterError
 from ..robot.model import Robot
-from ..validation import non_negative
-from .base import Controller, StepReport
-from .spectral import pseudo_inverse
+from .peers import PeerQPController, import_peer
 
 
 def velocity_task(base: type, lm_damping: float, m: int, n: int) -> Any:
@@ -39,7 +36,7 @@ def velocity_task(base: type, lm_damping: float, m: int, n: int) -> Any:
     return VelocityTask()
 
 
-class PinkController(Controller):
+class PinkController(PeerQPController):
     """u = argmin ½‖K u dt − v dt‖² + ½ μ ‖u dt‖² subject to Pink's joint limits, by Pink.
 
     Source: S. Caron et al., Pink — Python inverse kinematics based on Pinocchio
@@ -72,17 +69,9 @@ class PinkController(Controller):
     """
 
     name: ClassVar[str] = "pink"
+    damping_roles: ClassVar[tuple[str, str]] = ("Pink Tikhonov", "Pink Levenberg–Marquardt")
 
-    def __init__(
-        self,
-        robot: Robot,
-        dt: float = 1e-3,
-        *,
-        damping: float = 1e-12,
-        lm_damping: float = 0.0,
-        pink_limits: bool = True,
-        **kwargs: Any,
-    ) -> None:
+    def __init__(self, robot: Robot, dt: float = 1e-3, *, pink_limits: bool = True, **kwargs: Any) -> None:
         limits = kwargs.get("limits")
         if isinstance(limits, bool):  # the 0.2 spelling: limits=True/False meant Pink's own limits
             pink_limits = kwargs.pop("limits")
@@ -92,16 +81,8 @@ class PinkController(Controller):
         if kwargs.get("limits") is None:
             kwargs.setdefault("position_limits", False)
             kwargs.setdefault("velocity_limits", False)
-        super().__init__(robot, dt, **kwargs)
-        try:
-            import pink
-            from pink.tasks import Task
-        except ImportError:
-            raise InvalidParameterError(
-                "the pink controller needs pin-pink and quadprog: pip install 'filtered-ik[bench]'"
-            ) from None
-        self.damping = non_negative(damping, "damping (Pink Tikhonov)")
-        self.lm_damping = non_negative(lm_damping, "lm_damping (Pink Levenberg–Marquardt)")
+        super().__init__(robot, dt, **kwargs)  # damping, lm_damping: PeerQPController's
+        pink, pink_tasks = import_peer(self.name, "pin-pink and quadprog", "bench", "pink", "pink.tasks")
         if not isinstance(pink_limits, (bool, np.bool_)):
             raise InvalidParameterError(
                 f"pink_limits (Pink's own limits in its QP) must be True or False, got {pink_limits!r}"
@@ -113,9 +94,7 @@ class PinkController(Controller):
             robot.model, robot.model.createData(), robot.to_pinocchio(robot.default_q0)
         )
         self._limits: list[Any] | None = None if self.pink_limits else []  # None: Pink's default limits
-        self._q = robot.default_q0.copy()
-
-        self._task = velocity_task(Task, self.lm_damping, self.m, self.n)
+        self._task = velocity_task(pink_tasks.Task, self.lm_damping, self.m, self.n)
 
     def __getstate__(self) -> dict[str, Any]:
         state = super().__getstate__()
@@ -133,25 +112,17 @@ class PinkController(Controller):
         robot = self.robot
         self._config = pink.Configuration(robot.model, robot.model.createData(), robot.to_pinocchio(self._q))
 
-    def tick(
-        self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray | None, v_des: np.ndarray
-    ) -> StepReport:
-        self._q = q  # Pink's limits need the configuration, which the inverse hook does not get
-        return super().tick(q, position, rotation, v_des)
-
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         robot = self.robot
         q = np.clip(self._q, robot.lower, robot.upper)
         self._config.q = robot.to_pinocchio(q)
         self._task.K = K
         self._task.e = -self.dt * v
-        try:
-            u = self._pink.solve_ik(
+        # Pink's limits need the configuration (self._q); the posture term of Eq. (9) is added
+        # outside the QP, projected with I − K⁺K
+        return self._solved(
+            lambda: self._pink.solve_ik(
                 self._config, [self._task], self.dt, solver="quadprog", damping=self.damping, limits=self._limits
-            )
-        except Exception as exc:  # Pink raises NoSolutionFound / solver errors
-            raise NonFiniteError(f"pink found no solution: {exc}") from None
-        U, s, V = svd_thin(K)
-        w = self._manipulability_from(s)
-        # the posture term of Eq. (9) is added outside the QP, projected with I − K⁺K
-        return np.asarray(u, dtype=float), pseudo_inverse(U, s, V), w
+            ),
+            K,
+        )

@@ -29,7 +29,7 @@ from ..errors import InvalidParameterError
 from ..linalg import svd_thin
 from ..robot.model import Robot
 from ..validation import positive
-from .base import Controller, StepReport
+from .peers import ConfigurationController
 
 LOWER_SINGULARITY_THRESHOLD = 17.0
 """MoveIt Servo's default condition number where the deceleration starts."""
@@ -117,7 +117,7 @@ def velocity_scaling_factor(
     return 1.0, NO_WARNING
 
 
-class ServoScalingController(Controller):
+class ServoScalingController(ConfigurationController):
     """MoveIt Servo: u = s(J, v) · J⁺ v, s the condition-number scale of :func:`velocity_scaling_factor`.
 
     The task velocity v of Eq. (8) (gain λ, feed-forward) is MoveIt's Cartesian command; J is
@@ -166,30 +166,13 @@ class ServoScalingController(Controller):
         """The velocity scale of the last tick."""
         self.status = NO_WARNING
         """MoveIt Servo's status of the last tick (``no warning``, ``decelerate for ...``, ``halt ...``)."""
-        self._q = robot.default_q0.copy()
         self._probe = robot.create_data()
-
-    def config(self) -> dict[str, Any]:
-        """:meth:`Controller.config` plus MoveIt Servo's four parameters."""
-        return {
-            **super().config(),
-            "lower_threshold": self.lower_threshold,
-            "hard_stop_threshold": self.hard_stop_threshold,
-            "leaving_multiplier": self.leaving_multiplier,
-            "step_scale": self.step_scale,
-            "rcond": self.rcond,
-        }
 
     def _reset_state(self) -> None:
         self.scale, self.status = 1.0, NO_WARNING
 
-    def tick(
-        self, q: np.ndarray, position: np.ndarray, rotation: np.ndarray | None, v_des: np.ndarray
-    ) -> StepReport:
-        self._q = q  # the sign check steps the kinematics from here
-        return super().tick(q, position, rotation, v_des)
-
     def _next_jacobian(self, dq: np.ndarray) -> np.ndarray:
+        """K at the tick's configuration (``self._q``) stepped by ``dq``: the sign check's probe."""
         J = self.robot.frame_jacobian(self._probe, self._q + dq)
         return self.task_space.rows(J)
 
