@@ -6,14 +6,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..linalg import svd_thin
 from ..robot.model import Robot
 from ..validation import positive
-from .base import Controller
-from .spectral import from_singular_values
+from .spectral import SpectralController
 
 
-class ConstantDLSController(Controller):
+class ConstantDLSController(SpectralController):
     """u = Jᵀ (J Jᵀ + λ² I)⁻¹ v = Σ σ_i/(σ_i² + λ²) v_i u_iᵀ v, λ² constant.
 
     Sources: C. W. Wampler, "Manipulator inverse kinematic solutions based on vector
@@ -36,8 +34,6 @@ class ConstantDLSController(Controller):
         super().__init__(robot, dt, **kwargs)
         self.damping = positive(damping, "damping (λ²)", "m²")
 
-    def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        U, s, V = svd_thin(K)
-        w = self._manipulability_from(s)
-        inverse = from_singular_values(U, s / (s * s + self.damping), V)
-        return inverse @ v, inverse, w
+    def singular_gains(self, s: np.ndarray) -> np.ndarray:
+        """σ_i/(σ_i² + λ²)."""
+        return s / (s * s + self.damping)

@@ -12,11 +12,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..linalg import svd_thin
 from ..robot.model import Robot
 from ..validation import positive
-from .base import Controller
-from .spectral import from_singular_values
+from .spectral import SpectralController
 
 
 def selective_damping(s: np.ndarray, epsilon: float, lam_max: float) -> np.ndarray:
@@ -25,7 +23,7 @@ def selective_damping(s: np.ndarray, epsilon: float, lam_max: float) -> np.ndarr
     return (1.0 - r * r) * (lam_max * lam_max)
 
 
-class SelectiveDampingController(Controller):
+class SelectiveDampingController(SpectralController):
     """u = Σ σ_i/(σ_i² + λ_i²) v_i u_iᵀ v with λ_i² = (1 − (σ_i/ε)²) λ_max² for σ_i < ε.
 
     Directions whose singular value is at least ε are inverted exactly (1/σ_i); only the
@@ -53,11 +51,7 @@ class SelectiveDampingController(Controller):
         self.epsilon = positive(epsilon, "epsilon (ε)", "m")
         self.lam_max = positive(lam_max, "lam_max (λ_max)", "m")
 
-    def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        U, s, V = svd_thin(K)
-        w = self._manipulability_from(s)
-        lam2 = selective_damping(s, self.epsilon, self.lam_max)
-        denom = s * s + lam2
-        g = np.divide(s, denom, out=np.zeros_like(s), where=denom > 0.0)
-        inverse = from_singular_values(U, g, V)
-        return inverse @ v, inverse, w
+    def singular_gains(self, s: np.ndarray) -> np.ndarray:
+        """σ_i/(σ_i² + λ_i²) (0 where both vanish)."""
+        denom = s * s + selective_damping(s, self.epsilon, self.lam_max)
+        return np.divide(s, denom, out=np.zeros_like(s), where=denom > 0.0)

@@ -6,11 +6,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..linalg import svd_thin
 from ..robot.model import Robot
 from ..validation import positive
-from .base import Controller
-from .spectral import from_singular_values
+from .spectral import SpectralController
 
 
 def filtered_singular_value(s: np.ndarray, nu: float, sigma0: float) -> np.ndarray:
@@ -18,7 +16,7 @@ def filtered_singular_value(s: np.ndarray, nu: float, sigma0: float) -> np.ndarr
     return (s**3 + nu * s * s + 2.0 * s + 2.0 * sigma0) / (s * s + nu * s + 2.0)
 
 
-class SingularValueFilterController(Controller):
+class SingularValueFilterController(SpectralController):
     """u = Σ (1/σ̂_i) v_i u_iᵀ v, σ̂_i the filtered singular values of the task Jacobian.
 
     Source: A. Colomé and C. Torras, "Closed-loop inverse kinematics for redundant robots:
@@ -47,8 +45,6 @@ class SingularValueFilterController(Controller):
         self.nu = positive(nu, "nu (ν)", "1/m")
         self.sigma0 = positive(sigma0, "sigma0 (σ₀)", "m")
 
-    def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        U, s, V = svd_thin(K)
-        w = self._manipulability_from(s)
-        inverse = from_singular_values(U, 1.0 / filtered_singular_value(s, self.nu, self.sigma0), V)
-        return inverse @ v, inverse, w
+    def singular_gains(self, s: np.ndarray) -> np.ndarray:
+        """1/σ̂_i."""
+        return 1.0 / filtered_singular_value(s, self.nu, self.sigma0)
