@@ -107,11 +107,19 @@ class Waypoints(Trajectory):
         v = np.where(np.isfinite(hh), v, 0.0)
         return v[0] if scalar else v
 
+    def _geodesic(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """(segment index, fraction s of the segment's SO(3) geodesic covered, its rate ṡ [1/s],
+        scalar input?) at times ``t``: minimum-jerk timing within each segment, ṡ = 0 while held
+        before the first waypoint and after the last."""
+        i, tau, h, scalar = self._segment(t)
+        s, ds = min_jerk(tau)
+        rate = np.where(np.isfinite(h), ds / np.where(np.isfinite(h), h, 1.0), 0.0)
+        return i, s, rate, scalar
+
     def orientation(self, t: ArrayLike) -> np.ndarray:
         if self.rotations is None:
             return super().orientation(t)
-        i, tau, _, scalar = self._segment(t)
-        s, _ = min_jerk(tau)
+        i, s, _, scalar = self._geodesic(t)
         R = np.array(
             [
                 self.rotations[k] @ pin.exp3(sk * self._xis[k])  # type: ignore[attr-defined]
@@ -123,9 +131,7 @@ class Waypoints(Trajectory):
     def angular_velocity(self, t: ArrayLike) -> np.ndarray:
         if self.rotations is None:
             return super().angular_velocity(t)
-        i, tau, h, scalar = self._segment(t)
-        _, ds = min_jerk(tau)
-        rate = np.where(np.isfinite(h), ds / np.where(np.isfinite(h), h, 1.0), 0.0)
+        i, _, rate, scalar = self._geodesic(t)
         axes = np.einsum("kij,kj->ki", self.rotations[i], self._xis[i])  # type: ignore[attr-defined]
         w = rate[:, None] * axes
         return w[0] if scalar else w
