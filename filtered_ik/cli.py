@@ -261,64 +261,64 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     _add_plant_args(p)
 
 
+#: The plant's options, one row each: (flag, type, default, help); in the help's order.
+_PLANT_OPTIONS: tuple[tuple[str, Callable[[str], Any], object, str], ...] = (
+    (
+        "--plant",
+        str,
+        "ideal",
+        "ideal (q̇ = u), kinematic (q̇ = u with --noise/--latency) or mujoco (physics; "
+        "pip install 'filtered-ik[mujoco]') [ideal]",
+    ),
+    ("--noise", _number(0.0, 1e3, "rad", lo_open=False), 0.0, "sensor noise std on each joint [rad] [0]"),
+    (
+        "--latency",
+        _count(0, MAX_LATENCY_TICKS),
+        0,
+        f"command latency [ticks], 0…{MAX_LATENCY_TICKS} and shorter than the run [0]",
+    ),
+    ("--seed", _count(0, 2**32 - 1), 0, "seed of the sensor noise, 0…2³²−1 [0]"),
+    ("--interface", str, "servo", "mujoco actuators: servo (position + feed-forward) or velocity [servo]"),
+    ("--bandwidth", _number(0.0, 1e6, "Hz"), 10.0, "mujoco servo bandwidth [Hz] [10]"),
+    ("--substeps", _count(1, 10_000), 1, "mujoco physics steps per control period [1]"),
+    (
+        "--armature",
+        _number(0.0, 1e6, "kg·m²", lo_open=False),
+        0.1,
+        "mujoco reflected rotor inertia per joint [kg·m²] [0.1]",
+    ),
+    (
+        "--joint-damping",
+        _number(0.0, 1e9, "N·m·s/rad", lo_open=False),
+        None,
+        "mujoco viscous damping per joint [N·m·s/rad] [URDF's]",
+    ),
+    ("--torque-limits", _on_off, True, "mujoco: clip torques to the URDF effort (on/off) [on]"),
+    ("--joint-limits", _on_off, True, "mujoco: enforce the URDF joint limits (on/off) [on]"),
+    (
+        "--stops",
+        _on_off,
+        None,
+        "mujoco: the servo's safety stops (following error, joint speed, torque rate) end the run as a "
+        "fault (on/off) [on for real arms]",
+    ),
+    ("--anti-windup", _on_off, True, "mujoco: the servo's anti-windup (on/off) [on]"),
+)
+
+
 def _add_plant_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("plant (what the commands drive; see filtered_ik.plant)")
-    g.add_argument(
-        "--plant",
-        default="ideal",
-        help="ideal (q̇ = u), kinematic (q̇ = u with --noise/--latency) or mujoco (physics; "
-        "pip install 'filtered-ik[mujoco]') [ideal]",
-    )
-    g.add_argument(
-        "--noise",
-        type=_number(0.0, 1e3, "rad", lo_open=False),
-        default=0.0,
-        help="sensor noise std on each joint [rad] [0]",
-    )
-    g.add_argument(
-        "--latency",
-        type=_count(0, MAX_LATENCY_TICKS),
-        default=0,
-        help=f"command latency [ticks], 0…{MAX_LATENCY_TICKS} and shorter than the run [0]",
-    )
-    g.add_argument("--seed", type=_count(0, 2**32 - 1), default=0, help="seed of the sensor noise, 0…2³²−1 [0]")
-    g.add_argument(
-        "--interface",
-        default="servo",
-        help="mujoco actuators: servo (position + feed-forward) or velocity [servo]",
-    )
-    g.add_argument(
-        "--bandwidth", type=_number(0.0, 1e6, "Hz"), default=10.0, help="mujoco servo bandwidth [Hz] [10]"
-    )
-    g.add_argument(
-        "--substeps", type=_count(1, 10_000), default=1, help="mujoco physics steps per control period [1]"
-    )
-    g.add_argument(
-        "--armature",
-        type=_number(0.0, 1e6, "kg·m²", lo_open=False),
-        default=0.1,
-        help="mujoco reflected rotor inertia per joint [kg·m²] [0.1]",
-    )
-    g.add_argument(
-        "--joint-damping",
-        type=_number(0.0, 1e9, "N·m·s/rad", lo_open=False),
-        help="mujoco viscous damping per joint [N·m·s/rad] [URDF's]",
-    )
-    g.add_argument(
-        "--torque-limits", type=_on_off, default=True, help="mujoco: clip torques to the URDF effort (on/off) [on]"
-    )
-    g.add_argument(
-        "--joint-limits", type=_on_off, default=True, help="mujoco: enforce the URDF joint limits (on/off) [on]"
-    )
-    g.add_argument(
-        "--stops",
-        type=_on_off,
-        help="mujoco: the servo's safety stops (following error, joint speed, torque rate) end the run as a "
-        "fault (on/off) [on for real arms]",
-    )
-    g.add_argument(
-        "--anti-windup", type=_on_off, default=True, help="mujoco: the servo's anti-windup (on/off) [on]"
-    )
+    for flag, kind, default, text in _PLANT_OPTIONS:
+        g.add_argument(flag, type=kind, default=default, help=text)
+
+
+def _add_viewer_args(p: argparse.ArgumentParser, *, live: bool = True) -> None:
+    """The replay viewer's options: ``--view`` (when the command can also run without it),
+    ``--host`` and ``--open``."""
+    if live:
+        p.add_argument("--view", action="store_true", help="replay in a live meshcat viewer")
+    p.add_argument("--host", default="127.0.0.1", help="live viewer address [127.0.0.1]")
+    p.add_argument("--open", action="store_true", help="open the live viewer in a browser")
 
 
 def _controller_names() -> str:
@@ -345,9 +345,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--npz", type=_output_file, help="write the log as NPZ (for `filtered-ik view`)")
     run.add_argument("--plot", type=_output_file, help="write a figure (‖e‖ and w against time)")
     run.add_argument("--html", type=_output_file, help="write a self-contained HTML replay")
-    run.add_argument("--view", action="store_true", help="replay in a live meshcat viewer")
-    run.add_argument("--host", default="127.0.0.1", help="live viewer address [127.0.0.1]")
-    run.add_argument("--open", action="store_true", help="open the live viewer in a browser")
+    _add_viewer_args(run)
 
     paper = sub.add_parser("paper", help="reproduce the paper's Figs. 6–8 into a folder")
     paper.add_argument("--out", type=_out_folder, default=Path("results"), help="output folder [results]")
@@ -371,15 +369,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.add_argument("--html", type=_output_file, help="write a self-contained HTML replay")
     compare.add_argument("--plot", type=_output_file, help="write a figure of all runs")
-    compare.add_argument("--view", action="store_true", help="replay in a live meshcat viewer")
-    compare.add_argument("--host", default="127.0.0.1", help="live viewer address [127.0.0.1]")
-    compare.add_argument("--open", action="store_true", help="open the live viewer in a browser")
+    _add_viewer_args(compare)
 
     view = sub.add_parser("view", help="replay saved .npz logs in the viewer")
     view.add_argument("logs", nargs="+", type=Path, help="logs written by `run --npz`")
     view.add_argument("--html", type=_output_file, help="write a self-contained HTML replay instead")
-    view.add_argument("--host", default="127.0.0.1", help="live viewer address [127.0.0.1]")
-    view.add_argument("--open", action="store_true", help="open the live viewer in a browser")
+    _add_viewer_args(view, live=False)
     view.add_argument("--speed", type=_number(0.0, 1e3), default=1.0, help="playback speed [1]")
 
     from .servo.teleop_cli import add_teleop_parser
