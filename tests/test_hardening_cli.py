@@ -13,30 +13,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import cli, one_line_error
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import filtered_ik as fi
 from filtered_ik import validation
-from filtered_ik.cli import build_parser, main
+from filtered_ik.cli import build_parser
 from filtered_ik.errors import FilteredIKError, InvalidParameterError
 
 FUZZ = settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def cli(argv: list[str]) -> int:
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-
-
-def one_line_error(capsys) -> str:
-    err = capsys.readouterr().err.strip().splitlines()
-    errors = [ln for ln in err if "error:" in ln]
-    assert len(errors) == 1 and "Traceback" not in "\n".join(err), err
-    return errors[0]
 
 
 NUMBER_TEXT = st.one_of(

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import cli, one_line_error
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import filtered_ik as fi
-from filtered_ik.cli import main
 from filtered_ik.errors import FilteredIKError, LogSizeError, OutputError, TrajectoryError
 from filtered_ik.sim import io as sim_io
 from filtered_ik.trajectories.waypoints import MAX_WAYPOINT_BYTES, load_waypoints
@@ -33,20 +33,6 @@ ARM = """<robot name="arm">
   <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
     <limit lower="-3" upper="3" velocity="1" effort="1"/></joint>
 </robot>"""
-
-
-def cli(argv: list[str]) -> int:
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-
-
-def one_line_error(capsys) -> str:
-    err = capsys.readouterr().err.strip().splitlines()
-    errors = [ln for ln in err if "error:" in ln]
-    assert len(errors) == 1 and "Traceback" not in "\n".join(err), err
-    return errors[0]
 
 
 # -- waypoint files ----------------------------------------------------------------------------
