@@ -128,7 +128,7 @@ def _preload(html: bool) -> None:
 
     from ..estimator import compiled as kernels
 
-    if kernels.AVAILABLE:
+    if kernels.usable():  # the one decision (a kernel that failed: nothing to load)
         robot = load_robot("zebra_zero")
         ctrl = FilteredInverseController(robot)
         ctrl.reset(PAPER_Q0)

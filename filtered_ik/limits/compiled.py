@@ -4,9 +4,10 @@ Per tick, the box of :class:`~filtered_ik.limits.PositionLimit` and
 :class:`~filtered_ik.limits.VelocityLimit` is ~15 small numpy operations, mostly call overhead,
 in :func:`~filtered_ik.limits.combine_bounds`; compiled, the same arithmetic and the "is u
 inside?" test are one call. :func:`fused_box` returns that kernel bound
-to a list of built-in limits, or ``None`` (a user-defined limit kind in the list, or no numba,
-or ``FILTERED_IK_JIT=0``): the caller then uses :func:`~filtered_ik.limits.combine_bounds`.
-Both give the same box (tested).
+to a list of built-in limits, or ``None`` (a user-defined limit kind in the list, or the
+compiled path not usable in this process: no numba, ``FILTERED_IK_JIT=0``, or a kernel that
+failed to load; :func:`filtered_ik.estimator.compiled.usable` decides for every kernel): the
+caller then uses :func:`~filtered_ik.limits.combine_bounds`. Both give the same box (tested).
 """
 
 from __future__ import annotations
@@ -87,8 +88,10 @@ _kernel = njit_cached(_box) if _jit.AVAILABLE else None  # cached per environmen
 
 
 def fused_box(limits: Sequence[Limit], n: int) -> BoxFunction | None:
-    """The compiled :data:`BoxFunction` of built-in ``limits`` on n joints, or ``None``."""
-    if _kernel is None or not limits or len(limits) > 60:  # the code's bits: one per limit
+    """The compiled :data:`BoxFunction` of built-in ``limits`` on n joints, or ``None``: where
+    the compiled path is not usable in this process (:func:`filtered_ik.estimator.compiled.usable`,
+    the one decision every kernel follows), or a limit has no compiled box."""
+    if _kernel is None or not _jit.usable() or not limits or len(limits) > 60:  # the code's bits: one per limit
         return None
     codes, params, gains = [], [], []
     for lim in limits:
@@ -121,18 +124,9 @@ def fused_box(limits: Sequence[Limit], n: int) -> BoxFunction | None:
             _jit.reraise_interrupt(exc)
         return int(code), lo, hi
 
-    try:
-        box(np.zeros(n), np.zeros(n), 1e-3, np.zeros(n))  # compile/load now, not in the first tick
-    except KeyboardInterrupt:
-        raise
-    except Exception as exc:  # a kernel that cannot compile here: the numpy path, said once
-        import warnings
-
-        from ..errors import CompiledPathWarning
-
-        warnings.warn(
-            f"compiled limits box unavailable ({type(exc).__name__}); using numpy", CompiledPathWarning, 2
-        )
+    # compile/load now, not in the first tick, through the one loader (a bad cache entry is
+    # repaired; a kernel that cannot load gives one warning and the numpy path to every kernel)
+    if not _jit.load(lambda: box(np.zeros(n), np.zeros(n), 1e-3, np.zeros(n))):
         return None
     return box
 
