@@ -42,10 +42,19 @@ def test_config_records_every_gain_and_is_json(panda, name):
 
 @pytest.mark.parametrize("name", list(REGISTRY))
 def test_every_cli_option_is_a_constructor_option(name):
-    sig = inspect.signature(REGISTRY[name].cls.__init__).parameters
+    cls = REGISTRY[name].cls
+    assert issubclass(cls, Controller)
+    # the constructor's own keywords and those it passes on to a base below Controller (Pink's
+    # and mink's dampings are PeerQPController's), as controller_options reads them
+    keywords = {
+        p.name
+        for klass in cls.__mro__
+        if issubclass(klass, Controller) and klass is not Controller and "__init__" in vars(klass)
+        for p in inspect.signature(klass.__init__).parameters.values()
+        if p.kind is p.KEYWORD_ONLY
+    }
     for option in REGISTRY[name].options:
-        assert option in sig, f"registry option {option!r} is not a {name} constructor argument"
-    assert issubclass(REGISTRY[name].cls, Controller)
+        assert option in keywords, f"registry option {option!r} is not a {name} constructor argument"
 
 
 @pytest.mark.parametrize("name", list(REGISTRY))
