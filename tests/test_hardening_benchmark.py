@@ -17,19 +17,12 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import pytest
+from cli_helpers import cli
 
 from filtered_ik.cli import main
 from filtered_ik.errors import FilteredIKError, InvalidParameterError, OutputError
 from filtered_ik.experiments.benchmark import suite, sweep
 from filtered_ik.experiments.benchmark.sweep import RunResult
-
-
-def cli(argv: list[str]) -> int:
-    """``filtered_ik.cli.main`` in-process; argparse's refusals exit through SystemExit."""
-    try:
-        return main(argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
 
 
 def _no_sweep(*_a, **_k):
