@@ -4,9 +4,10 @@ controller, the CLI, the benchmark and the timing code.
 * :data:`PAPER` — the paper's Zebra-ZERO case study (Section V): λ = 5 s⁻¹, Γ = 15 cm⁻²s⁻¹
   = 1.5e5 in SI, DLS α₀ = 300 cm² = 0.03 m² and w₀ = 10³ cm³ = 1e-3 m³, no joint limits.
 * :data:`REAL_ARM` — every other arm (``robot.real_arm``): the same λ and DLS gains, the URDF
-  position and velocity limits on, and the filtered inverse's Γ tied to the control period,
-  Γ = ``gamma_dt`` / dt (why: see :class:`~filtered_ik.controllers.FilteredInverseController`
-  and the docs' "Real arms" page).
+  position and velocity limits on, and the filtered inverse's *floor law* (docs/method.md):
+  the task weighting by the arm's reach, the singular-value floor σ_f = 0.03 of the weighted
+  Jacobian (Γ = c/(dt σ_f²)), the leak, the demand floor β = 4 and the demand-scaled limits-QP
+  damping β_q = 1.
 
 :func:`profile_for` picks the profile of a robot. A controller argument left at ``None`` takes
 the profile's value; every value used is recorded in the controller's ``config()``.
@@ -28,7 +29,14 @@ class Profile:
         limits: Enforce the URDF position and velocity limits.
         limit_damping: μ of the limits QP [σ² units].
         gamma: The filtered inverse's Γ [1/(m²·s)], or ``None`` to use ``gamma_dt`` / dt.
-        gamma_dt: Γ·dt [1/m²] when ``gamma`` is ``None``.
+        gamma_dt: Γ·dt [1/m²] when ``gamma`` is ``None`` and there is no ``sigma_floor``.
+        sigma_floor: The filtered inverse's singular-value floor σ_f of K̃ = W K [1], which
+            sets Γ = ``floor_rate`` / (dt σ_f²); ``None``: Γ from ``gamma`` / ``gamma_dt``.
+        floor_rate: c = Γ dt σ_f² [1].
+        length: ℓ [m] of the task weighting W (a length, ``"reach"`` or ``None`` for W = I).
+        leak: The leak (σ_f² I − K̃ᵀK̃)₊ in Θ's flow (needs ``sigma_floor``).
+        demand: β of the demand floor [1] (needs ``leak``), or ``None``.
+        limit_demand: β_q of the demand-scaled limits-QP damping [1], or ``None``.
         dls_alpha0: DLS damping scale α₀ of Eq. (11) [m²].
         dls_w0: DLS singular-neighbourhood bound w₀ of Eq. (11) [m³].
     """
@@ -42,6 +50,12 @@ class Profile:
     gamma_dt: float = 10.0
     dls_alpha0: float = 0.03
     dls_w0: float = 1e-3
+    sigma_floor: float | None = None
+    floor_rate: float = 2.5
+    length: float | str | None = None
+    leak: bool = False
+    demand: float | None = None
+    limit_demand: float | None = None
 
     def filter_gain(self, dt: float) -> float:
         """Γ [1/(m²·s)] at control period ``dt`` [s]."""
@@ -51,8 +65,20 @@ class Profile:
 PAPER = Profile("paper", limits=False, gamma=1.5e5)
 """The paper's settings (Zebra-ZERO, Section V, converted to SI)."""
 
-REAL_ARM = Profile("real-arm", limits=True, gamma=None, gamma_dt=10.0)
-"""The defaults on every real arm (URDF limits on, Γ = 10/dt)."""
+REAL_ARM = Profile(
+    "real-arm",
+    limits=True,
+    gamma=None,
+    gamma_dt=10.0,
+    sigma_floor=0.03,
+    length="reach",
+    leak=True,
+    demand=4.0,
+    limit_demand=1.0,
+)
+"""The defaults on every real arm: URDF limits on and the floor law of docs/method.md (chosen
+on the benchmark suite's real-arm scenarios, judged on held-out ones). ``gamma_dt`` = 10 is the
+earlier law's Γ dt, used only when a caller turns the floor off (``sigma_floor=0``)."""
 
 
 def profile_for(robot: object) -> Profile:

@@ -215,7 +215,7 @@ def test_weighting_leaves_the_exact_inverse_unchanged():
     robot = load_robot("ur5")
     q = robot.default_q0
     a = FilteredInverseController(robot, task="pose", sigma_floor=1e-3, floor_rate=40.0, length="reach", jit=False)
-    b = FilteredInverseController(robot, task="pose", sigma_floor=1e-3, floor_rate=40.0, jit=False)
+    b = FilteredInverseController(robot, task="pose", sigma_floor=1e-3, floor_rate=40.0, length=1.0, jit=False)
     p = robot.pose(q)
     target = p.homogeneous.copy()
     target[:3, 3] += [0.01, -0.02, 0.005]
@@ -231,10 +231,10 @@ def test_bad_options_are_refused():
     with pytest.raises(InvalidParameterError, match="not both"):
         FilteredInverseController(robot, gamma=1e4, sigma_floor=0.05)
     with pytest.raises(InvalidParameterError, match="sigma_floor"):
-        FilteredInverseController(robot, leak=True)
+        FilteredInverseController(robot, sigma_floor=0, leak=True)
     with pytest.raises(InvalidParameterError, match="length"):
         FilteredInverseController(robot, length="far")
-    with pytest.raises(InvalidParameterError, match="> 0"):
+    with pytest.raises(InvalidParameterError, match=">= 0"):
         FilteredInverseController(robot, sigma_floor=-1.0)
     with pytest.raises(InvalidParameterError, match="exact integrator"):
         FilteredInverse(3, 3, 1.0, integrator="euler", floor=0.1, jit=False)
@@ -330,6 +330,6 @@ def test_cli_takes_the_floor_law_options(capsys):
         ["compare", "--robot", "ur5", "--trajectory", "singular", "--duration", "0.05", "--controllers", spec]
     )
     assert code == 0, capsys.readouterr().err
-    code = main(["compare", "--robot", "ur5", "--duration", "0.05", "--controllers", "filtered:demand=4"])
+    code = main(["compare", "--robot", "ur5", "--duration", "0.05", "--controllers", "filtered:leak=off:demand=4"])
     assert code == 2  # demand without the leak: one line on stderr
     assert "leak" in capsys.readouterr().err

@@ -1,5 +1,5 @@
-"""Real-arm defaults: limits on and Γ matched to dt keep commands bounded and smooth beyond
-reach; the paper's Zebra set-up keeps the paper's settings."""
+"""Real-arm defaults: limits on and the floor law (docs/method.md) keep commands bounded and
+smooth beyond reach; the paper's Zebra set-up keeps the paper's settings."""
 
 import warnings
 
@@ -7,16 +7,28 @@ import numpy as np
 import pytest
 
 import filtered_ik as fi
-from filtered_ik.controllers.filtered import PAPER_GAMMA, REAL_ARM_GAMMA_DT
+from filtered_ik.controllers.filtered import PAPER_GAMMA, REAL_ARM_GAMMA_DT, arm_reach
 from filtered_ik.limits import PositionLimit, VelocityLimit
+from filtered_ik.settings import REAL_ARM
 from filtered_ik.trajectories.scenarios import singular
 
 
 def test_defaults_differ_between_real_arms_and_the_paper_model(panda, zebra):
     real = fi.FilteredInverseController(panda, 1e-3)
     assert [type(lim) for lim in real.limits] == [PositionLimit, VelocityLimit]
-    assert real.estimator.gamma_scalar == pytest.approx(REAL_ARM_GAMMA_DT / 1e-3)
-    assert fi.FilteredInverseController(panda, 2e-3).estimator.gamma_scalar == pytest.approx(5e3)
+    # the floor law: Γ = c/(dt σ_f²) of K̃ = W K, W from the arm's reach, the leak and the demand floor
+    floor, c = REAL_ARM.sigma_floor, REAL_ARM.floor_rate
+    assert real.estimator.gamma_scalar == pytest.approx(c / (1e-3 * floor**2), rel=1e-15)
+    assert fi.FilteredInverseController(panda, 2e-3).estimator.gamma_scalar == pytest.approx(c / (2e-3 * floor**2))
+    cfg = real.config()
+    assert cfg["sigma_floor"] == floor and cfg["floor_rate"] == c and cfg["leak"] is True
+    assert cfg["demand"] == REAL_ARM.demand and cfg["limit_demand"] == REAL_ARM.limit_demand
+    assert cfg["length"] == pytest.approx(arm_reach(panda), rel=1e-15)
+    # Γ given, or the floor turned off: the scalar-Γ law without the floor law's parts
+    plain = fi.FilteredInverseController(panda, 1e-3, sigma_floor=0)
+    assert plain.estimator.gamma_scalar == pytest.approx(REAL_ARM_GAMMA_DT / 1e-3)
+    assert plain.length is None and not plain.leak and plain.demand is None
+    assert fi.FilteredInverseController(panda, gamma=1e3, limit_demand=0).config()["limit_demand"] is None
     paper = fi.FilteredInverseController(zebra, 1e-3)
     assert paper.limits == [] and paper.estimator.gamma_scalar == PAPER_GAMMA
     assert fi.DLSController(panda).limits and not fi.DLSController(zebra).limits
@@ -76,7 +88,9 @@ def test_redundant_arm_on_a_lift_keeps_the_task_within_its_limits():
     assert np.all(log.q >= arm.lower - slack) and np.all(log.q <= arm.upper + slack)
     assert np.all(np.abs(log.dq) <= arm.velocity_limit * (1 + 1e-9))
     assert log.position_limited.any()  # the lift did hit its limit ...
-    assert log.error.max() < 1e-4 and log.error[-1] < 5e-5  # ... and the arm kept the tip on the line
+    # ... and the arm kept the tip on the line (measured 0.33 mm peak when the lift stops: the
+    # floor law's demand-scaled QP damping, limit_demand; 0.028 mm with limit_demand=0)
+    assert log.error.max() < 5e-4 and log.error[-1] < 5e-5
     free = fi.simulate(arm, fi.FilteredInverseController(arm, 1e-3, task="pose", limits=[]), up, q0, 2.5)
     assert free.q[:, 0].max() > arm.upper[0] + 0.05  # measured: 8 cm past the top without limits
 

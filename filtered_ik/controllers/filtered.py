@@ -11,7 +11,8 @@ from ..errors import InvalidParameterError
 from ..estimator.filtered_inverse import FilteredInverse
 from ..robot.model import Robot
 from ..settings import PAPER, REAL_ARM
-from ..validation import positive
+from ..tasks import PositionTask, Task
+from ..validation import non_negative, positive
 from . import compiled
 from .base import Controller
 
@@ -19,19 +20,20 @@ PAPER_GAMMA = PAPER.filter_gain(1.0)
 """The paper's Γ = 15 cm⁻²s⁻¹ in SI [1/(m²·s)] (Section V); :data:`filtered_ik.settings.PAPER`."""
 
 FLOOR_LAW: dict[str, object] = {
-    "sigma_floor": 0.03,
-    "length": "reach",
-    "leak": True,
-    "demand": 4.0,
-    "limit_demand": 1.0,
+    "sigma_floor": REAL_ARM.sigma_floor,
+    "length": REAL_ARM.length,
+    "leak": REAL_ARM.leak,
+    "demand": REAL_ARM.demand,
+    "limit_demand": REAL_ARM.limit_demand,
 }
-"""The settings the method study (docs/method.md) chose on its tuning set for real arms: the
-floor σ_f = 0.03 of K̃ = W K with ℓ = the arm's reach, the leak, the demand floor β = 4 and the
-demand-scaled limit-QP damping β_q = 1; ``FilteredInverseController(robot, **FLOOR_LAW)``.
-Numpy path only for now, so not the real-arm default yet."""
+"""The floor law the method study (docs/method.md) chose on its tuning set for real arms, as
+keyword options: the floor σ_f = 0.03 of K̃ = W K with ℓ = the arm's reach, the leak, the
+demand floor β = 4 and the demand-scaled limit-QP damping β_q = 1. The real-arm default
+(:data:`filtered_ik.settings.REAL_ARM`); ``FilteredInverseController(robot, **FLOOR_LAW)`` is
+the same controller."""
 
 REAL_ARM_GAMMA_DT = REAL_ARM.gamma_dt
-"""Γ·dt of the default Γ on real arms [1/m²] (:data:`filtered_ik.settings.REAL_ARM`)."""
+"""Γ·dt of the earlier real-arm Γ [1/m²], used when the floor is turned off (``sigma_floor=0``)."""
 
 
 class FilteredInverseController(Controller):
@@ -44,16 +46,14 @@ class FilteredInverseController(Controller):
     Args:
         robot: The arm.
         dt: Control period [s].
-        gamma: Filter gain Γ (scalar, or SPD n×n) [1/(m²·s) for position tasks]. Default: the
-            paper's 15 cm⁻²s⁻¹ = 1.5e5 (SI) on the paper's Zebra model; on real arms
-            (``robot.real_arm``) :data:`REAL_ARM_GAMMA_DT` / dt (1e4 at dt = 1 ms). Why: one
-            tick of the filter moves Θ by the factor exp(−Γσ²dt) along a direction of singular
-            value σ, so with the paper's Γ at 1 kHz (Γσ²dt = 150σ²) Θ is K⁺ within a tick down
-            to σ ≈ 0.08 and within a few ticks down to σ ≈ 3e-3: beyond reach the command is the
-            pseudoinverse's, ~v/σ, and the discrete loop overshoots the singular configuration
-            every tick. With Γ dt = 10 (Γσ²dt = 10σ²) Θ lags, bounded, where σ ≲ 0.3 changes
-            faster than 10σ²/dt. The measurements behind the default are on the docs' "Real
-            arms" page (``scripts/real_arms.py``); docs/method.md derives the opt-in floor law.
+        gamma: Filter gain Γ (scalar, or SPD n×n) [1/(m²·s) for position tasks]. Giving it turns
+            the profile's floor law off (Γ is then the filter's only gain). Default: on the
+            paper's Zebra model the paper's 15 cm⁻²s⁻¹ = 1.5e5 (SI); on real arms
+            (``robot.real_arm``) Γ = ``floor_rate`` / (dt σ_f²) of the floor law
+            (:data:`filtered_ik.settings.REAL_ARM`; why: docs/method.md — one tick moves a
+            mode of singular value σ by exp(−Γσ²dt), so a scalar Γ either lags on moderately
+            small σ or is the pseudoinverse beyond reach, whose discrete loop jumps across the
+            singular configuration every tick).
         modified: Use the modified law (47) u = Θ Θᵀ Kᵀ v (default, the paper's proposal);
             ``False`` commands u = Θ v.
         law: Update law, ``"composite"`` (34), ``"right"`` (29) or ``"left"`` (32).
@@ -63,25 +63,30 @@ class FilteredInverseController(Controller):
             installed; ``None`` (default): where installed and the options below allow it.
         sigma_floor: σ_f, the singular-value floor of the filter (of the weighted K̃ = W K,
             dimensionless) [1]: sets Γ = ``floor_rate`` / (dt σ_f²), so that modes with σ ≥ σ_f
-            converge within one tick and modes below are filtered (docs/method.md). Replaces
-            ``gamma``.
-        floor_rate: c = Γ dt σ_f² [1] (default 2.5: a composite-law mode at σ_f moves by
-            1 − e^{−5} of its gap to 1/σ each tick).
+            converge within one tick and modes below are filtered (docs/method.md). ``None``:
+            the profile's (0.03 on real arms, none on the paper's model); 0: no floor (Γ from
+            ``gamma`` or the profile's ``gamma_dt``, and the floor law's ``length``, ``leak``
+            and ``demand`` default off).
+        floor_rate: c = Γ dt σ_f² [1] (default the profile's, 2.5: a composite-law mode at
+            σ_f moves by 1 − e^{−5} of its gap to 1/σ each tick).
         length: ℓ [m], the task weighting W = diag(I₃/ℓ, I₃) (pose) or I₃/ℓ (position): the
             filter inverts K̃ = W K, dimensionless per rad; ``"reach"``: the arm's reach at its
-            default pose; ``None`` (default): W = I. The exact inverse is unchanged by W.
+            default pose; ``None``: the profile's with the floor law (``"reach"`` on real
+            arms), else W = I (as ``length=1``). The exact inverse is unchanged by W.
         feedforward: The K̇ feed-forward (Zhang/ZNN) in Θ's flow on the converged modes
             (σ ≥ σ_f) (numpy path only).
         step_bound: η: each mode's joint step per tick is bounded by η σ̃_i [rad] (the fold
             of the reach map is never crossed within a tick; numpy path only).
         leak: Add the leak (σ_f² I − K̃ᵀK̃)₊ to Θ's Lyapunov function: Θ converges to K̃⁺ on
-            the modes above σ_f and to the damped σ/σ_f² below (numpy path only; docs/method.md).
-        demand: β of the demand floor: mode i's floor² is min(σ_f², β |ũ_iᵀṽ| dt), so a mode
-            asked little (a reachable singular pose) is not damped (needs ``leak``).
-        limit_demand: β_q: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²] on
-            the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the free
-            joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
-            (docs/method.md §3).
+            the modes above σ_f and to the damped σ/σ_f² below (docs/method.md); ``None``: the
+            profile's with the floor law (on for real arms).
+        demand: β of the demand floor [1]: mode i's floor² is min(σ_f², β |ũ_iᵀṽ| dt), so a
+            mode asked little (a reachable singular pose) is not damped (needs ``leak``);
+            ``None``: the profile's with the leak (4 on real arms); 0: off.
+        limit_demand: β_q [1]: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²]
+            on the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the
+            free joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
+            (docs/method.md §3). ``None``: the profile's (1 on real arms); 0: off.
         row_space: Command Θ's part on K's row space only, the posture term's null-space part
             by the exact projector (numpy path only; docs/method.md).
         **kwargs: Task, λ, posture and limit options of :class:`Controller`.
@@ -101,33 +106,52 @@ class FilteredInverseController(Controller):
         theta0: np.ndarray | None = None,
         jit: bool | None = None,
         sigma_floor: float | None = None,
-        floor_rate: float = 2.5,
+        floor_rate: float | None = None,
         length: float | str | None = None,
         feedforward: bool = False,
         step_bound: float | None = None,
         row_space: bool = False,
-        leak: bool = False,
+        leak: bool | None = None,
         demand: float | None = None,
         limit_demand: float | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(robot, dt, **kwargs)
-        self.sigma_floor = None if sigma_floor is None else positive(sigma_floor, "sigma_floor (σ_f)", "1")
+        profile = self.profile
+        if sigma_floor is None:  # the profile's floor, unless Γ is given
+            sigma_floor = profile.sigma_floor if gamma is None else None
+        elif gamma is not None:
+            raise InvalidParameterError("give gamma (Γ) or sigma_floor (σ_f), not both: σ_f sets Γ")
+        sigma_floor = None if sigma_floor is None else non_negative(sigma_floor, "sigma_floor (σ_f)", "1")
+        self.sigma_floor = sigma_floor or None  # 0 turns the floor law off
+        on = self.sigma_floor is not None  # the floor law's parts default to the profile's with it
+        floor_rate = profile.floor_rate if floor_rate is None else floor_rate
         self.floor_rate = positive(floor_rate, "floor_rate (c = Γ dt σ_f²)", "1")
         if self.sigma_floor is not None:
-            if gamma is not None:
-                raise InvalidParameterError("give gamma (Γ) or sigma_floor (σ_f), not both: σ_f sets Γ")
             gamma = self.floor_rate / (self.dt * self.sigma_floor**2)
         if gamma is None:
-            gamma = self.profile.filter_gain(self.dt)
+            gamma = profile.filter_gain(self.dt)
         if not isinstance(modified, (bool, np.bool_)):
             raise InvalidParameterError(
                 f"modified (use the modified law 47) must be True or False, got {modified!r}"
             )
+        if leak is None:
+            leak = profile.leak and on
+        elif not isinstance(leak, (bool, np.bool_)):
+            raise InvalidParameterError(f"leak must be True or False, got {leak!r}")
+        if demand is None:
+            demand = profile.demand if leak else None
+        demand = None if demand is None else non_negative(demand, "demand (β)", "1") or None
+        if limit_demand is None:
+            limit_demand = profile.limit_demand
+        if length is None and on:
+            length = profile.length
         self.length = _task_length(robot, length)
         # W of the task rows: position rows / ℓ, rotation rows × 1 (docs/method.md)
-        self._w = None if self.length is None else np.array([1.0 / self.length] * 3 + [1.0] * (self.m - 3))
-        self.limit_demand = None if limit_demand is None else positive(limit_demand, "limit_demand (β_q)", "1")
+        self._w = None if self.length is None else _row_weights(self.task_space, self.length)
+        self.limit_demand = (
+            None if limit_demand is None else non_negative(limit_demand, "limit_demand (β_q)", "1") or None
+        )
         self.modified = bool(modified)
         if leak and self.sigma_floor is None:
             raise InvalidParameterError("leak needs sigma_floor (σ_f): the leak is (σ_f² I − KᵀK)₊")
@@ -268,6 +292,17 @@ class FilteredInverseController(Controller):
         u = self.estimator.update_and_command(K * w[:, None], self.dt, v * w, modified=self.modified)
         # Θ̃ W is the inverse of K (K̃⁺ W = K⁺ for full row rank)
         return u, self.estimator.theta * w[None, :], self._manipulability(self.estimator.singular_values)
+
+
+def _row_weights(task: Task, length: float) -> np.ndarray:
+    """W of the task rows (m,): 1/ℓ on the rows in metres, 1 on the rows in radians — a
+    position task's rows are all lengths, a pose task's first three; a user's other task is
+    taken to lead with its position rows, as the built-in ones do."""
+    m = task.m
+    lengths = m if isinstance(task, PositionTask) else min(3, m)
+    w = np.ones(m)
+    w[:lengths] = 1.0 / length
+    return w
 
 
 def _task_length(robot: Robot, length: float | str | None) -> float | None:
