@@ -34,8 +34,6 @@ def _target(robot, q):
 @pytest.mark.parametrize("name", list(REGISTRY))
 @pytest.mark.parametrize("jit", [True, False])
 def test_a_refused_step_leaves_the_controller_as_it_was(ur5, name, jit):
-    if jit and name == "filtered":
-        pytest.xfail("the floor law (the real-arm default) runs on numpy until its compiled port")  # TEMPORARY
     kw = {"jit": jit} if name == "filtered" else {}
     a, b = _build(name, ur5, **kw), _build(name, ur5, **kw)
     q = ur5.default_q0.copy()

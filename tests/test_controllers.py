@@ -142,7 +142,6 @@ def test_reported_tip_is_a_snapshot(zebra):
 
 @pytest.mark.parametrize("task", ["position", "pose"])
 def test_compiled_and_numpy_filtered_steps_agree(panda, task):
-    pytest.xfail("the floor law (the real-arm default) runs on numpy until its compiled port")  # TEMPORARY
     from filtered_ik.estimator import compiled as kernels
 
     if not kernels.AVAILABLE:

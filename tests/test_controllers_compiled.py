@@ -18,8 +18,6 @@ pytestmark = pytest.mark.skipif(not est_kernels.usable(), reason="compiled kerne
 
 @pytest.mark.parametrize("name", ["filtered", "dls", "pinv"])  # the baselines of the benchmark run numpy
 def test_every_controller_ticks_compiled_by_default(name):
-    if name == "filtered":
-        pytest.xfail("the floor law (the real-arm default) runs on numpy until its compiled port")  # TEMPORARY
     assert CONTROLLERS[name](load_robot("panda"), task="pose").backend == "compiled"
 
 
@@ -27,7 +25,6 @@ def test_every_controller_ticks_compiled_by_default(name):
 def test_filtered_compiled_follows_the_numpy_path_over_a_run(task):
     """300 ticks along a moving target: Θ, the warm-started factorisation and the command stay
     equal to rounding to the numpy backend's."""
-    pytest.xfail("the floor law (the real-arm default) runs on numpy until its compiled port")  # TEMPORARY
     robot = load_robot("panda")
     fast = FilteredInverseController(robot, task=task)
     slow = FilteredInverseController(robot, task=task, jit=False)

@@ -300,26 +300,27 @@ def test_limit_demand_sets_the_qp_damping_from_the_commanded_task_speed(monkeypa
     assert ctrl.limit_damping == 1e-5  # the configured μ is not changed
 
 
-def test_floor_law_runs_on_numpy_and_refuses_the_compiled_path():
+def test_floor_law_config_records_every_gain_and_the_numpy_only_options_refuse_jit():
     import json
 
     from filtered_ik.controllers.filtered import FLOOR_LAW
 
     robot = load_robot("panda")
-    ctrl = FilteredInverseController(robot, **FLOOR_LAW)
+    ctrl = FilteredInverseController(robot, **FLOOR_LAW, jit=False)
     assert ctrl.backend == "numpy"
     cfg = json.loads(json.dumps(ctrl.config()))
     assert cfg["sigma_floor"] == 0.03 and cfg["leak"] and cfg["demand"] == 4.0 and cfg["limit_demand"] == 1.0
-    assert cfg["length"] == pytest.approx(arm_reach(robot))
+    assert cfg["floor_rate"] == 2.5 and cfg["length"] == pytest.approx(arm_reach(robot))
     assert ctrl.estimator.gamma_scalar == pytest.approx(2.5 / (1e-3 * 0.03**2), rel=1e-15)
     with pytest.raises(InvalidParameterError, match="numpy path only"):
-        FilteredInverseController(robot, **FLOOR_LAW, jit=True)
+        FilteredInverseController(robot, feedforward=True, jit=True)
     # never silently ignored: the estimator refuses them on the compiled path too
     from filtered_ik.estimator import compiled
 
     if compiled.usable():
         with pytest.raises(InvalidParameterError, match="numpy path only"):
-            FilteredInverse(3, 7, 1.0, floor=0.03)
+            FilteredInverse(3, 7, 1.0, floor=0.03, step_bound=0.5)
+        assert FilteredInverse(3, 7, 1.0, floor=0.03, demand=4.0).backend == "compiled"
 
 
 def test_cli_takes_the_floor_law_options(capsys):

@@ -54,8 +54,6 @@ def test_only_unmodified_builtin_tasks_take_the_compiled_tick():
 @pytest.mark.parametrize("name", ["filtered", "dls", "pinv", "sdls", "nf", "dls-const"])
 @pytest.mark.parametrize("task_cls", [HorizontalTask, ScaledRows])
 def test_a_user_task_gives_the_same_command_on_both_paths(panda, name, task_cls):
-    if name == "filtered":
-        pytest.xfail("the floor law (the real-arm default) runs on numpy until its compiled port")  # TEMPORARY
     cls = REGISTRY[name].cls
     kw_fast = {"jit": True} if name == "filtered" else {}
     kw_slow = {"jit": False} if name == "filtered" else {}

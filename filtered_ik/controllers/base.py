@@ -164,18 +164,28 @@ class Controller(ABC):
 
     # -- compiled tick (filtered_ik.controllers.compiled) ---------------------------------------
     def _use_kernel(
-        self, kernel: Any, state: np.ndarray, h: float, law: float, modified: float, kind: float = 0.0
+        self,
+        kernel: Any,
+        state: np.ndarray,
+        h: float,
+        law: float,
+        modified: float,
+        kind: float = 0.0,
+        extra: np.ndarray | None = None,
     ) -> bool:
         """Run :meth:`step` / :meth:`tick` through a compiled ``kernel`` of
         :mod:`~filtered_ik.controllers.compiled` (``state``: its per-controller array; ``h``,
-        ``law``, ``modified``, ``kind``: its law constants). Loads or compiles it now; returns
-        False (the Python path stays) where that fails."""
+        ``law``, ``modified``, ``kind``: its law constants; ``extra``: constants appended after
+        the wrap flags). Loads or compiles it now; returns False (the Python path stays) where
+        that fails."""
         from . import compiled
 
         if not builtin_kernel_applies(self.task_space):  # a user's task: its own rows and error
             return False
         n, m = self.n, self.m
-        const = np.zeros(compiled.C_REST + 2 * n)
+        tail = np.zeros(0) if extra is None else np.asarray(extra, dtype=float)
+        const = np.zeros(compiled.C_REST + 2 * n + tail.size)
+        const[compiled.C_REST + 2 * n :] = tail
         const[: compiled.C_REST] = (
             self.lam,
             self.posture_gain,
@@ -187,10 +197,10 @@ class Controller(ABC):
             kind,
         )
         const[compiled.C_REST : compiled.C_REST + n] = self.rest
-        const[compiled.C_REST + n :] = self.robot.continuous
+        const[compiled.C_REST + n : compiled.C_REST + 2 * n] = self.robot.continuous
         buf = compiled.TickBuffer.allocate(m, n)
         J = self.robot.frame_jacobian(self.robot.create_data(), self.robot.default_q0)  # its layout
-        if not compiled.load(kernel, m, J, state):
+        if not compiled.load(kernel, m, J, state, tail.size):
             return False
         self._kernel, self._kstate, self._const, self._buf, self._out = kernel, state, const, buf, buf.out
         buf.error[...] = self.error

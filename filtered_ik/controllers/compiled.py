@@ -10,13 +10,15 @@ touching any state, so that validation costs no extra call: on a bad input it re
 :data:`BAD_INPUT` and the caller re-runs the validated Python path, which raises the specific
 error.
 
-All three ticks share one factorisation, a one-sided Jacobi SVD (Hestenes) of Kᵀ,
+All three ticks share one factorisation, a one-sided Jacobi SVD (Hestenes) of Kᵀ
+(:func:`filtered_ik.estimator.compiled.jacobi_svd`),
 warm-started from the previous tick's left singular vectors (K moves little between ticks, so
 one or two sweeps converge): W = Kᵀ Q with orthogonal Q rotated until W's columns are
 orthogonal gives K Kᵀ = Q diag(σ²) Qᵀ and W = V Σ, to full relative accuracy in every σ.
 
 * filtered inverse: the estimator's own exact step of Θ (36)–(45),
-  :func:`filtered_ik.estimator.compiled.exact_step` (U = Q, B = W), then its (47)
+  :func:`filtered_ik.estimator.compiled.exact_step` (U = Q, B = W), or the floor law's leaky
+  step :func:`~filtered_ik.estimator.compiled.floor_step` on the weighted K̃, then its (47)
   (:func:`~filtered_ik.estimator.compiled.task_vector`) and (9);
 * DLS: J* = Σ_j w_j q_jᵀ / (σ_j² + α) (10), α from w = Π σ_j (11);
 * pseudoinverse: J† = Σ_j w_j q_jᵀ / σ_j² over σ_j > rcond σ_max (6).
@@ -26,7 +28,8 @@ Every tick ends in the one compiled copy of the null-space term (9),
 written only when the command is finite: a refused tick leaves the controller as it was.
 
 Layout of ``const`` (per controller, fixed): [λ, k₀, h = Γ dt or α₀, law or w₀, use_z,
-modified or rcond, m, kind (DLS or PINV for the spectral tick), rest (n), wrap flags (n)].
+modified or rcond, m, kind (DLS or PINV for the spectral tick), rest (n), wrap flags (n)],
+then for a filtered tick with the floor law :func:`floor_constants`.
 Layout of ``out`` (per controller, reused):
 :func:`layout` — [u (n), ‖e_p‖, angle, w, e (m), σ descending (min(m, n)), Q (m·m)] — read in
 Python through :class:`TickBuffer`.
@@ -46,17 +49,26 @@ from ..validation import ROTATION_TOLERANCE
 OK, BAD_INPUT, NON_FINITE = 0, 1, 2
 C_LAM, C_K0, C_H, C_LAW, C_USE_Z, C_MOD, C_M, C_KIND, C_REST = 0, 1, 2, 3, 4, 5, 6, 7, 8
 DLS, PINV = 1.0, 2.0  # const[C_KIND] of the spectral tick
+F_FLOOR2, F_BETA_DT, F_WSCALE, F_W = 0, 1, 2, 3  # the floor law's constants, after the wrap flags
 
 
-def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray) -> bool:
+def floor_constants(floor: float, beta_dt: float, w_scale: float, weights: np.ndarray) -> np.ndarray:
+    """The filtered tick's floor-law constants, appended to ``const`` after the wrap flags:
+    [σ_f² of the leak (0: none), β dt of the demand floor (0: none), ℓ³ (w of K from the σ̃
+    of K̃), the row weights W (m)]."""
+    return np.concatenate(([floor * floor, beta_dt, w_scale], weights))
+
+
+def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray, extra: int = 0) -> bool:
     """Load (or compile, the first time in an environment) ``kernel`` for the argument types
     the controllers pass (``J`` as Pinocchio returns it, everything else C-contiguous
-    float64), then stop it compiling more: other types raise ``TypeError`` and take the
-    Python path. False, with one warning, where loading and compiling fail."""
+    float64; ``extra`` constants after the wrap flags), then stop it compiling more: other
+    types raise ``TypeError`` and take the Python path. False, with one warning, where
+    loading and compiling fail."""
     if kernel is None:
         return False
     n = J.shape[1]
-    const = np.zeros(C_REST + 2 * n)
+    const = np.zeros(C_REST + 2 * n + extra)
     const[C_M] = m
 
     def call() -> None:
@@ -240,53 +252,6 @@ def _preamble(
     return True
 
 
-def _jacobi_svd(J: np.ndarray, m: int, Q: np.ndarray, W: np.ndarray, s2: np.ndarray) -> None:
-    """One-sided Jacobi on K = J[:m]: W = Kᵀ Q with Q (m×m, orthogonal, warm start in/out)
-    rotated until W's columns are orthogonal to 1e-15; then K Kᵀ = Q diag(s2) Qᵀ, s2_j = ‖W_j‖²."""
-    n = J.shape[1]
-    for i in range(n):
-        for j in range(m):
-            acc = 0.0
-            for k in range(m):
-                acc += J[k, i] * Q[k, j]
-            W[i, j] = acc
-    for _ in range(40):
-        rotated = False
-        for p in range(m - 1):
-            for r in range(p + 1, m):
-                a = b = g = 0.0
-                for i in range(n):
-                    x = W[i, p]
-                    y = W[i, r]
-                    a += x * x
-                    b += y * y
-                    g += x * y
-                if g == 0.0 or abs(g) <= 1e-15 * math.sqrt(a * b):
-                    continue
-                rotated = True
-                zeta = (b - a) / (2.0 * g)
-                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                c = 1.0 / math.sqrt(1.0 + t * t)
-                s = c * t
-                for i in range(n):
-                    x = W[i, p]
-                    y = W[i, r]
-                    W[i, p] = c * x - s * y
-                    W[i, r] = s * x + c * y
-                for i in range(m):
-                    x = Q[i, p]
-                    y = Q[i, r]
-                    Q[i, p] = c * x - s * y
-                    Q[i, r] = s * x + c * y
-        if not rotated:
-            break
-    for j in range(m):
-        acc = 0.0
-        for i in range(n):
-            acc += W[i, j] * W[i, j]
-        s2[j] = acc
-
-
 def _finish(out: np.ndarray, s2: np.ndarray, m: int, n: int) -> int:
     """σ descending and w = Π σ (0 when m > n) into ``out``."""
     r = min(m, n)
@@ -301,14 +266,15 @@ def _finish(out: np.ndarray, s2: np.ndarray, m: int, n: int) -> int:
 
 
 def _factor(J: np.ndarray, out: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(Q, W, s2) of K = J[:m] by :func:`_jacobi_svd`, warm-started from the Q stored in
+    """(Q, W, s2) of K = J[:m] by the estimator's
+    :func:`~filtered_ik.estimator.compiled.jacobi_svd`, warm-started from the Q stored in
     ``out``; Q is a copy (committed by :func:`_commit` only when the tick succeeds)."""
     n = J.shape[1]
     at = _layout(m, n)[3]
     Q = out[at : at + m * m].reshape((m, m)).copy()
     W = np.empty((n, m))
     s2 = np.empty(m)
-    _jacobi_svd(J, m, Q, W, s2)
+    est_kernels.jacobi_svd(J, m, Q, W, s2)
     return Q, W, s2
 
 
@@ -419,32 +385,52 @@ def _filtered_tick(
     out: np.ndarray,
 ) -> int:
     """Filtered-inverse tick (m ≤ n): the estimator's exact step of Θ with K frozen (h = Γ dt),
-    :func:`filtered_ik.estimator.compiled.exact_step` with U = Q and B = W, then
+    :func:`filtered_ik.estimator.compiled.exact_step` with U = Q and B = W — or, with the
+    floor law's constants (:func:`floor_constants`), the leaky step
+    :func:`~filtered_ik.estimator.compiled.floor_step` on K̃ = W K and ṽ = W v (the demand
+    floor from :func:`~filtered_ik.estimator.compiled.mode_floors`) — then
     u = Θ Θᵀ Kᵀ v (47) (or Θ v) + (I − Θ K) z (9). Θ is written only when u is finite."""
     n = J.shape[1]
     m = int(const[C_M])
+    at = C_REST + 2 * n  # the floor law's constants, where present
+    weighted = const.shape[0] > at
     v = np.empty(m)
     z = np.zeros(n)
     if not _preamble(J, H, q, tp, T, v_des, const, out, v, z):
         return BAD_INPUT
-    U, B, s2 = _factor(J, out, m)
+    if weighted:  # K̃ = W K, ṽ = W v
+        K = np.empty((m, n))
+        for i in range(m):
+            wi = const[at + F_W + i]
+            v[i] *= wi
+            for k in range(n):
+                K[i, k] = wi * J[i, k]
+    else:
+        K = J[:m]
+    U, B, s2 = _factor(K, out, m)
     new = np.empty((n, m))
-    est_kernels.exact_step(U, B, s2, theta, const[C_H], int(const[C_LAW]), new)
-    K = J[:m]
+    if weighted and const[at + F_FLOOR2] > 0.0:
+        floor2 = const[at + F_FLOOR2]
+        f2 = est_kernels.mode_floors(U, B, s2, floor2, const[at + F_BETA_DT], v, False)
+        est_kernels.floor_step(U, B, s2, f2, theta, const[C_H], int(const[C_LAW]), floor2, new)
+    else:
+        est_kernels.exact_step(U, B, s2, theta, const[C_H], int(const[C_LAW]), new)
     y = est_kernels.task_vector(new, K, v, const[C_MOD] != 0.0)
     est_kernels.null_space_command(new, K, y, z, const[C_USE_Z] != 0.0, out)
     if not _finite(out, n):
         return NON_FINITE
     theta[:, :] = new
     _commit(out, U, m)
-    return _finish(out, s2, m, n)
+    status = _finish(out, s2, m, n)
+    if weighted:  # w of K from the σ̃ of K̃: Π σ̃ × ℓ³
+        out[n + 2] *= const[at + F_WSCALE]
+    return status
 
 
 if est_kernels.AVAILABLE:  # pragma: no cover - exercised where numba is installed
     _rotation_ok = njit_cached(_rotation_ok)
     _log3_error = njit_cached(_log3_error)
     _preamble = njit_cached(_preamble)
-    _jacobi_svd = njit_cached(_jacobi_svd)
     _layout = njit_cached(layout)  # the kernels' copy; Python calls layout() itself
     _finish = njit_cached(_finish)
     _factor = njit_cached(_factor)

@@ -155,14 +155,14 @@ class FilteredInverseController(Controller):
         self.modified = bool(modified)
         if leak and self.sigma_floor is None:
             raise InvalidParameterError("leak needs sigma_floor (σ_f): the leak is (σ_f² I − KᵀK)₊")
-        options = bool(feedforward) or step_bound is not None or bool(row_space) or bool(leak)
+        numpy_only = bool(feedforward) or step_bound is not None or bool(row_space)
         if demand is not None and not leak:
             raise InvalidParameterError("demand (β) lowers the leak's floor: it needs leak=True")
         if jit is None:
-            jit = not options
-        elif jit and options:
+            jit = not numpy_only
+        elif jit and numpy_only:
             raise InvalidParameterError(
-                "feedforward, step_bound, row_space and leak run on the numpy path only (the compiled "
+                "feedforward, step_bound and row_space run on the numpy path only (the compiled "
                 "tick does not have them): pass jit=False or leave jit unset"
             )
         self.jit = bool(jit)
@@ -187,10 +187,15 @@ class FilteredInverseController(Controller):
             demand=demand,
         )
         fused = self.estimator.fused_state()
-        if fused is not None and self.m <= self.n and self._w is None:  # the whole tick as one compiled call
-            theta, gamma_scalar, law_code = fused
+        if fused is not None and self.m <= self.n:  # the whole tick as one compiled call
+            theta, gamma_scalar, law_code, floor, demand = fused
             h = gamma_scalar * self.dt
-            if self._use_kernel(compiled.filtered_tick, theta, h, law_code, float(self.modified)):
+            extra = None
+            if self._w is not None or floor > 0.0:  # the floor law's constants (weights, leak, demand)
+                w = np.ones(self.m) if self._w is None else self._w
+                scale = 1.0 if self.length is None else self.length**3
+                extra = compiled.floor_constants(floor, demand * self.dt, scale, w)
+            if self._use_kernel(compiled.filtered_tick, theta, h, law_code, float(self.modified), extra=extra):
                 # σ of each tick's K: the compiled tick writes them here (a view, rewritten each tick)
                 self._sview = self._buf.sigma
                 self.estimator.singular_values = self._sview

@@ -196,6 +196,201 @@ def exact_step(
             out[i, j] += acc
 
 
+def jacobi_svd(K: np.ndarray, m: int, Q: np.ndarray, W: np.ndarray, s2: np.ndarray) -> None:
+    """One-sided Jacobi (Hestenes) on the first m rows of K (m ≤ n): W = Kᵀ Q with Q (m×m,
+    orthogonal, warm start in/out) rotated until W's columns are orthogonal to 1e-15; then
+    K Kᵀ = Q diag(s2) Qᵀ, W = V Σ (its columns σ_j v_j) and s2_j = ‖W_j‖², every σ to full
+    relative accuracy (the directions W_j/σ_j too, where σ_j is separated from the others)."""
+    n = K.shape[1]
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for k in range(m):
+                acc += K[k, i] * Q[k, j]
+            W[i, j] = acc
+    for _ in range(40):
+        rotated = False
+        for p in range(m - 1):
+            for r in range(p + 1, m):
+                a = b = g = 0.0
+                for i in range(n):
+                    x = W[i, p]
+                    y = W[i, r]
+                    a += x * x
+                    b += y * y
+                    g += x * y
+                if g == 0.0 or abs(g) <= 1e-15 * math.sqrt(a * b):
+                    continue
+                rotated = True
+                zeta = (b - a) / (2.0 * g)
+                t = math.copysign(1.0, zeta) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for i in range(n):
+                    x = W[i, p]
+                    y = W[i, r]
+                    W[i, p] = c * x - s * y
+                    W[i, r] = s * x + c * y
+                for i in range(m):
+                    x = Q[i, p]
+                    y = Q[i, r]
+                    Q[i, p] = c * x - s * y
+                    Q[i, r] = s * x + c * y
+        if not rotated:
+            break
+    for j in range(m):
+        acc = 0.0
+        for i in range(n):
+            acc += W[i, j] * W[i, j]
+        s2[j] = acc
+
+
+def mode_floors(
+    U: np.ndarray, W: np.ndarray, s2: np.ndarray, floor2: float, beta_dt: float, v: np.ndarray, tall: bool
+) -> np.ndarray:
+    """Each mode's floor² f_j² = min(σ_f², β |u_jᵀ v| dt) of the demand floor (docs/method.md
+    §5), u_j the left singular vectors of K: the columns of U (K wide, factorised as
+    K Kᵀ = U diag(s2) Uᵀ) or W_j/σ_j (``tall``: the factorisation is of Kᵀ, W = K U); σ_f²
+    for every mode where ``beta_dt`` = β dt is 0 (no demand)."""
+    a = s2.shape[0]
+    f2 = np.empty(a)
+    for j in range(a):
+        if beta_dt == 0.0:
+            f2[j] = floor2
+            continue
+        acc = 0.0
+        if tall:
+            for i in range(W.shape[0]):
+                acc += W[i, j] * v[i]
+            sj = math.sqrt(s2[j])
+            acc = acc / sj if sj > 0.0 else 0.0
+        else:
+            for i in range(U.shape[0]):
+                acc += U[i, j] * v[i]
+        f2[j] = min(floor2, beta_dt * abs(acc))
+    return f2
+
+
+def floor_step(
+    U: np.ndarray,
+    W: np.ndarray,
+    s2: np.ndarray,
+    f2: np.ndarray,
+    theta: np.ndarray,
+    h: float,
+    law: int,
+    floor2: float,
+    out: np.ndarray,
+) -> None:
+    """The exact (zero-order-hold) step of the leaky law (docs/method.md §2, §5) for m ≤ n;
+    the new Θ into ``out`` (``theta`` is read only).
+
+    K Kᵀ = U diag(s2) Uᵀ, W = Kᵀ U = V_r Σ (n×m), f2 each mode's floor² (≤ σ_f² = ``floor2``).
+    Mode j's rate is m_j = max(σ_j², f_j²), every direction of K's null space decays at σ_f²;
+    with h = Γ dt, g_j = expm1(−h m_j) and g_f = expm1(−h σ_f²):
+      Θ ← A_n Θ A_m + W diag(c h φ₁(−c h m)) Uᵀ   (c = 2 composite, else 1)
+    A_m = I + U diag(g) Uᵀ (composite and left), A_n = (1 + g_f) I + Σ_j (g_j − g_f) v_j v_jᵀ
+    (composite and right), v_j v_jᵀ = W_j W_jᵀ / σ_j²; a mode with m_j = σ_f² needs no
+    projector, and one with σ_j = 0 is a null-space direction. Every mode of Ψ = Vᵀ Θ U moves
+    as Δψ_ij = expm1(−h(m_i + m_j)) (ψ_ij − δ_ij σ_i/m_i), the numpy reference's update."""
+    n, m = W.shape
+    c = 2.0 if law == 0 else 1.0
+    gf = math.expm1(-h * floor2)
+    g = np.empty(m)  # left factor of each mode
+    d = np.empty(m)  # (g_j − g_f)/σ_j²: the right factor on W W ᵀ
+    ff = np.empty(m)  # forcing weights
+    for j in range(m):
+        mj = max(s2[j], f2[j])
+        g[j] = math.expm1(-h * mj)
+        ff[j] = c * h * phi1_scalar(-c * h * mj)
+        d[j] = (g[j] - gf) / s2[j] if s2[j] > 1e-300 else 0.0
+    for i in range(n):
+        for j in range(m):
+            out[i, j] = theta[i, j]
+    if law != 1:  # T = Θ A_m = Θ + (Θ U) diag(g) Uᵀ
+        TU = _mm(theta, U, False, False)
+        for i in range(n):
+            for k in range(m):
+                TU[i, k] *= g[k]
+        _add_mm(out, TU, U, 1.0)
+    if law != 2:  # T ← A_n T = T + g_f T + W diag(d) (Wᵀ T)
+        WtT = _mm(W, out, True, False)
+        for k in range(m):
+            for j in range(m):
+                WtT[k, j] *= d[k]
+        for i in range(n):
+            for j in range(m):
+                out[i, j] += gf * out[i, j]
+        for i in range(n):
+            for j in range(m):
+                acc = 0.0
+                for k in range(m):
+                    acc += W[i, k] * WtT[k, j]
+                out[i, j] += acc
+    for i in range(n):  # + forcing W diag(ff) Uᵀ
+        for j in range(m):
+            acc = 0.0
+            for k in range(m):
+                acc += W[i, k] * ff[k] * U[j, k]
+            out[i, j] += acc
+
+
+def _add_mm(out: np.ndarray, A: np.ndarray, B: np.ndarray, scale: float) -> None:
+    """out += scale · A Bᵀ (plain loops, tiny sizes)."""
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            acc = 0.0
+            for k in range(A.shape[1]):
+                acc += A[i, k] * B[j, k]
+            out[i, j] += scale * acc
+
+
+def _floor_update(
+    K: np.ndarray, theta: np.ndarray, h: float, law: int, floor2: float, beta_dt: float, v: np.ndarray
+) -> np.ndarray:
+    """:func:`floor_step` on ``theta`` in place for any K (m×n), factorised by
+    :func:`jacobi_svd` (of Kᵀ when m > n: Θᵀ then estimates (Kᵀ)⁺, the leaky composite law maps
+    onto itself, right and left swap); ``beta_dt`` = β dt of the demand floor (0: none),
+    ``v`` the task velocity it reads. Returns the singular values of K, descending."""
+    m, n = K.shape
+    tall = m > n
+    A = np.ascontiguousarray(K.T) if tall else K
+    a, b = A.shape
+    Q = np.eye(a)
+    W = np.empty((b, a))
+    s2 = np.empty(a)
+    jacobi_svd(A, a, Q, W, s2)
+    f2 = mode_floors(Q, W, s2, floor2, beta_dt, v, tall)
+    th = np.ascontiguousarray(theta.T) if tall else theta
+    new = np.empty_like(th)
+    floor_step(Q, W, s2, f2, th, h, (2 if law == 1 else (1 if law == 2 else 0)) if tall else law, floor2, new)
+    if tall:
+        theta[:, :] = new.T
+    else:
+        theta[:, :] = new
+    return descending_sqrt(s2)
+
+
+def _floor_update_and_command(
+    K: np.ndarray,
+    theta: np.ndarray,
+    h: float,
+    law: int,
+    floor2: float,
+    beta_dt: float,
+    v: np.ndarray,
+    z: np.ndarray,
+    use_z: bool,
+    modified: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_floor_update` (the demand floor reading ``v``), then u = Θ Θᵀ Kᵀ v (47) or Θ v,
+    plus (I − Θ K) z (9) when ``use_z``. Returns (u, singular values of K)."""
+    s = _floor_update(K, theta, h, law, floor2, beta_dt, v)
+    u = np.empty(theta.shape[0])
+    null_space_command(theta, K, task_vector(theta, K, v, modified), z, use_z, u)
+    return u, s
+
+
 def _factor_wide(K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(U, B, s2) of K (m ≤ n) for :func:`exact_step`: K Kᵀ = U diag(s2) Uᵀ, B = Kᵀ U."""
     m = K.shape[0]
@@ -260,11 +455,17 @@ if AVAILABLE:  # pragma: no cover
     descending_sqrt = njit_cached(descending_sqrt)
     _sym_eig = njit_cached(_sym_eig)
     exact_step = njit_cached(exact_step)
+    jacobi_svd = njit_cached(jacobi_svd)
+    mode_floors = njit_cached(mode_floors)
+    _add_mm = njit_cached(_add_mm)
+    floor_step = njit_cached(floor_step)
     _factor_wide = njit_cached(_factor_wide)
     _exact_update_wide = njit_cached(_exact_update_wide)
     task_vector = njit_cached(task_vector)
     null_space_residual = njit_cached(null_space_residual)
     null_space_command = njit_cached(null_space_command)
+    _floor_update = njit_cached(_floor_update)
+    _floor_update_and_command = njit_cached(_floor_update_and_command)
 
 
 def _exact_update(K: np.ndarray, theta: np.ndarray, h: float, law: int) -> np.ndarray:
@@ -303,9 +504,10 @@ def _update_and_command(
 if AVAILABLE:  # pragma: no cover - exercised where numba is installed
     exact_update: Any = njit_cached(_exact_update)
     update_and_command: Any = njit_cached(_update_and_command)
+    floor_update: Any = _floor_update
+    floor_update_and_command: Any = _floor_update_and_command
 else:  # pragma: no cover
-    exact_update = None
-    update_and_command = None
+    exact_update = update_and_command = floor_update = floor_update_and_command = None
 
 
 def reraise_interrupt(exc: SystemError) -> None:
@@ -355,18 +557,26 @@ def load(call: Any) -> bool:
     return False
 
 
-def warm_up(m: int, n: int) -> bool:
+def warm_up(m: int, n: int, floor: bool = False) -> bool:
     """Load (or compile, the first time in an environment: a few seconds) the tick kernel for
-    an m×n task, so that it does not happen inside a control loop. K is laid out as the
-    controller passes it: rows of Pinocchio's column-major 6×n Jacobian. Returns whether the
-    compiled path is usable (see :func:`load`)."""
+    an m×n task (the leaky law's where ``floor``), so that it does not happen inside a control
+    loop. K is laid out as the controller passes it: rows of Pinocchio's column-major 6×n
+    Jacobian, or C-contiguous (a weighted copy). Returns whether the compiled path is usable
+    (see :func:`load`)."""
     if update_and_command is None:
         return False
-    K = np.asfortranarray(np.zeros((6, n)))[:m]
+    rows = np.asfortranarray(np.zeros((6, n)))[:m]
+    layouts = (rows, np.zeros((m, n))) if floor else (rows,)
 
     def call() -> None:
-        for modified in (True, False):
-            update_and_command(K, np.zeros((n, m)), 1.0, 0, np.zeros(m), np.zeros(n), False, modified)
+        for K in layouts:
+            for modified in (True, False):
+                if floor:
+                    floor_update_and_command(
+                        K, np.zeros((n, m)), 1.0, 0, 1.0, 1.0, np.zeros(m), np.zeros(n), False, modified
+                    )
+                else:
+                    update_and_command(K, np.zeros((n, m)), 1.0, 0, np.zeros(m), np.zeros(n), False, modified)
 
     return load(call)
 

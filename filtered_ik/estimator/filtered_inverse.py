@@ -22,7 +22,9 @@ increment of exactly zero (property P1), and the step is stable for any dt (|e^{
 An SPD matrix Γ (n×n) is handled exactly too, through the symmetric form of the vectorised
 law (see :func:`_matrix_gain_operator`).
 
-**Options of the method study (issue 19; derivations in docs/method.md)**, numpy path only:
+**Options of the method study (issue 19; derivations in docs/method.md)**; the leak and the
+demand floor also run compiled (:func:`~filtered_ik.estimator.compiled.floor_step`), the others on
+numpy only:
 
 * ``feedforward`` — the time-varying-inverse (Zhang/ZNN) term: before the ZOH step,
   Θ ← Θ − Θ_c (K_k − K_{k−1}) Θ_c, the first-order change of K⁺ (d K⁺ = −K⁺ dK K⁺ on the
@@ -52,6 +54,8 @@ dt·λ_max ≥ 2 (λ_max the fastest rate of the law at this K), which would div
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
@@ -136,30 +140,34 @@ class FilteredInverse:
             raise InvalidParameterError("demand (β) lowers the leak's floor: it needs floor (σ_f) > 0")
         self._demand_v: np.ndarray | None = None
         self.options = self.feedforward or self.step_bound is not None or self.row_space or self.floor > 0.0
-        """True when a study option is on (numpy path only: the compiled kernels do not have them)."""
+        """True when a study option is on (the leak and the demand floor have compiled kernels;
+        feedforward, step_bound and row_space run on numpy only)."""
         if self.options and (self.integrator != "exact" or self._gsqrt is not None):
             raise InvalidParameterError(
                 "feedforward, step_bound, row_space and floor need the exact integrator and a scalar gamma (Γ); "
                 f"got integrator={self.integrator!r}, gamma {'matrix' if self._gsqrt is not None else 'scalar'}"
             )
-        if self.options and jit and kernels.usable():
+        numpy_only = self.feedforward or self.step_bound is not None or self.row_space
+        if numpy_only and jit and kernels.usable():
             raise InvalidParameterError(
-                "feedforward, step_bound, row_space and floor run on the numpy path only (the compiled "
-                "kernels do not "
-                "have them); pass jit=False"
+                "feedforward, step_bound and row_space run on the numpy path only (the compiled "
+                "kernels do not have them); pass jit=False"
             )
         self._K_prev: np.ndarray | None = None
         self._U = np.eye(self.m)
         self._V = np.eye(self.n)
-        use_compiled = jit and kernels.usable()
-        self._jit = kernels.exact_update if use_compiled else None
-        # the fused tick (update + command) exists for the exact integrator and scalar Γ
-        self._fused = (
-            kernels.update_and_command
-            if use_compiled and self.integrator == "exact" and self.gamma_scalar is not None
-            else None
-        )
+        use_compiled = bool(jit) and kernels.usable() and not numpy_only
+        self._jit: Any = None
+        self._fused: Any = None  # the tick (update + command) in one compiled call
+        if use_compiled and self.floor > 0.0:  # the leaky law (and demand floor): its own kernels
+            self._jit, self._fused = kernels.floor_update, kernels.floor_update_and_command
+        elif use_compiled:
+            self._jit = kernels.exact_update
+            # the fused tick exists for the exact integrator and scalar Γ
+            if self.integrator == "exact" and self.gamma_scalar is not None:
+                self._fused = kernels.update_and_command
         self._no_z = np.zeros(self.n)
+        self._no_v = np.zeros(self.m)
         self.singular_values = np.zeros(self._r)
         """Singular values of the last K given to :meth:`update` (descending) [units of K]."""
 
@@ -269,17 +277,18 @@ class FilteredInverse:
     def warm_up(self) -> None:
         """Load or compile the compiled tick now (a few seconds the first time on a machine),
         not inside the first control tick. Nothing to do on the numpy backend."""
-        if self._fused is not None and not kernels.warm_up(self.m, self.n):
+        if self._fused is not None and not kernels.warm_up(self.m, self.n, self.floor > 0.0):
             self._fused = self._jit = None  # the kernels failed to load and compile: numpy
 
-    def fused_state(self) -> tuple[np.ndarray, float, int] | None:
-        """(Θ's own buffer, writable; scalar Γ; law code) for a compiled caller that advances Θ
-        inside its own tick exactly as :meth:`update_and_command` does (the filtered
-        controller's fused tick, :mod:`filtered_ik.controllers.compiled`); ``None`` where that
-        does not apply (numpy backend, Euler, matrix Γ)."""
+    def fused_state(self) -> tuple[np.ndarray, float, int, float, float] | None:
+        """(Θ's own buffer, writable; scalar Γ; law code; σ_f of the leak [units of K], 0 for
+        none; β of the demand floor, 0 for none) for a compiled caller that advances Θ inside
+        its own tick exactly as :meth:`update_and_command` does (the filtered controller's
+        fused tick, :mod:`filtered_ik.controllers.compiled`); ``None`` where that does not
+        apply (numpy backend, Euler, matrix Γ)."""
         if self._fused is None or self.gamma_scalar is None:
             return None
-        return self._theta, self.gamma_scalar, self._law_code
+        return self._theta, self.gamma_scalar, self._law_code, self.floor, self.demand or 0.0
 
     def update_and_command(
         self, K: np.ndarray, dt: float, v: np.ndarray, z: np.ndarray | None = None, *, modified: bool = True
@@ -294,11 +303,15 @@ class FilteredInverse:
         scalar Γ), else in numpy with the same results to rounding.
         """
         if self._fused is not None:
+            zz = self._no_z if z is None else z
             try:
-                u, s = self._fused(
-                    K, self._theta, self._h(dt), self._law_code, v,
-                    self._no_z if z is None else z, z is not None, modified,
-                )  # fmt: skip
+                if self.floor > 0.0:
+                    u, s = self._fused(
+                        K, self._theta, self._h(dt), self._law_code, self.floor**2,
+                        (self.demand or 0.0) * dt, v, zz, z is not None, modified,
+                    )  # fmt: skip
+                else:
+                    u, s = self._fused(K, self._theta, self._h(dt), self._law_code, v, zz, z is not None, modified)
             except SystemError as exc:  # Ctrl-C inside numba arrives wrapped
                 kernels.reraise_interrupt(exc)
             self.singular_values = s
@@ -318,7 +331,12 @@ class FilteredInverse:
 
     def _exact_scalar(self, K: np.ndarray, dt: float) -> None:
         if self._jit is not None:
-            self.singular_values = self._jit(K, self._theta, self._h(dt), self._law_code)
+            if self.floor > 0.0:  # no task velocity here: no demand floor (as the numpy path)
+                self.singular_values = self._jit(
+                    K, self._theta, self._h(dt), self._law_code, self.floor**2, 0.0, self._no_v
+                )
+            else:
+                self.singular_values = self._jit(K, self._theta, self._h(dt), self._law_code)
             return
         self._exact_scalar_numpy(K, dt)
 

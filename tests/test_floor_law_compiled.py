@@ -1,0 +1,136 @@
+"""The floor law (the real-arm default, docs/method.md) on its compiled path: the fused
+controller tick and the estimator's kernels give the numpy reference's command to 1e-9
+relative over generated states — every bundled arm, position and pose tasks, limits on and
+off, through near-singular and beyond-reach states — and jit=None picks the compiled path."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from filtered_ik.controllers.filtered import FLOOR_LAW, FilteredInverseController, arm_reach
+from filtered_ik.errors import InvalidParameterError, TaskDimensionWarning
+from filtered_ik.estimator import compiled as kernels
+from filtered_ik.estimator.filtered_inverse import FilteredInverse
+from filtered_ik.robot.bundled import BUNDLED_ARMS, load_robot
+
+pytestmark = pytest.mark.skipif(not kernels.usable(), reason="compiled kernels not available")
+
+
+def _relative(a, b):
+    return float(np.abs(a - b).max()) / max(float(np.abs(b).max()), 1e-300)
+
+
+def _stretched(robot, far, lo, hi):
+    """q in [lo, hi] with the tip pulled toward ``far`` (beyond reach) by damped Newton steps:
+    without joint limits the arm ends at (or very near) its full-stretch singularity."""
+    data = robot.create_data()
+    q = robot.default_q0.copy()
+    for _ in range(200):
+        J = robot.frame_jacobian(data, q)[:3]
+        e = far - robot.fk(q)
+        q = np.clip(q + J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(3), 0.2 * e), lo, hi)
+    return q
+
+
+def _states(robot, task, limits):
+    """(name, q, target) of the generated states: a random pose, the stretch with the target
+    beyond reach (and a perturbation of it) — inside the joint limits where they are on — and
+    the arm's declared singular pose if any."""
+    rng = np.random.default_rng(len(robot.name))
+    lo, hi = np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi)
+    q_rand = lo + (hi - lo) * rng.uniform(0.2, 0.8, size=robot.dof)
+    p0 = robot.fk(robot.default_q0)
+    far = p0 + 1.5 * arm_reach(robot) * np.array([1.0, 0.5, 0.2]) / np.linalg.norm([1.0, 0.5, 0.2])
+    if not limits:
+        lo, hi = lo - 10.0, hi + 10.0
+    q_s = _stretched(robot, far, lo, hi)
+    out = [("random", q_rand, robot.fk(q_rand) + np.array([0.03, -0.02, 0.01])), ("stretch", q_s, far)]
+    out.append(("near-stretch", np.clip(q_s + 1e-3 * rng.normal(size=robot.dof), lo, hi), far))
+    arm = BUNDLED_ARMS[robot.name]
+    if arm.singular_q is not None:
+        q_w = np.array(arm.singular_q)
+        out.append(("wrist", q_w + 1e-4 * rng.normal(size=robot.dof), robot.fk(q_w) + np.array([0.0, 0.0, 0.02])))
+    if task == "pose":
+        out = [(name, q, _pose_target(robot, q, p)) for name, q, p in out]
+    return out
+
+
+def _pose_target(robot, q, p):
+    T = robot.pose(q).homogeneous.copy()
+    c, s = np.cos(0.3), np.sin(0.3)
+    T[:3, :3] = T[:3, :3] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    T[:3, 3] = p
+    return T
+
+
+@pytest.mark.parametrize("limits", [True, False])
+@pytest.mark.parametrize("task", ["position", "pose"])
+@pytest.mark.parametrize("arm", sorted(BUNDLED_ARMS))
+def test_compiled_floor_law_gives_the_numpy_command(arm, task, limits):
+    """From each generated state, 60 ticks (q moved by the command) from Θ = 0: the commands,
+    Θ and w agree to 1e-9 relative on every tick."""
+    robot = load_robot(arm)
+    kw = {} if robot.real_arm else dict(FLOOR_LAW)  # the paper's Zebra: the floor law asked for
+    if not limits:
+        kw["limits"] = []
+    dt = 1e-3
+    with warnings.catch_warnings():  # a pose task on the 3-joint Zebra warns that it cannot track it
+        warnings.simplefilter("ignore", TaskDimensionWarning)
+        fast = FilteredInverseController(robot, dt, task=task, **kw)
+        slow = FilteredInverseController(robot, dt, task=task, jit=False, **kw)
+    assert fast.leak and fast.demand and fast.length is not None
+    # the fused tick where m ≤ n, else the estimator's compiled floor kernel (Kᵀ factorised)
+    assert fast.backend == "compiled" and slow.backend == "numpy"
+    v = np.zeros(fast.m)
+    sigma_min = np.inf
+    for name, q0, target in _states(robot, task, limits):
+        q = q0.copy()
+        for c in (fast, slow):
+            c.reset(q)
+        for _ in range(60):
+            ua, ub = fast.step(q, target, v), slow.step(q, target, v)
+            assert _relative(ua, ub) <= 1e-9, name
+            assert _relative(fast.theta, slow.theta) <= 1e-9, name
+            assert fast.manipulability == pytest.approx(slow.manipulability, rel=1e-9, abs=1e-15)
+            sigma_min = min(sigma_min, float(slow.estimator.singular_values[-1]))
+            q = q + dt * ub
+    if not limits and fast.m <= robot.dof:  # the states went below the floor (the stretch: σ̃ → 0)
+        assert sigma_min < float(FLOOR_LAW["sigma_floor"])  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("shape", [(3, 3), (3, 7), (6, 7), (6, 3), (1, 1)])
+@pytest.mark.parametrize("law", ["composite", "right", "left"])
+def test_estimator_floor_kernel_matches_numpy(shape, law):
+    """Random K with σ from 1 down to 1e-5 (above and below σ_f, so the demand floor lowers
+    some modes' floors and not others), wide and tall, each law: Θ and the command agree."""
+    m, n = shape
+    rng = np.random.default_rng(m * 10 + n)
+    gamma = 2.5 / (1e-3 * 0.03**2)
+    fast = FilteredInverse(m, n, gamma, law=law, floor=0.03, demand=4.0, jit=True)
+    slow = FilteredInverse(m, n, gamma, law=law, floor=0.03, demand=4.0, jit=False)
+    assert fast.backend == "compiled"
+    r = min(m, n)
+    for k in range(40):
+        U, _, Vt = np.linalg.svd(rng.normal(size=shape))
+        s = np.sort(10 ** rng.uniform(-5, 0, size=r))[::-1]
+        K = U[:, :r] @ np.diag(s) @ Vt[:r]
+        v = rng.normal(size=m) * 10 ** rng.uniform(-3, 0)
+        z = rng.normal(size=n) if n > m else None
+        ua, ub = fast.update_and_command(K, 1e-3, v, z), slow.update_and_command(K, 1e-3, v, z)
+        assert _relative(ua, ub) <= 1e-9
+        if k % 7 == 0:  # update() alone: the leak without the demand floor
+            fast.update(K, 1e-3)
+            slow.update(K, 1e-3)
+        assert _relative(fast.theta, slow.theta) <= 1e-9
+        np.testing.assert_allclose(fast.singular_values, slow.singular_values, rtol=1e-12, atol=1e-15)
+
+
+def test_the_real_arm_default_runs_compiled_and_the_numpy_only_options_refuse_it():
+    robot = load_robot("panda")
+    ctrl = FilteredInverseController(robot)
+    assert ctrl.backend == "compiled" and ctrl.config()["path"] == "compiled"
+    assert FilteredInverseController(robot, task="pose", jit=True).backend == "compiled"
+    assert FilteredInverseController(robot, step_bound=0.5).backend == "numpy"  # jit=None picks numpy
+    with pytest.raises(InvalidParameterError, match="numpy path only"):
+        FilteredInverseController(robot, row_space=True, jit=True)
