@@ -14,7 +14,7 @@ import math
 import threading
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, Generic, NamedTuple, TypeVar, overload
 
 import numpy as np
 import pinocchio as pin
@@ -36,8 +36,34 @@ from ..settings import profile_for
 from ..tasks import Task, as_task, builtin_kernel_applies
 from ..validation import as_real_array, control_period, non_negative, positive
 
+_T = TypeVar("_T")
 _frame_jacobian = pin.computeFrameJacobian
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class Forwarded(Generic[_T]):
+    """A read-only attribute that reads the attribute of the same name of ``self.<owner>``
+    (e.g. a controller's ``position`` is its ``report.position``)."""
+
+    def __init__(self, owner: str, doc: str) -> None:
+        self.owner = owner
+        self.name = ""
+        self.__doc__ = doc
+
+    def __set_name__(self, cls: type, name: str) -> None:
+        self.name = name
+
+    @overload
+    def __get__(self, obj: None, cls: type | None = None) -> Forwarded[_T]: ...
+    @overload
+    def __get__(self, obj: object, cls: type | None = None) -> _T: ...
+    def __get__(self, obj: object, cls: type | None = None) -> Any:
+        if obj is None:
+            return self
+        return getattr(getattr(obj, self.owner), self.name)
+
+    def __set__(self, obj: object, value: object) -> None:
+        raise AttributeError(f"{self.name} is read-only (it is {self.owner}.{self.name})")
 
 
 class StepReport(NamedTuple):
@@ -200,7 +226,7 @@ class Controller(ABC):
         const[compiled.C_REST + n : compiled.C_REST + 2 * n] = self.robot.continuous
         buf = compiled.TickBuffer.allocate(m, n)
         J = self.robot.frame_jacobian(self.robot.create_data(), self.robot.default_q0)  # its layout
-        if not compiled.load(kernel, m, J, state, tail.size):
+        if not compiled.load(kernel, m, J, state, kind, tail.size):
             return False
         self._kernel, self._kstate, self._const, self._buf, self._out = kernel, state, const, buf, buf.out
         buf.error[...] = self.error
@@ -400,30 +426,15 @@ class Controller(ABC):
         return report
 
     # -- what the last tick measured (read from :attr:`report`) --------------------------------
-    @property
-    def position(self) -> np.ndarray:
-        """Tip position at the last tick [m]."""
-        return self.report.position
-
-    @property
-    def rotation(self) -> np.ndarray | None:
-        """Tip orientation at the last tick (pose tasks; ``None`` for position tasks)."""
-        return self.report.rotation
-
-    @property
-    def position_error(self) -> float:
-        """‖p_d − p‖ at the last tick [m]."""
-        return self.report.position_error
-
-    @property
-    def rotation_error(self) -> float:
-        """Orientation error angle at the last tick [rad] (0 for position tasks)."""
-        return self.report.rotation_error
-
-    @property
-    def manipulability(self) -> float:
-        """w of the task Jacobian at the last tick (Eq. 11)."""
-        return self.report.manipulability
+    position: Forwarded[np.ndarray] = Forwarded("report", "Tip position at the last tick [m].")
+    rotation: Forwarded[np.ndarray | None] = Forwarded(
+        "report", "Tip orientation at the last tick (pose tasks; ``None`` for position tasks)."
+    )
+    position_error: Forwarded[float] = Forwarded("report", "‖p_d − p‖ at the last tick [m].")
+    rotation_error: Forwarded[float] = Forwarded(
+        "report", "Orientation error angle at the last tick [rad] (0 for position tasks)."
+    )
+    manipulability: Forwarded[float] = Forwarded("report", "w of the task Jacobian at the last tick (Eq. 11).")
 
     def _non_finite(self, q: np.ndarray) -> NonFiniteError:
         return NonFiniteError(f"{self.name} produced a non-finite command at q = {q.tolist()}")

@@ -1,16 +1,16 @@
-"""Compiled controller ticks: input checks, task error, the law and the null-space term in one call.
+"""The compiled controller tick: input checks, task error, the law and the null-space term in one call.
 
 A controller tick on 3×3…6×7 matrices is ~30 small array operations; in numpy their
-per-call overhead is the whole cost (measured: docs' "Performance" page). Here each controller's tick after
-Pinocchio's forward pass is one numba call taking the Jacobian and tip pose Pinocchio computed,
-the user's q, target and feed-forward velocity, and writing the command and the tick's
-measurements into a buffer. It also checks the input (finite, rotation RᵀR = I and det R = 1,
-bottom row of a 4×4 pose, with the tolerances of :mod:`filtered_ik.validation`) before
-touching any state, so that validation costs no extra call: on a bad input it returns
-:data:`BAD_INPUT` and the caller re-runs the validated Python path, which raises the specific
-error.
+per-call overhead is the whole cost (measured: docs' "Performance" page). Here each
+controller's tick after Pinocchio's forward pass is one call of the numba kernel :data:`tick`
+taking the Jacobian and tip pose Pinocchio computed, the user's q, target and feed-forward
+velocity, and writing the command and the tick's measurements into a buffer. It also checks
+the input (finite, rotation RᵀR = I and det R = 1, bottom row of a 4×4 pose, with the
+tolerances of :mod:`filtered_ik.validation`) before touching any state, so that validation
+costs no extra call: on a bad input it returns :data:`BAD_INPUT` and the caller re-runs the
+validated Python path, which raises the specific error.
 
-All three ticks share one factorisation, a one-sided Jacobi SVD (Hestenes) of Kᵀ
+The three inverses it runs (``const[C_KIND]``) share one factorisation, a one-sided Jacobi SVD (Hestenes) of Kᵀ
 (:func:`filtered_ik.estimator.compiled.jacobi_svd`),
 warm-started from the previous tick's left singular vectors (K moves little between ticks, so
 one or two sweeps converge): W = Kᵀ Q with orthogonal Q rotated until W's columns are
@@ -28,8 +28,8 @@ Every tick ends in the one compiled copy of the null-space term (9),
 written only when the command is finite: a refused tick leaves the controller as it was.
 
 Layout of ``const`` (per controller, fixed): [λ, k₀, h = Γ dt or α₀, law or w₀, use_z,
-modified or rcond, m, kind (DLS or PINV for the spectral tick), rest (n), wrap flags (n)],
-then for a filtered tick with the floor law :func:`floor_constants`.
+modified or rcond, m, kind (FILTERED, DLS or PINV), rest (n), wrap flags (n)], then for the
+filtered inverse with the floor law :func:`floor_constants`.
 Layout of ``out`` (per controller, reused):
 :func:`layout` — [u (n), ‖e_p‖, angle, w, e (m), σ descending (min(m, n)), Q (m·m)] — read in
 Python through :class:`TickBuffer`.
@@ -48,7 +48,7 @@ from ..validation import ROTATION_TOLERANCE
 
 OK, BAD_INPUT, NON_FINITE = 0, 1, 2
 C_LAM, C_K0, C_H, C_LAW, C_USE_Z, C_MOD, C_M, C_KIND, C_REST = 0, 1, 2, 3, 4, 5, 6, 7, 8
-DLS, PINV = 1.0, 2.0  # const[C_KIND] of the spectral tick
+FILTERED, DLS, PINV = 0.0, 1.0, 2.0  # const[C_KIND]: which inverse the tick runs
 F_FLOOR2, F_BETA_DT, F_WSCALE, F_W = 0, 1, 2, 3  # the floor law's constants, after the wrap flags
 
 
@@ -59,17 +59,18 @@ def floor_constants(floor: float, beta_dt: float, w_scale: float, weights: np.nd
     return np.concatenate(([floor * floor, beta_dt, w_scale], weights))
 
 
-def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray, extra: int = 0) -> bool:
+def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray, kind: float = FILTERED, extra: int = 0) -> bool:
     """Load (or compile, the first time in an environment) ``kernel`` for the argument types
     the controllers pass (``J`` as Pinocchio returns it, everything else C-contiguous
-    float64; ``extra`` constants after the wrap flags), then stop it compiling more: other
-    types raise ``TypeError`` and take the Python path. False, with one warning, where
-    loading and compiling fail."""
+    float64; ``kind`` the inverse, ``extra`` constants after the wrap flags), then stop it
+    compiling more: other types raise ``TypeError`` and take the Python path. False, with
+    one warning, where loading and compiling fail."""
     if kernel is None:
         return False
     n = J.shape[1]
     const = np.zeros(C_REST + 2 * n + extra)
     const[C_M] = m
+    const[C_KIND] = kind
 
     def call() -> None:
         kernel(
@@ -203,55 +204,6 @@ def _log3_error(T: np.ndarray, H: np.ndarray, out: np.ndarray, at: int) -> float
     return theta
 
 
-def _preamble(
-    J: np.ndarray,
-    H: np.ndarray,
-    q: np.ndarray,
-    tp: np.ndarray,
-    T: np.ndarray,
-    v_des: np.ndarray,
-    const: np.ndarray,
-    out: np.ndarray,
-    v: np.ndarray,
-    z: np.ndarray,
-) -> bool:
-    """Check the input, then e = [p_d − p; log₃(R_d Rᵀ)], v = v_des + λ e (8) and the
-    posture velocity z = k₀ (q_rest − q) (continuous joints wrapped). False on bad input."""
-    n = J.shape[1]
-    m = int(const[C_M])
-    if q.shape[0] != n or v_des.shape[0] != m or tp.shape[0] != 3:
-        return False
-    for i in range(n):
-        if not math.isfinite(q[i]):
-            return False
-    for i in range(m):
-        if not math.isfinite(v_des[i]):
-            return False
-    if m == 6 and not _rotation_ok(T):
-        return False
-    if m == 6 and T.shape[0] == 4:
-        p0, p1, p2 = T[0, 3], T[1, 3], T[2, 3]
-    else:
-        p0, p1, p2 = tp[0], tp[1], tp[2]
-    if not (math.isfinite(p0) and math.isfinite(p1) and math.isfinite(p2)):
-        return False
-    ie = _layout(m, n)[1]
-    out[ie], out[ie + 1], out[ie + 2] = p0 - H[0, 3], p1 - H[1, 3], p2 - H[2, 3]
-    out[n] = math.sqrt(out[ie] ** 2 + out[ie + 1] ** 2 + out[ie + 2] ** 2)
-    out[n + 1] = _log3_error(T, H, out, ie + 3) if m == 6 else 0.0
-    lam = const[C_LAM]
-    for i in range(m):
-        v[i] = v_des[i] + lam * out[ie + i]
-    if const[C_USE_Z] != 0.0:
-        k0 = const[C_K0]
-        for i in range(n):
-            d = const[C_REST + i] - q[i]
-            if const[C_REST + n + i] != 0.0:  # continuous joint: the short way round, (−π, π]
-                d = math.pi - ((math.pi - d) % (2.0 * math.pi))
-            z[i] = k0 * d
-    return True
-
-
 def _finish(out: np.ndarray, s2: np.ndarray, m: int, n: int) -> int:
     """σ descending and w = Π σ (0 when m > n) into ``out``."""
     r = min(m, n)
@@ -316,32 +268,18 @@ def _finite(u: np.ndarray, n: int) -> bool:
     return True
 
 
-def _spectral_tick(
-    J: np.ndarray,
-    H: np.ndarray,
-    q: np.ndarray,
-    tp: np.ndarray,
-    T: np.ndarray,
-    v_des: np.ndarray,
-    state: np.ndarray,
-    const: np.ndarray,
-    out: np.ndarray,
-) -> int:
-    """A tick whose inverse is a filter of the singular values, X = Σ_j d_j w_j q_jᵀ: DLS
-    (``const[C_KIND]`` = :data:`DLS`), d_j = 1/(σ_j² + α) (10) with α(w) (11) (written to
-    ``state[0]``), or the pseudoinverse (:data:`PINV`), d_j = 1/σ_j² over σ_j > rcond σ_max
-    (6); then u = X v + (I − X K) z (9)."""
+def _spectral_command(
+    J: np.ndarray, new: np.ndarray, const: np.ndarray, v: np.ndarray, z: np.ndarray, out: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The command of an inverse that filters the singular values, X = Σ_j d_j w_j q_jᵀ: DLS
+    (``const[C_KIND]`` = :data:`DLS`), d_j = 1/(σ_j² + α) (10) with α(w) (11) (into
+    ``new[0]``), or the pseudoinverse (:data:`PINV`), d_j = 1/σ_j² over σ_j > rcond σ_max
+    (6); u = X v + (I − X K) z (9) into ``out``. Returns (Q, s2) of the factorisation."""
     n = J.shape[1]
     m = int(const[C_M])
-    damped = const[C_KIND] == DLS
-    v = np.empty(m)
-    z = np.zeros(n)
-    if not _preamble(J, H, q, tp, T, v_des, const, out, v, z):
-        return BAD_INPUT
     Q, W, s2 = _factor(J, out, m)
     d = np.empty(m)
-    alpha = 0.0
-    if damped:
+    if const[C_KIND] == DLS:
         # w of Eq. (11) over the min(m, n) singular values: sqrt(det(K Kᵀ)) when m ≤ n; for
         # m > n the product of the n that exist (det(K Kᵀ) ≡ 0 would damp a good arm forever)
         w = 1.0
@@ -357,6 +295,7 @@ def _spectral_tick(
         for j in range(m):
             den = s2[j] + alpha
             d[j] = 1.0 / den if den > 0.0 else 0.0  # σ = 0 and α = 0 only when w ≥ w₀ > 0: never
+        new[0] = alpha
     else:
         smax2 = 0.0
         for j in range(m):
@@ -365,39 +304,24 @@ def _spectral_tick(
         for j in range(m):
             d[j] = 1.0 / s2[j] if math.sqrt(s2[j]) > cut and s2[j] > 0.0 else 0.0
     _factored_command(W, Q, d, J[:m], v, z, const[C_USE_Z] != 0.0, out)
-    if not _finite(out, n):
-        return NON_FINITE
-    if damped:
-        state[0] = alpha
-    _commit(out, Q, m)
-    return _finish(out, s2, m, n)
+    return Q, s2
 
 
-def _filtered_tick(
-    J: np.ndarray,
-    H: np.ndarray,
-    q: np.ndarray,
-    tp: np.ndarray,
-    T: np.ndarray,
-    v_des: np.ndarray,
-    theta: np.ndarray,
-    const: np.ndarray,
+def _filtered_command(
+    J: np.ndarray, theta: np.ndarray, new: np.ndarray, const: np.ndarray, v: np.ndarray, z: np.ndarray,
     out: np.ndarray,
-) -> int:
-    """Filtered-inverse tick (m ≤ n): the estimator's exact step of Θ with K frozen (h = Γ dt),
-    :func:`filtered_ik.estimator.compiled.exact_step` with U = Q and B = W — or, with the
-    floor law's constants (:func:`floor_constants`), the leaky step
+) -> tuple[np.ndarray, np.ndarray, float]:  # fmt: skip
+    """The filtered inverse's step and command (m ≤ n): the estimator's exact step of Θ with K
+    frozen (h = Γ dt), :func:`filtered_ik.estimator.compiled.exact_step` with U = Q and B = W
+    — or, with the floor law's constants (:func:`floor_constants`), the leaky step
     :func:`~filtered_ik.estimator.compiled.floor_step` on K̃ = W K and ṽ = W v (the demand
-    floor from :func:`~filtered_ik.estimator.compiled.mode_floors`) — then
-    u = Θ Θᵀ Kᵀ v (47) (or Θ v) + (I − Θ K) z (9). Θ is written only when u is finite."""
+    floor from :func:`~filtered_ik.estimator.compiled.mode_floors`) — into ``new`` (``theta``
+    is read only), then u = Θ Θᵀ Kᵀ v (47) (or Θ v) + (I − Θ K) z (9) into ``out``. Returns
+    (Q, s2, the factor of w: ℓ³ where K was weighted, else 1)."""
     n = J.shape[1]
     m = int(const[C_M])
     at = C_REST + 2 * n  # the floor law's constants, where present
     weighted = const.shape[0] > at
-    v = np.empty(m)
-    z = np.zeros(n)
-    if not _preamble(J, H, q, tp, T, v_des, const, out, v, z):
-        return BAD_INPUT
     if weighted:  # K̃ = W K, ṽ = W v
         K = np.empty((m, n))
         for i in range(m):
@@ -408,7 +332,6 @@ def _filtered_tick(
     else:
         K = J[:m]
     U, B, s2 = _factor(K, out, m)
-    new = np.empty((n, m))
     if weighted and const[at + F_FLOOR2] > 0.0:
         floor2 = const[at + F_FLOOR2]
         f2 = est_kernels.mode_floors(U, B, s2, floor2, const[at + F_BETA_DT], v, False)
@@ -417,27 +340,88 @@ def _filtered_tick(
         est_kernels.exact_step(U, B, s2, theta, const[C_H], int(const[C_LAW]), new)
     y = est_kernels.task_vector(new, K, v, const[C_MOD] != 0.0)
     est_kernels.null_space_command(new, K, y, z, const[C_USE_Z] != 0.0, out)
+    return U, s2, const[at + F_WSCALE] if weighted else 1.0
+
+
+def _tick(
+    J: np.ndarray,
+    H: np.ndarray,
+    q: np.ndarray,
+    tp: np.ndarray,
+    T: np.ndarray,
+    v_des: np.ndarray,
+    state: np.ndarray,
+    const: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """One controller tick after Pinocchio's forward pass: check the input and form the task
+    velocity v and the posture velocity z, then the controller's inverse by ``const[C_KIND]`` — the filtered
+    inverse (:data:`FILTERED`; ``state`` is Θ, n×m, flattened; :func:`_filtered_command`) or
+    a spectral filter (:data:`DLS`, :data:`PINV`; ``state[0]`` is DLS's α;
+    :func:`_spectral_command`). The state and the factorisation's warm start are written only
+    when the command is finite. Returns :data:`OK`, :data:`BAD_INPUT` or :data:`NON_FINITE`."""
+    n = J.shape[1]
+    m = int(const[C_M])
+    # the input checks, e = [p_d − p; log₃(R_d Rᵀ)], v = v_des + λ e (8) and the posture
+    # velocity z = k₀ (q_rest − q) (continuous joints wrapped)
+    if q.shape[0] != n or v_des.shape[0] != m or tp.shape[0] != 3:
+        return BAD_INPUT
+    for i in range(n):
+        if not math.isfinite(q[i]):
+            return BAD_INPUT
+    for i in range(m):
+        if not math.isfinite(v_des[i]):
+            return BAD_INPUT
+    if m == 6 and not _rotation_ok(T):
+        return BAD_INPUT
+    if m == 6 and T.shape[0] == 4:
+        p0, p1, p2 = T[0, 3], T[1, 3], T[2, 3]
+    else:
+        p0, p1, p2 = tp[0], tp[1], tp[2]
+    if not (math.isfinite(p0) and math.isfinite(p1) and math.isfinite(p2)):
+        return BAD_INPUT
+    ie = _layout(m, n)[1]
+    out[ie], out[ie + 1], out[ie + 2] = p0 - H[0, 3], p1 - H[1, 3], p2 - H[2, 3]
+    out[n] = math.sqrt(out[ie] ** 2 + out[ie + 1] ** 2 + out[ie + 2] ** 2)
+    out[n + 1] = _log3_error(T, H, out, ie + 3) if m == 6 else 0.0
+    lam = const[C_LAM]
+    v = np.empty(m)
+    z = np.zeros(n)
+    for i in range(m):
+        v[i] = v_des[i] + lam * out[ie + i]
+    if const[C_USE_Z] != 0.0:
+        k0 = const[C_K0]
+        for i in range(n):
+            d = const[C_REST + i] - q[i]
+            if const[C_REST + n + i] != 0.0:  # continuous joint: the short way round, (−π, π]
+                d = math.pi - ((math.pi - d) % (2.0 * math.pi))
+            z[i] = k0 * d
+    new = state.copy()  # what the tick commits
+    scale = 1.0
+    if const[C_KIND] == FILTERED:
+        Q, s2, scale = _filtered_command(J, state.reshape((n, m)), new.reshape((n, m)), const, v, z, out)
+    else:
+        Q, s2 = _spectral_command(J, new, const, v, z, out)
     if not _finite(out, n):
         return NON_FINITE
-    theta[:, :] = new
-    _commit(out, U, m)
+    state[:] = new
+    _commit(out, Q, m)
     status = _finish(out, s2, m, n)
-    if weighted:  # w of K from the σ̃ of K̃: Π σ̃ × ℓ³
-        out[n + 2] *= const[at + F_WSCALE]
+    out[n + 2] *= scale  # w of K from the σ̃ of a weighted K̃: Π σ̃ × ℓ³
     return status
 
 
 if est_kernels.AVAILABLE:  # pragma: no cover - exercised where numba is installed
     _rotation_ok = njit_cached(_rotation_ok)
     _log3_error = njit_cached(_log3_error)
-    _preamble = njit_cached(_preamble)
     _layout = njit_cached(layout)  # the kernels' copy; Python calls layout() itself
     _finish = njit_cached(_finish)
     _factor = njit_cached(_factor)
     _commit = njit_cached(_commit)
     _factored_command = njit_cached(_factored_command)
     _finite = njit_cached(_finite)
-    spectral_tick: Any = njit_cached(_spectral_tick)
-    filtered_tick: Any = njit_cached(_filtered_tick)
+    _spectral_command = njit_cached(_spectral_command)
+    _filtered_command = njit_cached(_filtered_command)
+    tick: Any = njit_cached(_tick)
 else:  # pragma: no cover
-    spectral_tick = filtered_tick = None
+    tick = None

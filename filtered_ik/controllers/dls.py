@@ -54,7 +54,7 @@ class DLSController(Controller):
         self.alpha0 = positive(alpha0, "alpha0 (α₀)", "m²")
         self.w0 = positive(w0, "w0 (w₀)", "m³")
         self._alpha = np.zeros(1)  # α of the last tick, written by either path
-        self._use_kernel(compiled.spectral_tick, self._alpha, self.alpha0, self.w0, 0.0, compiled.DLS)
+        self._use_kernel(compiled.tick, self._alpha, self.alpha0, self.w0, 0.0, compiled.DLS)
 
     @property
     def damping(self) -> float:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
+from collections.abc import Iterator
 from typing import Any, ClassVar
 
 import numpy as np
@@ -14,7 +16,7 @@ from ..settings import PAPER, REAL_ARM
 from ..tasks import PositionTask, Task
 from ..validation import non_negative, positive
 from . import compiled
-from .base import Controller
+from .base import Controller, Forwarded
 
 PAPER_GAMMA = PAPER.filter_gain(1.0)
 """The paper's Γ = 15 cm⁻²s⁻¹ in SI [1/(m²·s)] (Section V); :data:`filtered_ik.settings.PAPER`."""
@@ -195,7 +197,9 @@ class FilteredInverseController(Controller):
                 w = np.ones(self.m) if self._w is None else self._w
                 scale = 1.0 if self.length is None else self.length**3
                 extra = compiled.floor_constants(floor, demand * self.dt, scale, w)
-            if self._use_kernel(compiled.filtered_tick, theta, h, law_code, float(self.modified), extra=extra):
+            state = theta.reshape(-1)  # Θ's own buffer, flattened: the kernel's state
+            kind = compiled.FILTERED
+            if self._use_kernel(compiled.tick, state, h, law_code, float(self.modified), kind, extra):
                 # σ of each tick's K: the compiled tick writes them here (a view, rewritten each tick)
                 self._sview = self._buf.sigma
                 self.estimator.singular_values = self._sview
@@ -207,10 +211,7 @@ class FilteredInverseController(Controller):
         """``"compiled"`` (the fused tick, or the estimator's compiled update) or ``"numpy"``."""
         return "compiled" if self._kernel is not None else self.estimator.backend
 
-    @property
-    def theta(self) -> np.ndarray:
-        """Current estimate Θ of K⁺ (n×m), read-only."""
-        return self.estimator.theta
+    theta: Forwarded[np.ndarray] = Forwarded("estimator", "Current estimate Θ of K⁺ (n×m), read-only.")
 
     @property
     def gamma(self) -> float | list[list[float]]:
@@ -218,50 +219,42 @@ class FilteredInverseController(Controller):
         est = self.estimator
         return est.gamma_scalar if est.gamma_scalar is not None else np.asarray(est.gamma).tolist()
 
-    @property
-    def law(self) -> str:
-        """The update law: ``"composite"`` (34), ``"right"`` (29) or ``"left"`` (32)."""
-        return self.estimator.law
+    law: Forwarded[str] = Forwarded(
+        "estimator", 'The update law: ``"composite"`` (34), ``"right"`` (29) or ``"left"`` (32).'
+    )
+    integrator: Forwarded[str] = Forwarded("estimator", '``"exact"`` (zero-order hold) or ``"euler"``.')
+    theta0: Forwarded[np.ndarray] = Forwarded("estimator", "Θ(0), the value :meth:`reset` restores (n×m).")
 
-    @property
-    def integrator(self) -> str:
-        """``"exact"`` (zero-order hold) or ``"euler"``."""
-        return self.estimator.integrator
-
-    @property
-    def theta0(self) -> np.ndarray:
-        """Θ(0), the value :meth:`reset` restores (n×m)."""
-        return self.estimator.theta0
+    @contextlib.contextmanager
+    def _demand_damping(self, K: np.ndarray, u: np.ndarray) -> Iterator[None]:
+        """The limits QP's μ raised to max(μ, β_q ℓ ‖K u‖ dt) for one call (``limit_demand``)."""
+        base = self.limit_damping
+        if self.limit_demand is not None:
+            scale = self.length if self.length is not None else 1.0
+            self.limit_damping = max(base, self.limit_demand * scale * float(np.linalg.norm(K @ u)) * self.dt)
+        try:
+            yield
+        finally:
+            self.limit_damping = base
 
     def _enforce(
         self, K: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray, code: int
     ) -> tuple[np.ndarray, bool, bool]:
-        if self.limit_demand is None:
+        with self._demand_damping(K, u):
             return super()._enforce(K, u, lo, hi, code)
-        base = self.limit_damping
-        scale = self.length if self.length is not None else 1.0
-        self.limit_damping = max(base, self.limit_demand * scale * float(np.linalg.norm(K @ u)) * self.dt)
-        try:
-            return super()._enforce(K, u, lo, hi, code)
-        finally:
-            self.limit_damping = base
 
     def _apply_limits(self, q: np.ndarray, u: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, bool, bool]:
-        if self.limit_demand is None:
+        with self._demand_damping(K, u):
             return super()._apply_limits(q, u, K)
-        base = self.limit_damping
-        scale = self.length if self.length is not None else 1.0
-        self.limit_damping = max(base, self.limit_demand * scale * float(np.linalg.norm(K @ u)) * self.dt)
-        try:
-            return super()._apply_limits(q, u, K)
-        finally:
-            self.limit_damping = base
 
     def _reset_state(self) -> None:
         self.estimator.reset()
 
     def _rebind(self) -> None:
         super()._rebind()
+        fused = self.estimator.fused_state()
+        assert fused is not None  # the compiled tick runs only with the estimator's
+        self._kstate = fused[0].reshape(-1)  # a copy's kernel state: its own Θ, flattened
         self._sview = self._buf.sigma
         self.estimator.singular_values = self._sview
 

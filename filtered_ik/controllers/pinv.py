@@ -33,7 +33,7 @@ class PseudoInverseController(Controller):
     def __init__(self, robot: Robot, dt: float = 1e-3, *, rcond: float = 1e-12, **kwargs: Any) -> None:
         super().__init__(robot, dt, **kwargs)
         self.rcond = positive(rcond, "rcond")
-        self._use_kernel(compiled.spectral_tick, np.zeros(1), 0.0, 0.0, self.rcond, compiled.PINV)
+        self._use_kernel(compiled.tick, np.zeros(1), 0.0, 0.0, self.rcond, compiled.PINV)
 
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         U, s, V = svd_thin(K)

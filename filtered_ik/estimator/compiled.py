@@ -148,7 +148,7 @@ def exact_step(
     where G = U diag(g) Uᵀ and P = −h B diag(φ₁(−hσ²)) Bᵀ = V diag(expm1(−hσ²)) Vᵀ on the
     row space (the modes ψ of Eq. 36 decay as Eqs. 43, 45). Every coefficient is a bounded
     function of σ²: small σ stays well conditioned and K = 0 leaves Θ exactly unchanged (P1)."""
-    n, m = B.shape
+    m = B.shape[1]
     c = 2.0 if law == 0 else 1.0
     pf = np.empty(m)  # φ₁(−hσ²) for P, and the forcing weights
     ff = np.empty(m)
@@ -157,38 +157,51 @@ def exact_step(
         pf[j] = phi1_scalar(-h * s2[j])
         ff[j] = c * h * phi1_scalar(-c * h * s2[j])
         g[j] = math.expm1(-h * s2[j])
-    for i in range(n):
-        for j in range(m):
-            out[i, j] = theta[i, j]
+    _copy(theta, out)
     if law != 1:  # T = Θ (I + G) = Θ + (Θ U) diag(g) Uᵀ
-        TU = np.empty((n, m))
-        for i in range(n):
-            for k in range(m):
-                acc = 0.0
-                for j in range(m):
-                    acc += theta[i, j] * U[j, k]
-                TU[i, k] = acc * g[k]
-        for i in range(n):
-            for j in range(m):
-                acc = 0.0
-                for k in range(m):
-                    acc += TU[i, k] * U[j, k]
-                out[i, j] += acc
+        TU = _mm(theta, U, False, False)
+        _scale_columns(TU, g)
+        _add_mm(out, TU, U, True, 1.0)
     if law != 2:  # T ← (I + P) T,  P = −h B diag(pf) Bᵀ
-        BtT = np.empty((m, m))
-        for k in range(m):
-            for j in range(m):
-                acc = 0.0
-                for i in range(n):
-                    acc += B[i, k] * out[i, j]
-                BtT[k, j] = acc * pf[k]
-        for i in range(n):
-            for j in range(m):
-                acc = 0.0
-                for k in range(m):
-                    acc += B[i, k] * BtT[k, j]
-                out[i, j] -= h * acc
-    for i in range(n):  # + forcing B diag(ff) Uᵀ
+        BtT = _mm(B, out, True, False)
+        _scale_rows(BtT, pf)
+        _add_mm(out, B, BtT, False, -h)
+    _add_forcing(out, B, ff, U)
+
+
+def _copy(src: np.ndarray, dst: np.ndarray) -> None:
+    """dst[:, :] = src, as loops."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+def _scale_columns(A: np.ndarray, c: np.ndarray) -> None:
+    """A ← A diag(c)."""
+    for i in range(A.shape[0]):
+        for k in range(A.shape[1]):
+            A[i, k] *= c[k]
+
+
+def _scale_rows(A: np.ndarray, c: np.ndarray) -> None:
+    """A ← diag(c) A."""
+    for k in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            A[k, j] *= c[k]
+
+
+def _add_mm(out: np.ndarray, A: np.ndarray, B: np.ndarray, tb: bool, scale: float) -> None:
+    """out += scale · A op(B), op = transpose where ``tb`` (the sums as :func:`_mm`'s)."""
+    C = _mm(A, B, False, tb)
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[i, j] += scale * C[i, j]
+
+
+def _add_forcing(out: np.ndarray, B: np.ndarray, ff: np.ndarray, U: np.ndarray) -> None:
+    """out += B diag(ff) Uᵀ: the forcing of the diagonal modes of the exact step."""
+    n, m = B.shape
+    for i in range(n):
         for j in range(m):
             acc = 0.0
             for k in range(m):
@@ -304,45 +317,19 @@ def floor_step(
         g[j] = math.expm1(-h * mj)
         ff[j] = c * h * phi1_scalar(-c * h * mj)
         d[j] = (g[j] - gf) / s2[j] if s2[j] > 1e-300 else 0.0
-    for i in range(n):
-        for j in range(m):
-            out[i, j] = theta[i, j]
+    _copy(theta, out)
     if law != 1:  # T = Θ A_m = Θ + (Θ U) diag(g) Uᵀ
         TU = _mm(theta, U, False, False)
-        for i in range(n):
-            for k in range(m):
-                TU[i, k] *= g[k]
-        _add_mm(out, TU, U, 1.0)
-    if law != 2:  # T ← A_n T = T + g_f T + W diag(d) (Wᵀ T)
+        _scale_columns(TU, g)
+        _add_mm(out, TU, U, True, 1.0)
+    if law != 2:  # T ← A_n T = (1 + g_f) T + W diag(d) (Wᵀ T)
         WtT = _mm(W, out, True, False)
-        for k in range(m):
-            for j in range(m):
-                WtT[k, j] *= d[k]
+        _scale_rows(WtT, d)
         for i in range(n):
             for j in range(m):
                 out[i, j] += gf * out[i, j]
-        for i in range(n):
-            for j in range(m):
-                acc = 0.0
-                for k in range(m):
-                    acc += W[i, k] * WtT[k, j]
-                out[i, j] += acc
-    for i in range(n):  # + forcing W diag(ff) Uᵀ
-        for j in range(m):
-            acc = 0.0
-            for k in range(m):
-                acc += W[i, k] * ff[k] * U[j, k]
-            out[i, j] += acc
-
-
-def _add_mm(out: np.ndarray, A: np.ndarray, B: np.ndarray, scale: float) -> None:
-    """out += scale · A Bᵀ (plain loops, tiny sizes)."""
-    for i in range(out.shape[0]):
-        for j in range(out.shape[1]):
-            acc = 0.0
-            for k in range(A.shape[1]):
-                acc += A[i, k] * B[j, k]
-            out[i, j] += scale * acc
+        _add_mm(out, W, WtT, False, 1.0)
+    _add_forcing(out, W, ff, U)
 
 
 def _floor_update(
@@ -454,10 +441,14 @@ if AVAILABLE:  # pragma: no cover
     phi1_scalar = njit_cached(phi1_scalar)
     descending_sqrt = njit_cached(descending_sqrt)
     _sym_eig = njit_cached(_sym_eig)
+    _copy = njit_cached(_copy)
+    _scale_columns = njit_cached(_scale_columns)
+    _scale_rows = njit_cached(_scale_rows)
+    _add_mm = njit_cached(_add_mm)
+    _add_forcing = njit_cached(_add_forcing)
     exact_step = njit_cached(exact_step)
     jacobi_svd = njit_cached(jacobi_svd)
     mode_floors = njit_cached(mode_floors)
-    _add_mm = njit_cached(_add_mm)
     floor_step = njit_cached(floor_step)
     _factor_wide = njit_cached(_factor_wide)
     _exact_update_wide = njit_cached(_exact_update_wide)
