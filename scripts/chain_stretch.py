@@ -9,7 +9,11 @@ full stretch and back, the target back at the start at t = 10 s), position task,
 ticks with a velocity-limited command, and the error at the end (t = ``--duration``, the
 start pose, reachable) [mm].
 
-Run:  PYTHONPATH=. python scripts/chain_stretch.py [--duration 10] [--setting NAME:key=value,...]
+``--all``: every distinct arm chain of the example-robot-data URDFs instead of the ten named
+ones (:func:`all_chains`); a chain that fails to load or run is listed with the reason.
+The verdict columns of ``--all``: chatter ≤ 5 flips/s and an end error ≤ 1 mm.
+
+Run:  PYTHONPATH=. python scripts/chain_stretch.py [--duration 10] [--setting NAME:key=value,...] [--all]
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
@@ -50,11 +55,48 @@ CHAINS: tuple[tuple[str, str, str], ...] = (
 )
 
 
+def all_chains() -> list[tuple[str, str, str]]:
+    """(label, URDF path under ERD, tip) of every distinct arm chain of the example-robot-data
+    URDFs: the chain from the root to each leaf link (a link that is no joint's parent), kept
+    when it has ≥ 3 moving joints (revolute, continuous, prismatic; mimic joints excluded) and
+    its moving joints' names are not those of a chain already listed (URDF variants of one
+    robot and sensor frames on one link repeat chains)."""
+    out, seen = [], set()
+    for path in sorted(ERD.rglob("*.urdf")):
+        try:
+            root = ET.parse(path).getroot()
+        except ET.ParseError:
+            continue
+        joint_of: dict[str, ET.Element] = {}  # child link → its joint
+        parents = set()
+        for j in root.iter("joint"):
+            child, parent = j.find("child"), j.find("parent")
+            if child is not None and parent is not None:
+                joint_of[str(child.get("link"))] = j
+                parents.add(str(parent.get("link")))
+        for leaf in (str(el.get("name")) for el in root.iter("link")):
+            if leaf in parents:
+                continue
+            moving, link = [], leaf
+            while link in joint_of:
+                j = joint_of[link]
+                if j.get("type") in ("revolute", "continuous", "prismatic") and j.find("mimic") is None:
+                    moving.append(j.get("name"))
+                link = str(j.find("parent").get("link"))  # type: ignore[union-attr]
+            key = tuple(moving)
+            if len(moving) >= 3 and key not in seen:
+                seen.add(key)
+                out.append((f"{path.stem}:{leaf}", str(path.relative_to(ERD)), leaf))
+    return out
+
+
 def run(chain: tuple[str, str, str], options: dict[str, object], duration: float) -> str:
     label, urdf, tip = chain
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         robot = fi.load_robot(ERD / urdf, tip)
+        if robot.dof < 3:
+            raise ValueError(f"{robot.dof} joints: not an arm chain for a position task")
         base = singular(robot, "position")
         R0 = robot.pose(base.q0).rotation.copy()
         sc = Scenario(
@@ -78,9 +120,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--setting", action="append", default=[], help="NAME:key=value,... (default: the defaults)")
     ap.add_argument("--chains", default="", help="only chains whose label contains one of these (comma-separated)")
+    ap.add_argument("--all", action="store_true", help="every leaf-link chain of every example-robot-data URDF")
     args = ap.parse_args(argv)
     settings = [parse_candidate(s) for s in args.setting] or [("default", {})]
-    chains = [c for c in CHAINS if not args.chains or any(w in c[0] for w in args.chains.split(","))]
+    pool = all_chains() if args.all else list(CHAINS)
+    chains = [c for c in pool if not args.chains or any(w in c[0] for w in args.chains.split(","))]
     for name, opts in settings:
         print(
             f"\n{name}: {opts}\n\n"
@@ -88,7 +132,11 @@ def main(argv: list[str] | None = None) -> int:
         )
         print("|---|---|---|---|---|---|")
         for chain in chains:
-            print(run(chain, opts, args.duration), flush=True)
+            try:
+                print(run(chain, opts, args.duration), flush=True)
+            except Exception as exc:  # a chain that cannot load or run is listed, not fatal
+                why = f"{type(exc).__name__}: {str(exc).splitlines()[0][:90]}"
+                print(f"| {chain[0]} | — | not run: {why} |||", flush=True)
     return 0
 
 

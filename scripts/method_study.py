@@ -19,7 +19,7 @@ Judgement (issue 19) of each candidate on each scenario and limits setting:
   method's peak;
 * chatter ≤ 1 flip per joint per second.
 
-Run:  PYTHONPATH=. python scripts/method_study.py --out /tmp/study [--set tuning|heldout|both]
+Run:  PYTHONPATH=. python scripts/method_study.py --out /tmp/study [--set tuning|heldout|both|third|all]
       [--jobs 2] [--candidate NAME:key=value,key=value ...] [--methods filtered,sdls,...] [--quick]
 """
 
@@ -91,6 +91,20 @@ HELDOUT: tuple[Case, ...] = (
     Case("3R:stretch", f"{ELBOW_3R}:stretch"),
     Case("3R:step-out", f"{ELBOW_3R}:out-of-reach", None, (("move", 0.1),)),
     Case("2R:stretch", f"{PLANAR_2R}:stretch"),
+)
+
+#: The third set (a second held-out set, never used before the floor law was chosen and ported):
+#: new arms (SO-100, Unitree Z1), seeded members of the stretch, pass and out-of-reach families
+#: (turned directions, other speeds and depths), a step, a fast elbow pass and a pose task.
+SO100 = str(ERD / "so_arm_description/urdf/so100.urdf")
+THIRD: tuple[Case, ...] = (
+    Case("so100:stretch", f"{SO100}:stretch"),
+    Case("z1:step-pose", f"{Z1}:out-of-reach", "pose", (("move", 0.1), ("overshoot", 0.4))),
+    Case("ur10:wrist-pass-s7", "ur10:wrist-pass", None, (("seed", 7.0),)),
+    Case("panda:stretch-pose-s3", "panda:stretch", "pose", (("seed", 3.0),)),
+    Case("kinova:out-of-reach-s5", "kinova:out-of-reach", None, (("seed", 5.0),)),
+    Case("ur5:elbow-pass-fast", "ur5:elbow-pass", None, (("amplitude", 0.1), ("period", 2.0))),
+    Case("xarm7:step-out", f"{XARM7}:out-of-reach", None, (("move", 0.1), ("overshoot", 1.0))),
 )
 
 #: The held-out cases run when CPU is short (``--core``).
@@ -248,7 +262,7 @@ def load_rows(folder: Path) -> list[dict[str, Any]]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="output folder (rows.json, verdicts.json, report.md)")
-    ap.add_argument("--set", choices=("tuning", "heldout", "both"), default="both")
+    ap.add_argument("--set", choices=("tuning", "heldout", "both", "third", "all"), default="both")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (≤ 2 on a shared machine)")
     ap.add_argument("--candidate", action="append", default=[], help="NAME:key=value,... filtered options")
     ap.add_argument("--methods", default=",".join(BASELINES), help="baselines (registered names), comma-separated")
@@ -262,9 +276,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
 
-    cases = {"tuning": TUNING, "heldout": HELDOUT, "both": TUNING + HELDOUT}[args.set]
+    sets = {"tuning": TUNING, "heldout": HELDOUT, "third": THIRD}
+    sets |= {"both": TUNING + HELDOUT, "all": TUNING + HELDOUT + THIRD}
+    cases = sets[args.set]
     if args.core:
-        cases = tuple(c for c in cases if c.label in CORE or c in TUNING)
+        cases = tuple(c for c in cases if c.label in CORE or c in TUNING or c in THIRD)
     if args.cases:
         want = set(args.cases.split(","))
         cases = tuple(c for c in cases if c.label in want)
