@@ -21,9 +21,18 @@ def svd_full(K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def svd_thin(K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """K = U diag(s) Vᵀ with thin U (m×r), s (r,), thin V (n×r), r = min(m, n)."""
+    """K = U diag(s) Vᵀ with thin U (m×r), s (r,), thin V (n×r), r = min(m, n).
+
+    U and V are always 2-D: eigenpy returns an m×1 or n×1 factor (a one-row task, e.g. a
+    height task, or a one-joint arm) as a 1-D array, which the callers' ``V * g`` and
+    ``@ U.T`` would broadcast wrongly."""
+    m, n = K.shape
+    r = min(m, n)
     d = eigenpy.BDCSVD(K, _THIN_UV)
-    return d.matrixU(), d.singularValues(), d.matrixV()
+    U, V = d.matrixU(), d.matrixV()
+    if r == 1:
+        U, V = U.reshape(m, 1), V.reshape(n, 1)
+    return U, d.singularValues(), V
 
 
 def singular_values(K: np.ndarray) -> np.ndarray:

@@ -116,3 +116,36 @@ def test_a_task_without_a_valid_dimension_is_refused(panda):
 
     with pytest.raises(InvalidParameterError, match="m"):
         REGISTRY["dls"].cls(panda, task=NoRows())
+
+
+class HeightTask(Task):
+    """One row: the tip's height z only (m = 1)."""
+
+    name = "height"
+    m = 1
+
+    def rows(self, J):
+        return J[2:3]
+
+    def target(self, p_des):
+        return np.asarray(p_des, dtype=float).reshape(3), None
+
+    def error(self, position, rotation, p, R, out):
+        out[0] = position[2] - p[2]
+        return abs(out[0]), 0.0
+
+
+@pytest.mark.parametrize("name", [n for n in REGISTRY if n not in ("mink", "drake")])
+def test_a_one_row_task_runs_on_every_controller_that_inverts_k(panda, name):
+    """m = 1 (K is 1×n): each controller gives a finite command that moves the tip up, K u > 0
+    (the thin SVD's factors used to come back 1-D and break every SVD-based inverse)."""
+    if name == "pink":
+        pytest.importorskip("pink")
+    if name == "jparse":
+        pytest.importorskip("jparse_robotics")
+    ctrl = REGISTRY[name].cls(panda, task=HeightTask(), limits=[], posture_gain=0.0)
+    q = panda.default_q0.copy()
+    ctrl.reset(q)
+    u = ctrl.step(q, panda.fk(q) + np.array([0.0, 0.0, 0.02]), np.zeros(1))
+    assert u.shape == (panda.dof,) and np.isfinite(u).all()
+    assert float(panda.jacobian(q, HeightTask())[0] @ u) > 0.0
