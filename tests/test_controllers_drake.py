@@ -57,3 +57,19 @@ def test_bad_options_are_refused():
     ctrl.reset(q)
     u = ctrl.step(q, robot.fk(q) + np.array([0.3, 0.0, 0.0]), np.zeros(3))
     assert np.all(np.abs(u) <= 0.1 * robot.velocity_limit * (1 + 1e-9))
+
+
+def test_a_user_task_is_refused_not_tracked_as_drake_frame_task():
+    """Drake's DiffIK takes a spatial velocity of the tip frame: a task with its own rows or
+    error would be silently read as [ṗ] or [ṗ; ω], so it is refused with what to use instead."""
+    from filtered_ik.errors import InvalidParameterError
+    from filtered_ik.tasks import PositionTask
+
+    class Swapped(PositionTask):
+        name = "swapped"
+
+        def rows(self, J):
+            return J[[1, 0, 2]]
+
+    with pytest.raises(InvalidParameterError, match="cannot follow the task 'swapped'"):
+        DrakeController(load_robot("panda"), task=Swapped())

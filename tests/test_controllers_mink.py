@@ -75,3 +75,23 @@ def test_bad_options_are_refused():
     ctrl.reset(q)
     u = ctrl.step(q, robot.fk(q) + np.array([0.3, 0.0, 0.0]), np.zeros(3))
     assert np.all(np.abs(u) <= 0.1 * robot.velocity_limit * (1 + 1e-9))
+
+
+def test_a_user_task_is_refused_not_tracked_as_mink_frame_task():
+    """mink builds its own FrameTask from the target: a task with its own rows would silently be
+    tracked as the built-in position task, so it is refused with what to use instead."""
+    from filtered_ik.tasks import PositionTask
+
+    class Swapped(PositionTask):
+        name = "swapped"
+
+        def rows(self, J):
+            return J[[1, 0, 2]]
+
+    class Renamed(PositionTask):  # only a new name: the built-in task, accepted
+        name = "renamed"
+
+    robot = load_robot("panda")
+    with pytest.raises(InvalidParameterError, match=r"cannot follow the task 'swapped'.*pink, dls"):
+        MinkController(robot, task=Swapped())
+    assert MinkController(robot, task=Renamed()).m == 3

@@ -76,6 +76,7 @@ class DrakeController(ConfigurationController):
     def __init__(self, robot: Robot, dt: float = 1e-3, **kwargs: Any) -> None:
         own_position, own_velocity = peer_limit_switches(robot, kwargs)
         super().__init__(robot, dt, **kwargs)
+        self._require_frame_task("Drake")
         self.drake_position_limits, self.drake_velocity_limits = own_position, own_velocity
         self._build_drake()
         self.status = ""

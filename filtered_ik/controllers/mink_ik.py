@@ -67,6 +67,7 @@ class MinkController(PeerQPController):
     def __init__(self, robot: Robot, dt: float = 1e-3, *, solver: str = "daqp", **kwargs: Any) -> None:
         own_position, own_velocity = peer_limit_switches(robot, kwargs)
         super().__init__(robot, dt, **kwargs)  # damping, lm_damping: PeerQPController's
+        self._require_frame_task("mink")
         mink, mujoco = import_peer(self.name, "mink (and MuJoCo)", "peers", "mink", "mujoco")
         self.solver = str(solver)
         self.mink_position_limits, self.mink_velocity_limits = own_position, own_velocity

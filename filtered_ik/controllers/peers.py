@@ -22,6 +22,7 @@ import numpy as np
 from ..errors import InvalidParameterError, NonFiniteError
 from ..linalg import svd_thin
 from ..robot.model import Robot
+from ..tasks import builtin_kernel_applies
 from ..validation import non_negative
 from .base import Controller, StepReport
 from .spectral import pseudo_inverse
@@ -52,6 +53,19 @@ class ConfigurationController(Controller):
     ) -> StepReport:
         self._q = q  # the inverse hook gets K and v only
         return super().tick(q, position, rotation, v_des)
+
+    def _require_frame_task(self, peer: str) -> None:
+        """Refuse a task the peer cannot follow: ``peer`` (mink, Drake) builds its own frame
+        task on the tip (position or pose) from the target, not from K and e, so a user's
+        :class:`~filtered_ik.tasks.Task` with its own rows or error would be silently tracked
+        as the built-in task of its dimension."""
+        if not builtin_kernel_applies(self.task_space):
+            raise InvalidParameterError(
+                f"the {self.name} controller tracks {peer}'s own frame task (position or pose) and cannot "
+                f"follow the task {self.task_space.name!r} ({type(self.task_space).__name__}, its own rows or "
+                "error): use task='position' or 'pose', or a controller that inverts the task's rows "
+                "(e.g. pink, dls)"
+            )
 
     def _with_pseudo_inverse(self, u: Any, K: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """The inverse hook's result for a peer's command ``u`` [rad/s]: u, K⁺ (the projector
