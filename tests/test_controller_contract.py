@@ -83,3 +83,60 @@ def test_bounded_at_an_exact_singularity(name):
     except FilteredIKError:
         return  # refusing is allowed; a NaN or a crash is not
     assert np.isfinite(u).all()
+
+
+def _signature_gains(cls):
+    """Every parameter a constructor in the class's MRO takes after robot and dt (read here
+    from the signatures, independently of controller_options)."""
+    out = {}
+    for klass in cls.__mro__:
+        if issubclass(klass, Controller) and "__init__" in vars(klass):
+            for p in inspect.signature(klass.__init__).parameters.values():
+                if p.name not in ("self", "robot", "dt") and p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL):
+                    out.setdefault(p.name, p.default)
+    return out
+
+
+@pytest.mark.parametrize("name", list(REGISTRY))
+def test_config_records_the_value_of_every_float_gain_given(panda, name):
+    """Each float gain of the constructors' signatures, given a value other than its default,
+    appears in config() with that value (the log holds the gains actually used)."""
+    cls = REGISTRY[name].cls
+    _build(name, panda)  # skips when the peer's package is missing
+    gains = _signature_gains(cls)
+    assert set(gains) <= set(_build(name, panda, task="pose").config())
+    for option, default in gains.items():
+        if isinstance(default, float):
+            value = default * 1.25 if default else 0.25
+            try:
+                ctrl = _build(name, panda, task="pose", **{option: value})
+            except FilteredIKError:  # a value its own checks refuse (e.g. a threshold ordering)
+                continue
+            recorded = ctrl.config()[option]
+            assert recorded == value, f"{name}: {option}={value} recorded as {recorded!r}"
+
+
+def test_a_gain_passed_by_keyword_but_not_keyword_only_is_recorded(panda):
+    """A contributor's gain written as a plain parameter after dt is recorded and settable by
+    name (controller_options), and one not stored as an attribute is refused by config() with
+    how to fix it (not an AttributeError)."""
+
+    class Positional(Controller):
+        name = "positional"
+
+        def __init__(self, robot, dt=1e-3, damping=0.1, **kwargs):
+            super().__init__(robot, dt, **kwargs)
+            self.damping = float(damping)
+
+        def _inverse_and_command(self, K, v):
+            X = np.linalg.pinv(K)
+            return X @ v, X, 1.0
+
+    class Forgetful(Positional):
+        def __init__(self, robot, dt=1e-3, *, gain=2.0, **kwargs):
+            super().__init__(robot, dt, **kwargs)
+
+    assert controller_options(Positional) == ("damping",)
+    assert Positional(panda, 1e-3, 0.3).config()["damping"] == 0.3
+    with pytest.raises(FilteredIKError, match=r"store it as self\.gain"):
+        Forgetful(panda).config()

@@ -283,8 +283,15 @@ class Controller(ABC):
             "limit_damping": self.limit_damping,
             "path": self.backend,  # "compiled" (numba) or "numpy": recorded, decided in one place
         }
+        missing = object()
         for option in controller_options(type(self)):
-            value = getattr(self, self.config_attributes.get(option, option))
+            attribute = self.config_attributes.get(option, option)
+            value = getattr(self, attribute, missing)
+            if value is missing:  # a contributor's gain that config() cannot read: say how to fix it
+                raise InvalidParameterError(
+                    f"{type(self).__name__}.config() cannot record the constructor option {option!r}: store it "
+                    f"as self.{option} in __init__, or name its attribute in config_attributes"
+                )
             out[option] = _json_value(value)
         return out
 
@@ -554,8 +561,10 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 
 
 def controller_options(cls: type[Controller]) -> tuple[str, ...]:
-    """The keyword options a controller class adds to :class:`Controller`'s (its gains),
-    from its constructor's signature (every class in the MRO up to :class:`Controller`)."""
+    """The options a controller class adds to :class:`Controller`'s (its gains), from its
+    constructor's signature (every class in the MRO up to :class:`Controller`): keyword-only
+    ones and ones that can be passed by keyword after ``robot`` and ``dt`` (a gain written
+    ``def __init__(self, robot, dt=1e-3, mu=1e-4, **kwargs)`` is recorded too)."""
     import inspect
 
     common = set(inspect.signature(Controller.__init__).parameters)
@@ -564,7 +573,8 @@ def controller_options(cls: type[Controller]) -> tuple[str, ...]:
         if klass is Controller or not issubclass(klass, Controller) or "__init__" not in vars(klass):
             continue
         for p in inspect.signature(klass.__init__).parameters.values():
-            if p.kind is p.KEYWORD_ONLY and p.name not in common and p.name not in names:
+            by_keyword = p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
+            if by_keyword and p.name not in common and p.name not in names:
                 names.append(p.name)
     return tuple(names)
 
