@@ -244,7 +244,7 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
         "--limit",
         action="append",
         metavar="KIND[:k=v]",
-        help="a limit to enforce, repeatable, instead of --limits: position[:margin=M,gain=G], "
+        help="a limit to enforce, repeatable, instead of --limits: position[:margin=M:gain=G], "
         "velocity[:scale=S], acceleration:acceleration=A [rad/s²], a kind a package registers "
         "(entry point filtered_ik.limits) or pkg.module.Class; e.g. --limit position --limit velocity:scale=0.5",
     )
@@ -470,7 +470,7 @@ def _controller(name: str, robot: Any, args: argparse.Namespace, overrides: dict
     """Build controller ``name`` from the registry: the common options, every option the
     registry lists for it that this command line has a flag for, then the per-run
     ``overrides`` (``filtered:gamma=1e3``)."""
-    from .controllers.registry import spec
+    from .controllers.registry import REGISTRY, spec
     from .validation import unknown_name_message
 
     entry = spec(name)
@@ -489,7 +489,14 @@ def _controller(name: str, robot: Any, args: argparse.Namespace, overrides: dict
         if key not in allowed:
             raise InvalidParameterError(unknown_name_message(f"option of controller '{name}'", key, allowed))
         kwargs[key] = _override_value(name, key, text)
-    return entry.cls(robot, args.dt, **kwargs)
+    if name in REGISTRY:
+        return entry.cls(robot, args.dt, **kwargs)
+    try:  # a user's class (pkg.module.Class, entry point): its own refusal of a value, on one line
+        return entry.cls(robot, args.dt, **kwargs)
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, FilteredIKError):
+            raise
+        raise InvalidParameterError(f"controller '{name}': {type(exc).__name__}: {exc}") from exc
 
 
 def run_label(name: str, overrides: dict[str, str]) -> str:

@@ -281,8 +281,14 @@ def option_value(text: str, what: str) -> bool | float | str:
     """A ``key=value`` option's value from text: ``on``/``off`` (or true/false, yes/no) → bool,
     a plain decimal number (``1e3``, ``-0.5``; no ``_`` separators, no hex) → float, which must
     be finite, anything else → the text itself (a law name, a solver …), for the constructor
-    that receives it to validate. ``what`` names the option in messages."""
+    that receives it to validate; text holding ``=`` is refused (options are separated by
+    ``:``, a ``,`` there would hand the rest of the line to the constructor as text). ``what``
+    names the option in messages."""
     t = text.strip()
+    if "=" in t:  # "a=1,b=2": a comma where the next option needed a colon
+        raise InvalidParameterError(
+            f"{what}={_clip(t)}: options are separated by ':', e.g. NAME:a=1:b=2 (not NAME:a=1,b=2)"
+        )
     if t.lower() in _ON:
         return True
     if t.lower() in _OFF:

@@ -361,3 +361,41 @@ def test_ctrl_c_during_paper_is_one_line_and_130(tmp_path):
     _out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert err.strip().splitlines() == ["filtered-ik: interrupted"], err
+
+
+def test_options_joined_by_a_comma_are_refused_with_the_colon_form(capsys):
+    """NAME:a=1,b=2 used to hand '1,b=2' to the constructor as text (a user's class got a
+    string for its gain); options are separated by ':' and the refusal says so."""
+    from tests.cli_helpers import cli, one_line_error
+
+    common = ["run", "--robot", "panda", "--trajectory", "circle", "--duration", "0.01"]
+    for extra in (["--limit", "position:margin=0.05,gain=0.5"], ["--controller", "dls:alpha0=0.01,w0=1e-3"]):
+        assert cli([*common, *extra]) == 2
+        assert "separated by ':'" in one_line_error(capsys)
+
+
+def test_a_user_controller_refusing_a_value_is_one_line(tmp_path, monkeypatch, capsys):
+    """A user's class (pkg.module.Class) that raises its own ValueError on a bad gain: exit 2 and
+    one line naming the controller, not a traceback."""
+    from tests.cli_helpers import cli, one_line_error
+
+    (tmp_path / "judge_ctrl.py").write_text(
+        "import numpy as np\n"
+        "from filtered_ik.controllers.base import Controller\n"
+        "class Picky(Controller):\n"
+        "    name = 'picky'\n"
+        "    def __init__(self, robot, dt=1e-3, *, mu=1e-3, **kw):\n"
+        "        super().__init__(robot, dt, **kw)\n"
+        "        if mu <= 0:\n"
+        "            raise ValueError('mu must be > 0')\n"
+        "        self.mu = mu\n"
+        "    def _inverse_and_command(self, K, v):\n"
+        "        X = np.linalg.pinv(K)\n"
+        "        return X @ v, X, 1.0\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    argv = ["run", "--robot", "panda", "--trajectory", "circle", "--duration", "0.01"]
+    assert cli([*argv, "--controller", "judge_ctrl.Picky:mu=-1"]) == 2
+    line = one_line_error(capsys)
+    assert "judge_ctrl.Picky" in line and "mu must be > 0" in line
+    assert cli([*argv, "--controller", "judge_ctrl.Picky:mu=0.01"]) == 0
