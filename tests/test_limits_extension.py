@@ -140,3 +140,51 @@ def test_the_benchmark_takes_limits_and_method_options():
 
     with pytest.raises(InvalidParameterError, match="no option"):
         default_specs(["dls:gamma=1"], ["ur5:wrist-pass"], with_map=False)
+
+
+class _Box(Limit):
+    """A user's box limit returning whatever it is given (for the refusal tests)."""
+
+    name = "given-box"
+
+    def __init__(self, lo, hi):
+        self.lo, self.hi = lo, hi
+
+    def bounds(self, q, u_prev, dt):
+        return self.lo, self.hi
+
+
+@pytest.mark.parametrize(
+    "lo, hi",
+    [
+        (np.zeros(3), np.ones(3)),  # the wrong length: was a broadcasting error
+        (np.full(7, np.nan), np.full(7, np.nan)),  # NaN: was silently no limit
+        (np.ones(7), -np.ones(7)),  # lo > hi: the command was −inf
+        (np.full(7, np.inf), np.full(7, np.inf)),  # no finite point: the command was +inf
+        (None, None),
+    ],
+)
+@pytest.mark.parametrize("name", ["dls", "filtered"])
+def test_a_bad_box_is_refused_naming_the_limit(panda, name, lo, hi):
+    from filtered_ik.errors import InvalidParameterError
+
+    ctrl = REGISTRY[name].cls(panda, task="position", limits=[_Box(lo, hi)])
+    q = panda.default_q0.copy()
+    ctrl.reset(q)
+    with pytest.raises(InvalidParameterError, match=r"'given-box' \(_Box\): bounds\(\) must give"):
+        ctrl.step(q, panda.fk(q) + 0.05, np.zeros(3))
+
+
+def test_a_row_that_no_command_meets_is_refused(panda):
+    """h = −inf: G u ≤ −inf has no solution; it was silently dropped (the command unchanged)."""
+    from filtered_ik.errors import InvalidParameterError
+
+    class Impossible(TotalSpeed):
+        def constraint(self, q, u_prev, dt):
+            return np.ones((1, self.n)), np.array([-np.inf])
+
+    ctrl = REGISTRY["dls"].cls(panda, task="position", limits=[Impossible(panda.dof, 1.0)])
+    q = panda.default_q0.copy()
+    ctrl.reset(q)
+    with pytest.raises(InvalidParameterError, match="h = −inf"):
+        ctrl.step(q, panda.fk(q) + 0.05, np.zeros(3))

@@ -149,3 +149,22 @@ def test_a_one_row_task_runs_on_every_controller_that_inverts_k(panda, name):
     u = ctrl.step(q, panda.fk(q) + np.array([0.0, 0.0, 0.02]), np.zeros(1))
     assert u.shape == (panda.dof,) and np.isfinite(u).all()
     assert float(panda.jacobian(q, HeightTask())[0] @ u) > 0.0
+
+
+def test_task_rows_of_the_wrong_shape_are_refused_when_built(panda):
+    """rows() giving 2 rows for a declared m = 3: one error at construction naming the task (it
+    was a matmul broadcasting error in DLS and a misleading non-finite command in the filter)."""
+
+    class TwoRowsOfThree(PositionTask):
+        name = "two-of-three"
+
+        def rows(self, J):
+            return J[:2]
+
+    for name in ("dls", "filtered", "pink"):
+        if name == "pink":
+            pytest.importorskip("pink")
+        with pytest.raises(
+            InvalidParameterError, match=r"'two-of-three'.*rows\(J\) must give.*got shape \(2, 7\)"
+        ):
+            REGISTRY[name].cls(panda, task=TwoRowsOfThree())

@@ -132,6 +132,8 @@ class Controller(ABC):
         self.m = self.task_space.m
         self.n = robot.dof
         robot.check_task(self.task_space, stacklevel=3)  # warns when m > n (e.g. a pose task on < 6 joints)
+        if not builtin_kernel_applies(self.task_space):
+            _check_task_rows(self.task_space, robot)
         self.lam = positive(lam, "lam (Cartesian gain λ)", "1/s")
         self.posture_gain = non_negative(posture_gain, "posture_gain (k₀)", "1/s")
         self.rest = robot.default_q0.copy() if rest is None else robot.check_configuration(rest, what="rest")
@@ -485,6 +487,7 @@ class Controller(ABC):
             return u, False, False
         hit = [lim for k, lim in enumerate(self.limits) if code & limit_bit(k)]
         self.limited_by = tuple(lim.name for lim in hit)
+        self._check_limited(u_new)
         return (
             u_new,
             any(isinstance(lim, PositionLimit) for lim in hit),
@@ -517,10 +520,32 @@ class Controller(ABC):
             self.limited_by = ()
             return u, False, False
         self.limited_by = tuple(lim.name for lim in hit)
+        self._check_limited(u_new)
         return (
             u_new,
             any(isinstance(lim, PositionLimit) for lim in hit),
             any(isinstance(lim, VelocityLimit) for lim in hit),
+        )
+
+    def _check_limited(self, u: np.ndarray) -> None:
+        """Refuse a limited command that is not finite (only ticks the limits changed pay for it)."""
+        if not np.isfinite(u).all():
+            raise NonFiniteError(
+                f"the limits {', '.join(self.limited_by) or '(none hit)'} gave {self.name} a non-finite command; "
+                "check their bounds() and constraint()"
+            )
+
+
+def _check_task_rows(task: Task, robot: Robot) -> None:
+    """A user's task gives m×n rows of the frame Jacobian (checked once, at the arm's default
+    q0), else one error naming the task: a wrong shape would become a broadcasting error, or
+    a non-finite command, deep inside the controller's inverse."""
+    J = robot.frame_jacobian(robot.create_data(), robot.default_q0)
+    K = np.asarray(task.rows(J))
+    if K.shape != (task.m, robot.dof) or not np.isfinite(K).all():
+        raise InvalidParameterError(
+            f"task {task.name!r} ({type(task).__name__}): rows(J) must give its m = {task.m} rows of the "
+            f"6×{robot.dof} frame Jacobian, a finite {task.m}×{robot.dof} matrix; got shape {K.shape}"
         )
 
 

@@ -8,7 +8,7 @@
 * :mod:`filtered_ik.limits.compiled` — the box of the built-in kinds and the damped QP, compiled.
 """
 
-from .base import Limit, combine_bounds, combine_constraints
+from .base import Limit, combine_bounds, combine_constraints, limit_box
 from .enforcement import LimitStatus, enforce
 from .joint import AccelerationLimit, PositionLimit, VelocityLimit
 
@@ -21,4 +21,5 @@ __all__ = [
     "combine_bounds",
     "combine_constraints",
     "enforce",
+    "limit_box",
 ]

@@ -53,6 +53,39 @@ class Limit(ABC):
         return f"{type(self).__name__}()"
 
 
+def limit_box(limit: Limit, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``limit.bounds(q, u_prev, dt)`` checked: lo and hi (n,) without NaN, lo ≤ hi, a finite
+    point inside (no lo = +inf, no hi = −inf), else one
+    :class:`~filtered_ik.errors.InvalidParameterError` naming the limit (a wrong box must not
+    become a broadcasting error, a silently ignored NaN or an infinite command)."""
+    n = q.shape[0]
+    box = limit.bounds(q, u_prev, dt)
+    try:
+        lo, hi = (np.asarray(b, dtype=float) for b in box)
+    except (TypeError, ValueError):
+        lo = hi = np.full(0, np.nan)
+    if (
+        lo.shape != (n,)
+        or hi.shape != (n,)
+        or not (lo <= hi).all()  # also False where either is NaN
+        or (lo == np.inf).any()
+        or (hi == -np.inf).any()
+    ):
+        raise InvalidParameterError(
+            f"limit {limit.name!r} ({type(limit).__name__}): bounds() must give (lo, hi), each of shape ({n},), "
+            f"no NaN, lo ≤ hi, lo < +inf and hi > −inf (−inf/+inf where a joint is free); got {_describe(box)}"
+        )
+    return lo, hi
+
+
+def _describe(box: object) -> str:
+    try:
+        lo, hi = (np.asarray(b, dtype=float) for b in box)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        return repr(box)[:80]
+    return f"lo {lo.tolist()!r:.60}, hi {hi.tolist()!r:.60}"
+
+
 def combine_bounds(
     limits: Sequence[Limit], q: np.ndarray, u_prev: np.ndarray, dt: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -67,7 +100,7 @@ def combine_bounds(
     lo = np.full(n, -np.inf)
     hi = np.full(n, np.inf)
     for limit in limits:
-        l_k, h_k = limit.bounds(q, u_prev, dt)
+        l_k, h_k = limit_box(limit, q, u_prev, dt)
         new_lo = np.maximum(lo, l_k)
         new_hi = np.minimum(hi, h_k)
         empty = new_lo > new_hi
@@ -99,8 +132,11 @@ def combine_constraints(
             raise InvalidParameterError(
                 f"a limit's constraint() must give G (k, {n}) and h (k,) for G u ≤ h; got G {G.shape}, h {h.shape}"
             )
-        if not np.isfinite(G).all() or np.isnan(h).any():
-            raise InvalidParameterError("a limit's constraint() gave a non-finite G or a NaN h")
+        if not np.isfinite(G).all() or np.isnan(h).any() or (h == -np.inf).any():
+            raise InvalidParameterError(
+                "a limit's constraint() gave a non-finite G, a NaN h or h = −inf (no u meets G u ≤ −inf); "
+                "give finite G and h > −inf (+inf for a row that does not bind)"
+            )
         Gs.append(G)
         hs.append(h)
     return np.vstack(Gs), np.concatenate(hs)
