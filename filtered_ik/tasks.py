@@ -115,13 +115,16 @@ def builtin_kernel_applies(task: Task) -> bool:
     hard-code the rows, target check and error of :class:`PositionTask` and :class:`PoseTask`)
     compute exactly what ``task`` does: True only when ``task`` keeps all three methods of the
     built-in task of its dimension. A subclass that overrides any of them (its own rows,
-    error or target) runs on the Python path, whatever its name: a result never depends on
-    whether numba is installed."""
+    error or target), or an object given its own (``task.rows = f``), runs on the Python
+    path, whatever its name: a result never depends on whether numba is installed."""
     base = {3: PositionTask, 6: PoseTask}.get(task.m)
     if base is None or not isinstance(task, base):
         return False
-    cls = type(task)
-    return all(getattr(cls, name) is getattr(base, name) for name in ("rows", "target", "error"))
+    cls, own = type(task), getattr(task, "__dict__", {})
+    # the class keeps the built-in methods, and the object has none of its own (task.rows = f)
+    return all(
+        getattr(cls, name) is getattr(base, name) and name not in own for name in ("rows", "target", "error")
+    )
 
 
 def as_task(task: str | Task) -> Task:

@@ -168,3 +168,19 @@ def test_task_rows_of_the_wrong_shape_are_refused_when_built(panda):
             InvalidParameterError, match=r"'two-of-three'.*rows\(J\) must give.*got shape \(2, 7\)"
         ):
             REGISTRY[name].cls(panda, task=TwoRowsOfThree())
+
+
+def test_a_method_set_on_the_object_also_leaves_the_built_in_kernel(panda):
+    """task.rows = f on a PositionTask object: the Python tick calls f, so the compiled tick
+    (which hard-codes the built-in rows) must not run it; both paths give the same command."""
+    task = PositionTask()
+    task.rows = lambda J: 2.0 * J[:3]
+    assert not builtin_kernel_applies(task)
+    fast = REGISTRY["dls"].cls(panda, task=task)
+    assert fast.backend == "numpy"
+    q = panda.default_q0.copy()
+    fast.reset(q)
+    target = panda.fk(q) + np.array([0.02, -0.01, 0.03])
+    u = fast.step(q, target, np.zeros(3))
+    K = 2.0 * panda.jacobian(q)
+    np.testing.assert_allclose(K @ u, 5.0 * (target - panda.fk(q)), rtol=1e-6)
