@@ -286,3 +286,24 @@ def test_compiled_active_set_agrees_with_daqp(monkeypatch):
             u_daqp, _, status_daqp = enforce(K, u_ref, lo, hi, damping=1e-4)
         assert status == status_daqp
         assert_close(u_fast, u_daqp, rtol=1e-6)  # both solvers' tolerances, relative to |u|
+
+
+def test_a_bounds_set_on_a_built_in_limit_object_leaves_the_compiled_box():
+    """lim.bounds = f on a VelocityLimit object: the compiled box (the built-in arithmetic) must
+    not stand in for f; the controller enforces f's box on either path."""
+    import numpy as np
+
+    from filtered_ik import load_robot
+    from filtered_ik.controllers.registry import REGISTRY
+    from filtered_ik.limits import VelocityLimit
+    from filtered_ik.limits.compiled import fused_box
+
+    panda = load_robot("panda")
+    lim = VelocityLimit(panda)
+    lim.bounds = lambda q, u_prev, dt: (np.full(7, -0.01), np.full(7, 0.01))
+    assert fused_box([lim], 7) is None
+    ctrl = REGISTRY["dls"].cls(panda, limits=[lim])
+    q = panda.default_q0.copy()
+    ctrl.reset(q)
+    u = ctrl.step(q, panda.fk(q) + np.array([0.05, 0.0, 0.0]), np.zeros(3))
+    assert np.abs(u).max() <= 0.01 * (1 + 1e-9)
