@@ -140,3 +140,35 @@ def test_a_gain_passed_by_keyword_but_not_keyword_only_is_recorded(panda):
     assert Positional(panda, 1e-3, 0.3).config()["damping"] == 0.3
     with pytest.raises(FilteredIKError, match=r"store it as self\.gain"):
         Forgetful(panda).config()
+
+
+@pytest.mark.parametrize(
+    "name, gains",
+    [
+        ("filtered", {"lam": 10.0, "posture_gain": 0.5}),
+        ("dls", {"lam": 10.0, "posture_gain": 0.5, "alpha0": 0.5, "w0": 0.05}),
+        ("pinv", {"lam": 10.0, "posture_gain": 0.0, "rcond": 0.5}),
+        ("sdls", {"lam": 10.0, "posture_gain": 0.5}),
+    ],
+)
+def test_a_gain_set_after_building_is_the_gain_used(panda, name, gains):
+    """ctrl.lam = 10 after construction: the command equals that of a controller built with
+    lam = 10, on whichever path runs (the compiled tick's constants used to keep the built
+    value while config() recorded the new one), and config() records it."""
+    q = panda.default_q0 + 0.05
+    rest = panda.default_q0 + 0.1
+    built = _build(name, panda, limits=[], rest=rest, **gains)
+    changed = _build(name, panda, limits=[])
+    for key, value in gains.items():
+        setattr(changed, key, value)
+    changed.rest = rest
+    assert changed.backend == built.backend
+    target = panda.fk(q) + np.array([0.02, -0.01, 0.01])
+    for ctrl in (built, changed):
+        ctrl.reset(q)
+    for _ in range(3):
+        ub, uc = built.step(q, target, np.zeros(3)), changed.step(q, target, np.zeros(3))
+        np.testing.assert_allclose(uc, ub, rtol=1e-12, atol=1e-12 * np.abs(ub).max())
+        q = q + 1e-3 * ub
+    cfg = changed.config()
+    assert all(cfg[k] == v for k, v in gains.items()) and cfg["rest"] == rest.tolist()

@@ -134,9 +134,10 @@ class Controller(ABC):
         robot.check_task(self.task_space, stacklevel=3)  # warns when m > n (e.g. a pose task on < 6 joints)
         if not builtin_kernel_applies(self.task_space):
             _check_task_rows(self.task_space, robot)
-        self.lam = positive(lam, "lam (Cartesian gain λ)", "1/s")
-        self.posture_gain = non_negative(posture_gain, "posture_gain (k₀)", "1/s")
-        self.rest = robot.default_q0.copy() if rest is None else robot.check_configuration(rest, what="rest")
+        self._kernel: Any = None  # the compiled tick, see _use_kernel
+        self.lam = lam
+        self.posture_gain = posture_gain
+        self.rest = robot.default_q0.copy() if rest is None else rest
         self.limits = _resolve_limits(robot, limits, position_limits, velocity_limits, profile.limits)
         """The :class:`~filtered_ik.limits.Limit` objects enforced on every command."""
         self.position_limits = any(isinstance(lim, PositionLimit) for lim in self.limits)
@@ -154,7 +155,6 @@ class Controller(ABC):
         self.limit_damping = non_negative(limit_damping, "limit_damping (μ)", "σ² units")
         self._data = robot.create_data()
         self._busy = threading.Lock()  # held during step(): concurrent use raises ConcurrentUseError
-        self._use_null_space = self.n > self.m and self.posture_gain > 0.0
         self._has_continuous = bool(robot.continuous.any())
         self._any_limits = bool(self.limits)
         self._tip = robot.tip_frame_id
@@ -162,7 +162,50 @@ class Controller(ABC):
         """Task error e of the last tick (m,) [m, rad]: [p_d − p] or [p_d − p; log₃(R_d Rᵀ)]."""
         self.report = StepReport(np.zeros(self.n), np.zeros(3), 0.0, 0.0, 0.0)
         """The :class:`StepReport` of the last tick."""
-        self._kernel: Any = None  # the compiled tick, see _use_kernel
+
+    # -- the common gains: set at any time, they take effect on both code paths ---------------
+    @property
+    def lam(self) -> float:
+        """Cartesian gain λ of Eq. (8) [1/s]."""
+        return self._lam
+
+    @lam.setter
+    def lam(self, value: float) -> None:
+        self._lam = positive(value, "lam (Cartesian gain λ)", "1/s")
+        self._set_kernel_constant("C_LAM", self._lam)
+
+    @property
+    def posture_gain(self) -> float:
+        """Null-space posture gain k₀ of Eq. (9) [1/s] (0: no posture term)."""
+        return self._posture_gain
+
+    @posture_gain.setter
+    def posture_gain(self, value: float) -> None:
+        self._posture_gain = non_negative(value, "posture_gain (k₀)", "1/s")
+        self._use_null_space = self.n > self.m and self._posture_gain > 0.0
+        self._set_kernel_constant("C_K0", self._posture_gain)
+        self._set_kernel_constant("C_USE_Z", float(self._use_null_space))
+
+    @property
+    def rest(self) -> np.ndarray:
+        """Rest configuration q_rest of the posture pull [rad or m] (a copy: set it to change it)."""
+        return self._rest.copy()
+
+    @rest.setter
+    def rest(self, value: np.ndarray) -> None:
+        self._rest = self.robot.check_configuration(value, what="rest").copy()
+        if self._kernel is not None:
+            from . import compiled
+
+            self._const[compiled.C_REST : compiled.C_REST + self.n] = self._rest
+
+    def _set_kernel_constant(self, slot: str, value: float) -> None:
+        """Write a gain into the compiled tick's constants (``slot``: its index name in
+        :mod:`~filtered_ik.controllers.compiled`), so that both paths use the value set."""
+        if self._kernel is not None:
+            from . import compiled
+
+            self._const[getattr(compiled, slot)] = value
 
     # -- compiled tick (filtered_ik.controllers.compiled) ---------------------------------------
     def _use_kernel(
@@ -433,7 +476,7 @@ class Controller(ABC):
 
     def posture_velocity(self, q: np.ndarray) -> np.ndarray:
         """q̇₀ = k₀ (q_rest − q) [rad/s], continuous joints the short way round."""
-        z = self.rest - q
+        z = self._rest - q
         if self._has_continuous:
             z[self.robot.continuous] = _wrap(z[self.robot.continuous])
         z *= self.posture_gain

@@ -51,10 +51,30 @@ class DLSController(Controller):
         super().__init__(robot, dt, **kwargs)
         alpha0 = self.profile.dls_alpha0 if alpha0 is None else alpha0
         w0 = self.profile.dls_w0 if w0 is None else w0
-        self.alpha0 = positive(alpha0, "alpha0 (α₀)", "m²")
-        self.w0 = positive(w0, "w0 (w₀)", "m³")
+        self.alpha0 = alpha0
+        self.w0 = w0
         self._alpha = np.zeros(1)  # α of the last tick, written by either path
         self._use_kernel(compiled.spectral_tick, self._alpha, self.alpha0, self.w0, 0.0, compiled.DLS)
+
+    @property
+    def alpha0(self) -> float:
+        """Damping scale α₀ of Eq. (11) [m²]; setting it takes effect on both code paths."""
+        return self._alpha0
+
+    @alpha0.setter
+    def alpha0(self, value: float) -> None:
+        self._alpha0 = positive(value, "alpha0 (α₀)", "m²")
+        self._set_kernel_constant("C_H", self._alpha0)
+
+    @property
+    def w0(self) -> float:
+        """Singular-neighbourhood bound w₀ of Eq. (11) [m³]; setting it takes effect on both paths."""
+        return self._w0
+
+    @w0.setter
+    def w0(self, value: float) -> None:
+        self._w0 = positive(value, "w0 (w₀)", "m³")
+        self._set_kernel_constant("C_LAW", self._w0)
 
     @property
     def damping(self) -> float:

@@ -32,8 +32,18 @@ class PseudoInverseController(Controller):
 
     def __init__(self, robot: Robot, dt: float = 1e-3, *, rcond: float = 1e-12, **kwargs: Any) -> None:
         super().__init__(robot, dt, **kwargs)
-        self.rcond = positive(rcond, "rcond")
+        self.rcond = rcond
         self._use_kernel(compiled.spectral_tick, np.zeros(1), 0.0, 0.0, self.rcond, compiled.PINV)
+
+    @property
+    def rcond(self) -> float:
+        """Relative cut-off for small singular values [1]; setting it takes effect on both paths."""
+        return self._rcond
+
+    @rcond.setter
+    def rcond(self, value: float) -> None:
+        self._rcond = positive(value, "rcond")
+        self._set_kernel_constant("C_MOD", self._rcond)
 
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         U, s, V = svd_thin(K)
