@@ -288,22 +288,29 @@ def test_compiled_active_set_agrees_with_daqp(monkeypatch):
         assert_close(u_fast, u_daqp, rtol=1e-6)  # both solvers' tolerances, relative to |u|
 
 
-def test_a_bounds_set_on_a_built_in_limit_object_leaves_the_compiled_box():
-    """lim.bounds = f on a VelocityLimit object: the compiled box (the built-in arithmetic) must
-    not stand in for f; the controller enforces f's box on either path."""
+def test_a_built_in_limit_is_fixed_once_built():
+    """The compiled box copies a built-in limit's values when a controller is made: setting one
+    later (lim.gain = …, lim.bounds = f) would change the command only without numba, so it is
+    refused; pickling and copying still work."""
+    import copy
+    import pickle
+
     import numpy as np
 
     from filtered_ik import load_robot
-    from filtered_ik.controllers.registry import REGISTRY
-    from filtered_ik.limits import VelocityLimit
-    from filtered_ik.limits.compiled import fused_box
+    from filtered_ik.errors import InvalidParameterError
+    from filtered_ik.limits import AccelerationLimit, PositionLimit, VelocityLimit
 
     panda = load_robot("panda")
-    lim = VelocityLimit(panda)
-    lim.bounds = lambda q, u_prev, dt: (np.full(7, -0.01), np.full(7, 0.01))
-    assert fused_box([lim], 7) is None
-    ctrl = REGISTRY["dls"].cls(panda, limits=[lim])
-    q = panda.default_q0.copy()
-    ctrl.reset(q)
-    u = ctrl.step(q, panda.fk(q) + np.array([0.05, 0.0, 0.0]), np.zeros(3))
-    assert np.abs(u).max() <= 0.01 * (1 + 1e-9)
+    for lim, attr in (
+        (PositionLimit(panda), "gain"),
+        (VelocityLimit(panda), "limit"),
+        (AccelerationLimit(panda, 10.0), "acceleration"),
+        (VelocityLimit(panda), "bounds"),
+    ):
+        with pytest.raises(InvalidParameterError, match="fixed once built"):
+            setattr(lim, attr, 0.5)
+        for twin in (pickle.loads(pickle.dumps(lim)), copy.deepcopy(lim)):
+            q = panda.default_q0
+            for a, b in zip(twin.bounds(q, np.zeros(7), 1e-3), lim.bounds(q, np.zeros(7), 1e-3), strict=True):
+                np.testing.assert_array_equal(a, b)

@@ -90,14 +90,12 @@ _kernel = njit_cached(_box) if _jit.AVAILABLE else None  # cached per environmen
 def fused_box(limits: Sequence[Limit], n: int) -> BoxFunction | None:
     """The compiled :data:`BoxFunction` of built-in ``limits`` on n joints, or ``None``: where
     the compiled path is not usable in this process (:func:`filtered_ik.estimator.compiled.usable`,
-    the one decision every kernel follows), or a limit has no compiled box (a kind of its own,
-    a subclass, or an object given its own ``bounds``/``constraint``)."""
+    the one decision every kernel follows), or a limit has no compiled box (a kind of its own
+    or a subclass; the built-in kinds are fixed once built, :mod:`filtered_ik.limits.joint`)."""
     if _kernel is None or not _jit.usable() or not limits or len(limits) > 60:  # the code's bits: one per limit
         return None
     codes, params, gains = [], [], []
     for lim in limits:
-        if {"bounds", "constraint"} & set(getattr(lim, "__dict__", ())):  # lim.bounds = f: its own box
-            return None
         if type(lim) is PositionLimit:
             codes.append(_POSITION)
             params.append([lim.lower, lim.upper])

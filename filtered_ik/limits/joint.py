@@ -12,6 +12,25 @@ from ..validation import non_negative
 from .base import Limit
 
 
+class _FixedOnceBuilt:
+    """A built-in limit is fixed once built: the compiled box (:mod:`filtered_ik.limits.compiled`)
+    copies its values when a controller is made, so a later ``lim.gain = …`` would change the
+    command only on the numpy path. Setting an attribute after ``__init__`` is refused."""
+
+    _built = False
+
+    def __setattr__(self, name: str, value: object) -> None:
+        if self._built:
+            raise InvalidParameterError(
+                f"{type(self).__name__} is fixed once built (the controllers' compiled box holds its values); "
+                f"build a new {type(self).__name__}(robot, ...) and controller instead of setting {name!r}"
+            )
+        super().__setattr__(name, value)
+
+    def _done(self) -> None:
+        object.__setattr__(self, "_built", True)
+
+
 def _per_joint(value: float | np.ndarray, n: int, what: str, unit: str) -> np.ndarray:
     arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy() if np.ndim(value) == 0 else None
     if arr is None:
@@ -23,7 +42,7 @@ def _per_joint(value: float | np.ndarray, n: int, what: str, unit: str) -> np.nd
     return arr
 
 
-class PositionLimit(Limit):
+class PositionLimit(_FixedOnceBuilt, Limit):
     """Joint position bounds lower ≤ q ≤ upper (the URDF's, shrunk by ``margin``).
 
     The box on the command covers only a fraction ``gain`` of the remaining distance per tick:
@@ -54,6 +73,7 @@ class PositionLimit(Limit):
             raise InvalidParameterError(f"margin {margin} is more than half the range of a joint of {robot.name}")
         self.gain = float(gain)
         self.margin_value = margin
+        self._done()
 
     def bounds(self, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         c = self.gain / dt
@@ -65,7 +85,7 @@ class PositionLimit(Limit):
         return f"PositionLimit(margin={self.margin_value:g}, gain={self.gain:g})"
 
 
-class VelocityLimit(Limit):
+class VelocityLimit(_FixedOnceBuilt, Limit):
     """|u_i| ≤ scale · v_max,i, v_max the URDF velocity limits [rad/s or m/s].
 
     Args:
@@ -83,6 +103,7 @@ class VelocityLimit(Limit):
         self.limit = scale * np.asarray(base, dtype=float)
         self._lo = -self.limit
         self.scale = float(scale)
+        self._done()
 
     def bounds(self, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         return self._lo, self.limit
@@ -91,7 +112,7 @@ class VelocityLimit(Limit):
         return f"VelocityLimit(scale={self.scale:g})"
 
 
-class AccelerationLimit(Limit):
+class AccelerationLimit(_FixedOnceBuilt, Limit):
     """|u − u_prev| / dt ≤ a_max: the command changes by at most a_max·dt per tick.
 
     URDFs carry no acceleration limits, so the user gives them. After a reset the arm is
@@ -108,6 +129,7 @@ class AccelerationLimit(Limit):
 
     def __init__(self, robot: Robot, acceleration: float | np.ndarray) -> None:
         self.acceleration = _per_joint(acceleration, robot.dof, "acceleration", "rad/s²")
+        self._done()
 
     def bounds(self, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         step = self.acceleration * dt
