@@ -172,3 +172,13 @@ def test_a_gain_set_after_building_is_the_gain_used(panda, name, gains):
         q = q + 1e-3 * ub
     cfg = changed.config()
     assert all(cfg[k] == v for k, v in gains.items()) and cfg["rest"] == rest.tolist()
+
+
+@pytest.mark.parametrize("name", ["filtered", "dls", "pink"])
+def test_dt_is_fixed_once_built(panda, name):
+    """ctrl.dt = … after building changed the filtered inverse's command only without numba
+    (its compiled step holds Γ·dt); it is refused with what to do instead."""
+    ctrl = _build(name, panda, limits=[])
+    with pytest.raises(FilteredIKError, match="dt is fixed once a controller is built"):
+        ctrl.dt = 1e-2
+    assert ctrl.dt == 1e-3 and ctrl.config()["dt"] == 1e-3

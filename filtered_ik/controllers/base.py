@@ -126,7 +126,7 @@ class Controller(ABC):
         lam = profile.lam if lam is None else lam
         posture_gain = profile.posture_gain if posture_gain is None else posture_gain
         limit_damping = profile.limit_damping if limit_damping is None else limit_damping
-        self.dt = control_period(dt)  # the one rule (1 µs … 1 s), as the CLI
+        self._dt = control_period(dt)  # the one rule (1 µs … 1 s), as the CLI
         self.task_space = as_task(task)
         self.task = self.task_space.name
         self.m = self.task_space.m
@@ -162,6 +162,19 @@ class Controller(ABC):
         """Task error e of the last tick (m,) [m, rad]: [p_d − p] or [p_d − p; log₃(R_d Rᵀ)]."""
         self.report = StepReport(np.zeros(self.n), np.zeros(3), 0.0, 0.0, 0.0)
         """The :class:`StepReport` of the last tick."""
+
+    @property
+    def dt(self) -> float:
+        """Control period [s], fixed once built (the filtered inverse's compiled step holds Γ·dt,
+        the limits' boxes assume it): build a new controller for another period."""
+        return self._dt
+
+    @dt.setter
+    def dt(self, value: float) -> None:
+        raise InvalidParameterError(
+            f"dt is fixed once a controller is built (it is {self._dt:g} s); build a new "
+            f"{type(self).__name__}(robot, dt={value!r}, ...) for another control period"
+        )
 
     # -- the common gains: set at any time, they take effect on both code paths ---------------
     @property
