@@ -95,3 +95,18 @@ def test_a_user_task_is_refused_not_tracked_as_mink_frame_task():
     with pytest.raises(InvalidParameterError, match=r"cannot follow the task 'swapped'.*pink, dls"):
         MinkController(robot, task=Swapped())
     assert MinkController(robot, task=Renamed()).m == 3
+
+
+def test_a_lam_set_after_building_is_the_lam_used():
+    """mink's FrameTask gain is α = λ·dt: a λ set after building must reach it (config() records
+    it), as for every controller."""
+    robot = load_robot("panda")
+    q = robot.default_q0 + 0.05
+    built = MinkController(robot, 1e-3, lam=10.0, **OFF)
+    changed = MinkController(robot, 1e-3, **OFF)
+    changed.lam = 10.0
+    target = robot.fk(q) + np.array([0.004, -0.003, 0.002])
+    for c in (built, changed):
+        c.reset(q)
+    ub, uc = built.step(q, target, np.zeros(3)), changed.step(q, target, np.zeros(3))
+    np.testing.assert_allclose(uc, ub, rtol=1e-9, atol=1e-9 * np.abs(ub).max())
