@@ -149,6 +149,7 @@ def test_a_gain_passed_by_keyword_but_not_keyword_only_is_recorded(panda):
         ("dls", {"lam": 10.0, "posture_gain": 0.5, "alpha0": 0.5, "w0": 0.05}),
         ("pinv", {"lam": 10.0, "posture_gain": 0.0, "rcond": 0.5}),
         ("sdls", {"lam": 10.0, "posture_gain": 0.5}),
+        ("pink", {"lam": 10.0, "damping": 1e-3, "lm_damping": 0.5}),
     ],
 )
 def test_a_gain_set_after_building_is_the_gain_used(panda, name, gains):

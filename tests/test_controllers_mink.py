@@ -102,9 +102,9 @@ def test_a_lam_set_after_building_is_the_lam_used():
     it), as for every controller."""
     robot = load_robot("panda")
     q = robot.default_q0 + 0.05
-    built = MinkController(robot, 1e-3, lam=10.0, **OFF)
+    built = MinkController(robot, 1e-3, lam=10.0, lm_damping=0.5, **OFF)
     changed = MinkController(robot, 1e-3, **OFF)
-    changed.lam = 10.0
+    changed.lam, changed.lm_damping = 10.0, 0.5
     target = robot.fk(q) + np.array([0.004, -0.003, 0.002])
     for c in (built, changed):
         c.reset(q)

@@ -138,7 +138,8 @@ class MinkController(PeerQPController):
             R_t = self._config.get_transform_frame_to_world(robot.tip, "body").rotation().as_matrix()
         else:
             R_t = _exp3(v_des[3:] / self.lam) @ rotation
-        self._task.gain = self.lam * self.dt  # λ may have been set since the task was made
+        self._task.gain = self.lam * self.dt  # λ and lm_damping may have been set since the task was made
+        self._task.lm_damping = self.lm_damping
         self._task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(R_t), p_t))
         return self._solved(
             lambda: mink.solve_ik(

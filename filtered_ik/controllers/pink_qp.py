@@ -118,6 +118,7 @@ class PinkController(PeerQPController):
         self._config.q = robot.to_pinocchio(q)
         self._task.K = K
         self._task.e = -self.dt * v
+        self._task.lm_damping = self.lm_damping  # may have been set since the task was made
         # Pink's limits need the configuration (self._q); the posture term of Eq. (9) is added
         # outside the QP, projected with I − K⁺K
         return self._solved(
