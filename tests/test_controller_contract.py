@@ -150,6 +150,7 @@ def test_a_gain_passed_by_keyword_but_not_keyword_only_is_recorded(panda):
         ("pinv", {"lam": 10.0, "posture_gain": 0.0, "rcond": 0.5}),
         ("sdls", {"lam": 10.0, "posture_gain": 0.5}),
         ("pink", {"lam": 10.0, "damping": 1e-3, "lm_damping": 0.5}),
+        ("jparse", {"lam": 10.0, "gamma": 0.9, "singular_gain": 2.0}),
     ],
 )
 def test_a_gain_set_after_building_is_the_gain_used(panda, name, gains):

@@ -56,6 +56,7 @@ class JParseController(Controller):
         self._dims = {"position_dimensions": 3, "angular_dimensions": 3} if self.m == 6 else {}
 
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        self._core.gamma = self.gamma  # a gamma set after building is the one used (and recorded)
         with warnings.catch_warnings():  # jparse-robotics 0.1.0 builds np.matrix objects every call
             warnings.simplefilter("ignore", PendingDeprecationWarning)
             X = self._core.compute(
