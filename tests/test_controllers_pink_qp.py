@@ -38,3 +38,23 @@ def test_limits_keep_the_next_configuration_inside(zebra):
 def test_rejects_bad_damping(zebra):
     with pytest.raises(InvalidParameterError):
         PinkController(zebra, damping=-1.0)
+
+
+def test_pink_limits_set_after_building_is_what_pink_solves_with():
+    """pink_limits = False after building: Pink's QP runs without its own limits, as a controller
+    built with pink_limits=False (the choice was fixed at construction while config() recorded
+    the new one)."""
+    from filtered_ik import load_robot
+    from filtered_ik.controllers.registry import REGISTRY
+
+    robot = load_robot("panda")
+    q = np.clip(robot.upper - 1e-4, robot.lower, robot.upper)  # at the upper limits: Pink's own bind
+    built = REGISTRY["pink"].cls(robot, pink_limits=False, posture_gain=0.0)
+    changed = REGISTRY["pink"].cls(robot, posture_gain=0.0)
+    changed.pink_limits = False
+    target = robot.fk(q) + np.array([0.05, 0.05, 0.05])
+    for c in (built, changed):
+        c.reset()
+    ub, uc = built.step(q, target, np.zeros(3)), changed.step(q, target, np.zeros(3))
+    np.testing.assert_allclose(uc, ub, rtol=1e-9, atol=1e-9 * np.abs(ub).max())
+    assert changed.config()["pink_limits"] is False

@@ -93,7 +93,6 @@ class PinkController(PeerQPController):
         self._config = pink.Configuration(
             robot.model, robot.model.createData(), robot.to_pinocchio(robot.default_q0)
         )
-        self._limits: list[Any] | None = None if self.pink_limits else []  # None: Pink's default limits
         self._task = velocity_task(pink_tasks.Task, self.lm_damping, self.m, self.n)
 
     def __getstate__(self) -> dict[str, Any]:
@@ -114,6 +113,7 @@ class PinkController(PeerQPController):
 
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         robot = self.robot
+        limits: list[Any] | None = None if self.pink_limits else []  # None: Pink's default limits
         q = np.clip(self._q, robot.lower, robot.upper)
         self._config.q = robot.to_pinocchio(q)
         self._task.K = K
@@ -123,7 +123,7 @@ class PinkController(PeerQPController):
         # outside the QP, projected with I − K⁺K
         return self._solved(
             lambda: self._pink.solve_ik(
-                self._config, [self._task], self.dt, solver="quadprog", damping=self.damping, limits=self._limits
+                self._config, [self._task], self.dt, solver="quadprog", damping=self.damping, limits=limits
             ),
             K,
         )
