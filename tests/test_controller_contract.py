@@ -83,3 +83,104 @@ def test_bounded_at_an_exact_singularity(name):
     except FilteredIKError:
         return  # refusing is allowed; a NaN or a crash is not
     assert np.isfinite(u).all()
+
+
+def _signature_gains(cls):
+    """Every parameter a constructor in the class's MRO takes after robot and dt (read here
+    from the signatures, independently of controller_options)."""
+    out = {}
+    for klass in cls.__mro__:
+        if issubclass(klass, Controller) and "__init__" in vars(klass):
+            for p in inspect.signature(klass.__init__).parameters.values():
+                if p.name not in ("self", "robot", "dt") and p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL):
+                    out.setdefault(p.name, p.default)
+    return out
+
+
+@pytest.mark.parametrize("name", list(REGISTRY))
+def test_config_records_the_value_of_every_float_gain_given(panda, name):
+    """Each float gain of the constructors' signatures, given a value other than its default,
+    appears in config() with that value (the log holds the gains actually used)."""
+    cls = REGISTRY[name].cls
+    _build(name, panda)  # skips when the peer's package is missing
+    gains = _signature_gains(cls)
+    assert set(gains) <= set(_build(name, panda, task="pose").config())
+    for option, default in gains.items():
+        if isinstance(default, float):
+            value = default * 1.25 if default else 0.25
+            try:
+                ctrl = _build(name, panda, task="pose", **{option: value})
+            except FilteredIKError:  # a value its own checks refuse (e.g. a threshold ordering)
+                continue
+            recorded = ctrl.config()[option]
+            assert recorded == value, f"{name}: {option}={value} recorded as {recorded!r}"
+
+
+def test_a_gain_passed_by_keyword_but_not_keyword_only_is_recorded(panda):
+    """A contributor's gain written as a plain parameter after dt is recorded and settable by
+    name (controller_options), and one not stored as an attribute is refused by config() with
+    how to fix it (not an AttributeError)."""
+
+    class Positional(Controller):
+        name = "positional"
+
+        def __init__(self, robot, dt=1e-3, damping=0.1, **kwargs):
+            super().__init__(robot, dt, **kwargs)
+            self.damping = float(damping)
+
+        def _inverse_and_command(self, K, v):
+            X = np.linalg.pinv(K)
+            return X @ v, X, 1.0
+
+    class Forgetful(Positional):
+        def __init__(self, robot, dt=1e-3, *, gain=2.0, **kwargs):
+            super().__init__(robot, dt, **kwargs)
+
+    assert controller_options(Positional) == ("damping",)
+    assert Positional(panda, 1e-3, 0.3).config()["damping"] == 0.3
+    with pytest.raises(FilteredIKError, match=r"store it as self\.gain"):
+        Forgetful(panda).config()
+
+
+@pytest.mark.parametrize(
+    "name, gains",
+    [
+        ("filtered", {"lam": 10.0, "posture_gain": 0.5}),
+        ("dls", {"lam": 10.0, "posture_gain": 0.5, "alpha0": 0.5, "w0": 0.05}),
+        ("pinv", {"lam": 10.0, "posture_gain": 0.0, "rcond": 0.5}),
+        ("sdls", {"lam": 10.0, "posture_gain": 0.5}),
+        ("pink", {"lam": 10.0, "damping": 1e-3, "lm_damping": 0.5}),
+        ("jparse", {"lam": 10.0, "gamma": 0.9, "singular_gain": 2.0}),
+    ],
+)
+def test_a_gain_set_after_building_is_the_gain_used(panda, name, gains):
+    """ctrl.lam = 10 after construction: the command equals that of a controller built with
+    lam = 10, on whichever path runs (the compiled tick's constants used to keep the built
+    value while config() recorded the new one), and config() records it."""
+    q = panda.default_q0 + 0.05
+    rest = panda.default_q0 + 0.1
+    built = _build(name, panda, limits=[], rest=rest, **gains)
+    changed = _build(name, panda, limits=[])
+    for key, value in gains.items():
+        setattr(changed, key, value)
+    changed.rest = rest
+    assert changed.backend == built.backend
+    target = panda.fk(q) + np.array([0.02, -0.01, 0.01])
+    for ctrl in (built, changed):
+        ctrl.reset(q)
+    for _ in range(3):
+        ub, uc = built.step(q, target, np.zeros(3)), changed.step(q, target, np.zeros(3))
+        np.testing.assert_allclose(uc, ub, rtol=1e-12, atol=1e-12 * np.abs(ub).max())
+        q = q + 1e-3 * ub
+    cfg = changed.config()
+    assert all(cfg[k] == v for k, v in gains.items()) and cfg["rest"] == rest.tolist()
+
+
+@pytest.mark.parametrize("name", ["filtered", "dls", "pink"])
+def test_dt_is_fixed_once_built(panda, name):
+    """ctrl.dt = … after building changed the filtered inverse's command only without numba
+    (its compiled step holds Γ·dt); it is refused with what to do instead."""
+    ctrl = _build(name, panda, limits=[])
+    with pytest.raises(FilteredIKError, match="dt is fixed once a controller is built"):
+        ctrl.dt = 1e-2
+    assert ctrl.dt == 1e-3 and ctrl.config()["dt"] == 1e-3

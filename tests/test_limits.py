@@ -286,3 +286,31 @@ def test_compiled_active_set_agrees_with_daqp(monkeypatch):
             u_daqp, _, status_daqp = enforce(K, u_ref, lo, hi, damping=1e-4)
         assert status == status_daqp
         assert_close(u_fast, u_daqp, rtol=1e-6)  # both solvers' tolerances, relative to |u|
+
+
+def test_a_built_in_limit_is_fixed_once_built():
+    """The compiled box copies a built-in limit's values when a controller is made: setting one
+    later (lim.gain = …, lim.bounds = f) would change the command only without numba, so it is
+    refused; pickling and copying still work."""
+    import copy
+    import pickle
+
+    import numpy as np
+
+    from filtered_ik import load_robot
+    from filtered_ik.errors import InvalidParameterError
+    from filtered_ik.limits import AccelerationLimit, PositionLimit, VelocityLimit
+
+    panda = load_robot("panda")
+    for lim, attr in (
+        (PositionLimit(panda), "gain"),
+        (VelocityLimit(panda), "limit"),
+        (AccelerationLimit(panda, 10.0), "acceleration"),
+        (VelocityLimit(panda), "bounds"),
+    ):
+        with pytest.raises(InvalidParameterError, match="fixed once built"):
+            setattr(lim, attr, 0.5)
+        for twin in (pickle.loads(pickle.dumps(lim)), copy.deepcopy(lim)):
+            q = panda.default_q0
+            for a, b in zip(twin.bounds(q, np.zeros(7), 1e-3), lim.bounds(q, np.zeros(7), 1e-3), strict=True):
+                np.testing.assert_array_equal(a, b)

@@ -116,3 +116,71 @@ def test_a_task_without_a_valid_dimension_is_refused(panda):
 
     with pytest.raises(InvalidParameterError, match="m"):
         REGISTRY["dls"].cls(panda, task=NoRows())
+
+
+class HeightTask(Task):
+    """One row: the tip's height z only (m = 1)."""
+
+    name = "height"
+    m = 1
+
+    def rows(self, J):
+        return J[2:3]
+
+    def target(self, p_des):
+        return np.asarray(p_des, dtype=float).reshape(3), None
+
+    def error(self, position, rotation, p, R, out):
+        out[0] = position[2] - p[2]
+        return abs(out[0]), 0.0
+
+
+@pytest.mark.parametrize("name", [n for n in REGISTRY if n not in ("mink", "drake")])
+def test_a_one_row_task_runs_on_every_controller_that_inverts_k(panda, name):
+    """m = 1 (K is 1×n): each controller gives a finite command that moves the tip up, K u > 0
+    (the thin SVD's factors used to come back 1-D and break every SVD-based inverse)."""
+    if name == "pink":
+        pytest.importorskip("pink")
+    if name == "jparse":
+        pytest.importorskip("jparse_robotics")
+    ctrl = REGISTRY[name].cls(panda, task=HeightTask(), limits=[], posture_gain=0.0)
+    q = panda.default_q0.copy()
+    ctrl.reset(q)
+    u = ctrl.step(q, panda.fk(q) + np.array([0.0, 0.0, 0.02]), np.zeros(1))
+    assert u.shape == (panda.dof,) and np.isfinite(u).all()
+    assert float(panda.jacobian(q, HeightTask())[0] @ u) > 0.0
+
+
+def test_task_rows_of_the_wrong_shape_are_refused_when_built(panda):
+    """rows() giving 2 rows for a declared m = 3: one error at construction naming the task (it
+    was a matmul broadcasting error in DLS and a misleading non-finite command in the filter)."""
+
+    class TwoRowsOfThree(PositionTask):
+        name = "two-of-three"
+
+        def rows(self, J):
+            return J[:2]
+
+    for name in ("dls", "filtered", "pink"):
+        if name == "pink":
+            pytest.importorskip("pink")
+        with pytest.raises(
+            InvalidParameterError, match=r"'two-of-three'.*rows\(J\) must give.*got shape \(2, 7\)"
+        ):
+            REGISTRY[name].cls(panda, task=TwoRowsOfThree())
+
+
+def test_a_method_set_on_the_object_also_leaves_the_built_in_kernel(panda):
+    """task.rows = f on a PositionTask object: the Python tick calls f, so the compiled tick
+    (which hard-codes the built-in rows) must not run it; both paths give the same command."""
+    task = PositionTask()
+    task.rows = lambda J: 2.0 * J[:3]
+    assert not builtin_kernel_applies(task)
+    fast = REGISTRY["dls"].cls(panda, task=task)
+    assert fast.backend == "numpy"
+    q = panda.default_q0.copy()
+    fast.reset(q)
+    target = panda.fk(q) + np.array([0.02, -0.01, 0.03])
+    u = fast.step(q, target, np.zeros(3))
+    K = 2.0 * panda.jacobian(q)
+    np.testing.assert_allclose(K @ u, 5.0 * (target - panda.fk(q)), rtol=1e-6)

@@ -152,15 +152,18 @@ class Controller(ABC):
         lam = profile.lam if lam is None else lam
         posture_gain = profile.posture_gain if posture_gain is None else posture_gain
         limit_damping = profile.limit_damping if limit_damping is None else limit_damping
-        self.dt = control_period(dt)  # the one rule (1 µs … 1 s), as the CLI
+        self._dt = control_period(dt)  # the one rule (1 µs … 1 s), as the CLI
         self.task_space = as_task(task)
         self.task = self.task_space.name
         self.m = self.task_space.m
         self.n = robot.dof
         robot.check_task(self.task_space, stacklevel=3)  # warns when m > n (e.g. a pose task on < 6 joints)
-        self.lam = positive(lam, "lam (Cartesian gain λ)", "1/s")
-        self.posture_gain = non_negative(posture_gain, "posture_gain (k₀)", "1/s")
-        self.rest = robot.default_q0.copy() if rest is None else robot.check_configuration(rest, what="rest")
+        if not builtin_kernel_applies(self.task_space):
+            _check_task_rows(self.task_space, robot)
+        self._kernel: Any = None  # the compiled tick, see _use_kernel
+        self.lam = lam
+        self.posture_gain = posture_gain
+        self.rest = robot.default_q0.copy() if rest is None else rest
         self.limits = _resolve_limits(robot, limits, position_limits, velocity_limits, profile.limits)
         """The :class:`~filtered_ik.limits.Limit` objects enforced on every command."""
         self.position_limits = any(isinstance(lim, PositionLimit) for lim in self.limits)
@@ -178,7 +181,6 @@ class Controller(ABC):
         self.limit_damping = non_negative(limit_damping, "limit_damping (μ)", "σ² units")
         self._data = robot.create_data()
         self._busy = threading.Lock()  # held during step(): concurrent use raises ConcurrentUseError
-        self._use_null_space = self.n > self.m and self.posture_gain > 0.0
         self._has_continuous = bool(robot.continuous.any())
         self._any_limits = bool(self.limits)
         self._tip = robot.tip_frame_id
@@ -186,7 +188,63 @@ class Controller(ABC):
         """Task error e of the last tick (m,) [m, rad]: [p_d − p] or [p_d − p; log₃(R_d Rᵀ)]."""
         self.report = StepReport(np.zeros(self.n), np.zeros(3), 0.0, 0.0, 0.0)
         """The :class:`StepReport` of the last tick."""
-        self._kernel: Any = None  # the compiled tick, see _use_kernel
+
+    @property
+    def dt(self) -> float:
+        """Control period [s], fixed once built (the filtered inverse's compiled step holds Γ·dt,
+        the limits' boxes assume it): build a new controller for another period."""
+        return self._dt
+
+    @dt.setter
+    def dt(self, value: float) -> None:
+        raise InvalidParameterError(
+            f"dt is fixed once a controller is built (it is {self._dt:g} s); build a new "
+            f"{type(self).__name__}(robot, dt={value!r}, ...) for another control period"
+        )
+
+    # -- the common gains: set at any time, they take effect on both code paths ---------------
+    @property
+    def lam(self) -> float:
+        """Cartesian gain λ of Eq. (8) [1/s]."""
+        return self._lam
+
+    @lam.setter
+    def lam(self, value: float) -> None:
+        self._lam = positive(value, "lam (Cartesian gain λ)", "1/s")
+        self._set_kernel_constant("C_LAM", self._lam)
+
+    @property
+    def posture_gain(self) -> float:
+        """Null-space posture gain k₀ of Eq. (9) [1/s] (0: no posture term)."""
+        return self._posture_gain
+
+    @posture_gain.setter
+    def posture_gain(self, value: float) -> None:
+        self._posture_gain = non_negative(value, "posture_gain (k₀)", "1/s")
+        self._use_null_space = self.n > self.m and self._posture_gain > 0.0
+        self._set_kernel_constant("C_K0", self._posture_gain)
+        self._set_kernel_constant("C_USE_Z", float(self._use_null_space))
+
+    @property
+    def rest(self) -> np.ndarray:
+        """Rest configuration q_rest of the posture pull [rad or m] (a copy: set it to change it)."""
+        return self._rest.copy()
+
+    @rest.setter
+    def rest(self, value: np.ndarray) -> None:
+        self._rest = self.robot.check_configuration(value, what="rest").copy()
+        if self._kernel is not None:
+            from . import compiled
+
+            self._const[compiled.C_REST : compiled.C_REST + self.n] = self._rest
+
+    def _set_kernel_constant(self, slot: str, value: float) -> None:
+        """Write a gain into the compiled tick's constants (``slot``: its index name in
+        :mod:`~filtered_ik.controllers.compiled`), so that both paths use the value set."""
+        if self._kernel is not None:
+            from . import compiled
+
+            self._const[getattr(compiled, slot)] = value
 
     # -- compiled tick (filtered_ik.controllers.compiled) ---------------------------------------
     def _use_kernel(
@@ -319,8 +377,15 @@ class Controller(ABC):
             "limit_damping": self.limit_damping,
             "path": self.backend,  # "compiled" (numba) or "numpy": recorded, decided in one place
         }
+        missing = object()
         for option in controller_options(type(self)):
-            value = getattr(self, self.config_attributes.get(option, option))
+            attribute = self.config_attributes.get(option, option)
+            value = getattr(self, attribute, missing)
+            if value is missing:  # a contributor's gain that config() cannot read: say how to fix it
+                raise InvalidParameterError(
+                    f"{type(self).__name__}.config() cannot record the constructor option {option!r}: store it "
+                    f"as self.{option} in __init__, or name its attribute in config_attributes"
+                )
             out[option] = _json_value(value)
         return out
 
@@ -445,7 +510,7 @@ class Controller(ABC):
 
     def posture_velocity(self, q: np.ndarray) -> np.ndarray:
         """q̇₀ = k₀ (q_rest − q) [rad/s], continuous joints the short way round."""
-        z = self.rest - q
+        z = self._rest - q
         if self._has_continuous:
             z[self.robot.continuous] = _wrap(z[self.robot.continuous])
         z *= self.posture_gain
@@ -499,6 +564,7 @@ class Controller(ABC):
             return u, False, False
         hit = [lim for k, lim in enumerate(self.limits) if code & limit_bit(k)]
         self.limited_by = tuple(lim.name for lim in hit)
+        self._check_limited(u_new)
         return (
             u_new,
             any(isinstance(lim, PositionLimit) for lim in hit),
@@ -531,10 +597,32 @@ class Controller(ABC):
             self.limited_by = ()
             return u, False, False
         self.limited_by = tuple(lim.name for lim in hit)
+        self._check_limited(u_new)
         return (
             u_new,
             any(isinstance(lim, PositionLimit) for lim in hit),
             any(isinstance(lim, VelocityLimit) for lim in hit),
+        )
+
+    def _check_limited(self, u: np.ndarray) -> None:
+        """Refuse a limited command that is not finite (only ticks the limits changed pay for it)."""
+        if not np.isfinite(u).all():
+            raise NonFiniteError(
+                f"the limits {', '.join(self.limited_by) or '(none hit)'} gave {self.name} a non-finite command; "
+                "check their bounds() and constraint()"
+            )
+
+
+def _check_task_rows(task: Task, robot: Robot) -> None:
+    """A user's task gives m×n rows of the frame Jacobian (checked once, at the arm's default
+    q0), else one error naming the task: a wrong shape would become a broadcasting error, or
+    a non-finite command, deep inside the controller's inverse."""
+    J = robot.frame_jacobian(robot.create_data(), robot.default_q0)
+    K = np.asarray(task.rows(J))
+    if K.shape != (task.m, robot.dof) or not np.isfinite(K).all():
+        raise InvalidParameterError(
+            f"task {task.name!r} ({type(task).__name__}): rows(J) must give its m = {task.m} rows of the "
+            f"6×{robot.dof} frame Jacobian, a finite {task.m}×{robot.dof} matrix; got shape {K.shape}"
         )
 
 
@@ -575,8 +663,10 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 
 
 def controller_options(cls: type[Controller]) -> tuple[str, ...]:
-    """The keyword options a controller class adds to :class:`Controller`'s (its gains),
-    from its constructor's signature (every class in the MRO up to :class:`Controller`)."""
+    """The options a controller class adds to :class:`Controller`'s (its gains), from its
+    constructor's signature (every class in the MRO up to :class:`Controller`): keyword-only
+    ones and ones that can be passed by keyword after ``robot`` and ``dt`` (a gain written
+    ``def __init__(self, robot, dt=1e-3, mu=1e-4, **kwargs)`` is recorded too)."""
     import inspect
 
     common = set(inspect.signature(Controller.__init__).parameters)
@@ -585,7 +675,8 @@ def controller_options(cls: type[Controller]) -> tuple[str, ...]:
         if klass is Controller or not issubclass(klass, Controller) or "__init__" not in vars(klass):
             continue
         for p in inspect.signature(klass.__init__).parameters.values():
-            if p.kind is p.KEYWORD_ONLY and p.name not in common and p.name not in names:
+            by_keyword = p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
+            if by_keyword and p.name not in common and p.name not in names:
                 names.append(p.name)
     return tuple(names)
 

@@ -67,6 +67,7 @@ class MinkController(PeerQPController):
     def __init__(self, robot: Robot, dt: float = 1e-3, *, solver: str = "daqp", **kwargs: Any) -> None:
         own_position, own_velocity = peer_limit_switches(robot, kwargs)
         super().__init__(robot, dt, **kwargs)  # damping, lm_damping: PeerQPController's
+        self._require_frame_task("mink")
         mink, mujoco = import_peer(self.name, "mink (and MuJoCo)", "peers", "mink", "mujoco")
         self.solver = str(solver)
         self.mink_position_limits, self.mink_velocity_limits = own_position, own_velocity
@@ -137,6 +138,8 @@ class MinkController(PeerQPController):
             R_t = self._config.get_transform_frame_to_world(robot.tip, "body").rotation().as_matrix()
         else:
             R_t = _exp3(v_des[3:] / self.lam) @ rotation
+        self._task.gain = self.lam * self.dt  # λ and lm_damping may have been set since the task was made
+        self._task.lm_damping = self.lm_damping
         self._task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3.from_matrix(R_t), p_t))
         return self._solved(
             lambda: mink.solve_ik(
