@@ -184,3 +184,31 @@ def test_dt_is_fixed_once_built(panda, name):
     with pytest.raises(FilteredIKError, match="dt is fixed once a controller is built"):
         ctrl.dt = 1e-2
     assert ctrl.dt == 1e-3 and ctrl.config()["dt"] == 1e-3
+
+
+@pytest.mark.parametrize(
+    "option, value",
+    [
+        ("modified", False),
+        ("sigma_floor", 0.05),
+        ("floor_rate", 1.0),
+        ("length", 0.5),
+        ("leak", False),
+        ("demand", 2.0),
+        ("jit", False),
+    ],
+)
+def test_filtered_options_its_tick_holds_are_fixed_once_built(panda, option, value):
+    """ctrl.modified = False after building was used by the numpy tick and ignored by the
+    compiled one (config() recorded it either way); the options the tick holds are refused with
+    what to do, and the refused assignment leaves the command as it was."""
+    q = panda.default_q0 + 0.05
+    target = panda.fk(q) + np.array([0.02, -0.01, 0.01])
+    ctrl, twin = _build("filtered", panda, limits=[]), _build("filtered", panda, limits=[])
+    before = ctrl.config()[option]
+    with pytest.raises(FilteredIKError, match=f"{option} is fixed once a FilteredInverseController is built"):
+        setattr(ctrl, option, value)
+    assert ctrl.config()[option] == before
+    for c in (ctrl, twin):
+        c.reset(q)
+    np.testing.assert_array_equal(ctrl.step(q, target, np.zeros(3)), twin.step(q, target, np.zeros(3)))

@@ -66,6 +66,29 @@ class Forwarded(Generic[_T]):
         raise AttributeError(f"{self.name} is read-only (it is {self.owner}.{self.name})")
 
 
+class FixedOnceBuilt:
+    """A constructor option that the controller's tick holds from its construction on (the
+    compiled tick's constants, the estimator's law): set once in ``__init__``, refused after, so
+    that a later assignment never changes the command on one code path only."""
+
+    def __set_name__(self, cls: type, name: str) -> None:
+        self.name = name
+        self.slot = "_" + name
+
+    def __get__(self, obj: object, cls: type | None = None) -> Any:
+        if obj is None:
+            return self
+        return getattr(obj, self.slot)
+
+    def __set__(self, obj: object, value: object) -> None:
+        if hasattr(obj, self.slot):
+            raise InvalidParameterError(
+                f"{self.name} is fixed once a {type(obj).__name__} is built (its tick holds it); "
+                f"build a new {type(obj).__name__}(robot, ..., {self.name}={value!r}) instead"
+            )
+        setattr(obj, self.slot, value)
+
+
 class StepReport(NamedTuple):
     """What one control tick commanded and measured.
 

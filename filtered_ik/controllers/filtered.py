@@ -16,7 +16,7 @@ from ..settings import PAPER, REAL_ARM
 from ..tasks import PositionTask, Task
 from ..validation import non_negative, positive
 from . import compiled
-from .base import Controller, Forwarded
+from .base import Controller, FixedOnceBuilt, Forwarded
 
 PAPER_GAMMA = PAPER.filter_gain(1.0)
 """The paper's Γ = 15 cm⁻²s⁻¹ in SI [1/(m²·s)] (Section V); :data:`filtered_ik.settings.PAPER`."""
@@ -210,6 +210,18 @@ class FilteredInverseController(Controller):
     def backend(self) -> str:
         """``"compiled"`` (the fused tick, or the estimator's compiled update) or ``"numpy"``."""
         return "compiled" if self._kernel is not None else self.estimator.backend
+
+    # held by the tick from construction on (the compiled constants, the estimator's law)
+    modified = FixedOnceBuilt()
+    sigma_floor = FixedOnceBuilt()
+    floor_rate = FixedOnceBuilt()
+    length = FixedOnceBuilt()
+    leak = FixedOnceBuilt()
+    demand = FixedOnceBuilt()
+    jit = FixedOnceBuilt()
+    feedforward = FixedOnceBuilt()
+    step_bound = FixedOnceBuilt()
+    row_space = FixedOnceBuilt()
 
     theta: Forwarded[np.ndarray] = Forwarded("estimator", "Current estimate Θ of K⁺ (n×m), read-only.")
 
