@@ -16,8 +16,7 @@ from .sim.log import SimulationLog
 from .sim.runner import simulate
 from .sim.summary import Summary
 from .trajectories.base import Harmonic, Line, Trajectory, circle, paper_trajectory
-
-__version__ = "0.3.0"
+from .version import __version__
 
 __all__ = [
     "BUNDLED_ARMS",

@@ -329,7 +329,7 @@ def _controller_names() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from .version import __version__
 
     fmt = argparse.RawDescriptionHelpFormatter
     parser = _Parser(prog="filtered-ik", description=DESCRIPTION, epilog=EPILOG, formatter_class=fmt)

@@ -57,7 +57,7 @@ def test_no_private_names_of_other_modules(path):
 #: modules of its own unit (first name under filtered_ik) and of units in LOWER layers only.
 #: In the first and the last layer, units may also import each other.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "validation", "atomic", "linalg", "settings", "plugins", "resources"),
+    ("version", "errors", "validation", "atomic", "linalg", "settings", "plugins", "resources"),
     ("robot",),
     ("tasks",),
     ("estimator",),
@@ -125,7 +125,7 @@ def _upward(graph: dict[str, set[str]]) -> list[str]:
         u = _unit(mod)
         for dep in deps:
             v = _unit(dep)
-            if u == v or (dep == "filtered_ik" and u in LAYERS[-1]):
+            if u == v:
                 continue
             lu, lv = _layer(u), _layer(v)
             lateral_ok = lu == lv and lu in (0, len(LAYERS) - 1)
