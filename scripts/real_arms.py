@@ -7,7 +7,7 @@ plane normal to world x through the tip; pose tasks hold the start orientation) 
 dt = 1 ms. Every controller runs the same closed loop q ← q + dt·u:
 
 * ``filtered`` — :class:`FilteredInverseController` with the real-arm defaults (URDF position +
-  velocity limits by the task-keeping QP, Γ = 10/dt), posture pull off (k₀ = 0);
+  velocity limits by the task-keeping QP, the floor law of docs/method.md), posture pull off (k₀ = 0);
 * ``filtered (no limits)`` — the same with ``limits=[]``;
 * ``DLS`` — :class:`DLSController` with its defaults (limits on), k₀ = 0;
 * ``Pink`` — ``pink.FrameTask`` (position cost 1, orientation cost 1 for pose / 0 for position,
@@ -195,7 +195,10 @@ def stretch_table() -> list[str]:
     panda = fi.load_robot("panda")
     sc = singular(panda, "pose")
     runs = {
-        "filtered, defaults (limits on, Γ = 10/dt)": fi.FilteredInverseController(panda, DT, task="pose"),
+        "filtered, defaults (limits on, floor law)": fi.FilteredInverseController(panda, DT, task="pose"),
+        "filtered, earlier real-arm law (limits on, Γ = 10/dt)": fi.FilteredInverseController(
+            panda, DT, task="pose", gamma=10.0 / DT, limit_demand=0.0
+        ),
         "filtered, paper Γ = 1.5e5, no limits": fi.FilteredInverseController(
             panda, DT, task="pose", gamma=1.5e5, limits=[]
         ),
