@@ -308,6 +308,12 @@ def _add_plant_args(p: argparse.ArgumentParser) -> None:
         "--torque-limits", type=_on_off, default=True, help="mujoco: clip torques to the URDF effort (on/off) [on]"
     )
     g.add_argument(
+        "--effort-scale",
+        type=_number(0.0, 1e3),
+        default=1.0,
+        help="mujoco: torque limits = this × the URDF effort (< 1: a weaker arm) [1]",
+    )
+    g.add_argument(
         "--joint-limits", type=_on_off, default=True, help="mujoco: enforce the URDF joint limits (on/off) [on]"
     )
     g.add_argument(
@@ -662,6 +668,7 @@ def _plant(args: argparse.Namespace, robot: Any, dt: float) -> Any:
         armature=args.armature,
         joint_damping=args.joint_damping,
         torque_limits=args.torque_limits,
+        effort_scale=args.effort_scale,
         joint_limits=args.joint_limits,
         faults=args.stops,
         anti_windup=args.anti_windup,

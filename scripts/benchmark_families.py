@@ -59,7 +59,9 @@ def main() -> None:
         df = sweep.tidy(results)
         a.out.mkdir(parents=True, exist_ok=True)
         df.to_csv(a.out / "table.csv", index=False)
-        (a.out / "run.json").write_text(json.dumps({"runs": len(df), "elapsed_s": elapsed}), encoding="utf-8")
+        info = sweep.machine() | {"runs": len(df), "elapsed_s": elapsed}
+        info |= {"paths": a.paths, "first_seed": a.first_seed}
+        (a.out / "run.json").write_text(json.dumps(info, indent=2), encoding="utf-8")
     info = sweep.machine()
     lines = [
         "# Singularity benchmark: families of seeded paths",

@@ -3,6 +3,9 @@
 
     python scripts/servo_stops.py [--out docs/benchmark_physics/stops.md]
 
+(writes stops.md and, beside it, stops.csv: the same rows, which the claims of
+docs/physics-benchmark.md are generated from)
+
 For every real-arm scenario of the default suite, the filtered inverse and DLS with the real-arm
 defaults (limits on) run on the MuJoCo plant with the stops *off* (so the whole run is seen), and
 DLS with its limits off and the round-one servo (anti-windup off); each row gives the largest
@@ -13,6 +16,7 @@ limits halved) with the stops on and off.
 """
 
 import argparse
+import csv
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +44,10 @@ SCENARIOS = (
 CASES = (("filtered", True, True), ("dls", True, True), ("dls", False, False))  # method, limits, anti-windup
 
 
-def row(sid: str, method: str, limits: bool, windup: bool, halve: bool = False, stops: bool = False) -> str:
+def row(
+    sid: str, method: str, limits: bool, windup: bool, halve: bool = False, stops: bool = False
+) -> dict[str, object]:
+    """One run with the stops on or off: what they saw (a stops.csv row)."""
     sc = scenarios.build(sid)
     robot = sc.robot
     opts = {} if limits else {"position_limits": False, "velocity_limits": False}
@@ -62,16 +69,34 @@ def row(sid: str, method: str, limits: bool, windup: bool, halve: bool = False, 
         )
         if over
     ]
-    setting = f"limits {'on' if limits else 'off'}, anti-windup {'on' if windup else 'off'}" + (
-        ", torque limits ×0.5" if halve else ""
-    )
-    stop = tr.stop_reason or "ran to the end"
     window = sc.reachable(tr.t) & (tr.t >= sc.settle)
     rms = float(np.sqrt(np.mean(tr.error[window] ** 2))) * 1e3 if window.any() else float("nan")
+    return {
+        "scenario": sid,
+        "method": method,
+        "limits": "on" if limits else "off",
+        "anti_windup": "on" if windup else "off",
+        "effort_scale": 0.5 if halve else 1.0,
+        "stops": "on" if stops else "off",
+        "speed_ratio": speed,
+        "following_error_rad": fe,
+        "torque_rate_per_s": rate,
+        "saturated_share": float(ph.saturated.mean()),
+        "exceeds": ", ".join(would) or "none",
+        "rms_mm": rms,
+        "end": tr.stop_reason or "ran to the end",
+    }
+
+
+def markdown_row(r: dict[str, object]) -> str:
+    """A stops.md table row."""
+    setting = f"limits {r['limits']}, anti-windup {r['anti_windup']}" + (
+        f", torque limits ×{r['effort_scale']:g}" if r["effort_scale"] != 1.0 else ""
+    )
     return (
-        f"| {sid} | {REGISTRY[method].label} | {setting} | stops {'on' if stops else 'off'} | {speed:.3g} | "
-        f"{fe:.3g} | {rate:.3g} | {100 * ph.saturated.mean():.1f} % | {', '.join(would) or 'none'} | {rms:.3g} | "
-        f"{stop} |"
+        f"| {r['scenario']} | {REGISTRY[str(r['method'])].label} | {setting} | stops {r['stops']} | "
+        f"{r['speed_ratio']:.3g} | {r['following_error_rad']:.3g} | {r['torque_rate_per_s']:.3g} | "
+        f"{100 * float(r['saturated_share']):.1f} % | {r['exceeds']} | {r['rms_mm']:.3g} | {r['end']} |"
     )
 
 
@@ -98,15 +123,19 @@ def main() -> None:
         "peak torque rate / effort [1/s] | saturated | exceeds | RMS error [mm] | end |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for sid in SCENARIOS:
-        for method, limits, windup in CASES:
-            lines.append(row(sid, method, limits, windup))
-            print(lines[-1], flush=True)
-    for stops in (True, False):
-        lines.append(row("panda:stretch", "dls", False, True, halve=True, stops=stops))
+    rows = []
+    runs = [(sid, *case) for sid in SCENARIOS for case in CASES]
+    runs += [("panda:stretch", "dls", False, True, True, stops) for stops in (True, False)]  # the judge's case
+    for args in runs:
+        rows.append(row(*args))  # type: ignore[arg-type]
+        lines.append(markdown_row(rows[-1]))
         print(lines[-1], flush=True)
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    with a.out.with_suffix(".csv").open("w", newline="", encoding="utf-8") as f:  # the claims read this
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 if __name__ == "__main__":

@@ -116,3 +116,13 @@ def test_a_servo_fault_ends_the_run_with_exit_1_and_the_stops_can_be_switched_of
     assert "fault: following error on joint shoulder at t = " in err
     assert main([*args, "--stops", "off", "--anti-windup", "off"]) == 0
     assert main([*args, "--stops", "maybe"]) == 2  # argparse: one line, exit 2
+
+
+def test_a_deliberately_saturated_stretch_faults_in_one_line(capsys):
+    # the Panda's full stretch, DLS with its limits off, torque limits halved: a real arm stops
+    args = ["run", "--robot", "panda", "--trajectory", "singular", "--controller", "dls", "--limits", "off",
+            "--plant", "mujoco", "--effort-scale", "0.5", "--duration", "4"]  # fmt: skip
+    assert main(args) == 1
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("filtered-ik: error:")]
+    assert len(err) == 1 and err[0].startswith("filtered-ik: error: fault: joint speed on joint panda_joint")
+    assert main([*args[:-2], "--effort-scale", "0"]) == 2  # a torque limit must be positive

@@ -26,6 +26,8 @@ Definitions (t_k = k·dt, N ticks, n joints, T = N·dt):
   0.25 s [s]; ``inf`` if it never does, NaN when the target never leaves the reachable set;
 * ``us_per_step``: median wall time of ``controller.step`` [µs] (timing: excluded from
   determinism checks);
+* ``run_s``: wall time of the whole run, scenario and oracle build included [s] (timing; set by
+  :func:`~filtered_ik.experiments.benchmark.sweep.run_one`);
 * ``completed``: fraction of the scenario simulated (< 1 when the run diverged or stopped).
 """
 
@@ -45,7 +47,7 @@ RECOVERED = (5e-3, 5e-2, 0.25)
 #: Commands smaller than this do not count as a sign [rad/s].
 CHATTER_FLOOR = 1e-6
 #: Columns that are wall-clock timings (not deterministic).
-TIMING_COLUMNS = ("us_per_step",)
+TIMING_COLUMNS = ("us_per_step", "run_s")
 
 
 def recovery_time(t: np.ndarray, ok: np.ndarray, good: np.ndarray, hold: float) -> float:

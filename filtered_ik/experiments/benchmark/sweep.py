@@ -219,6 +219,7 @@ def _downsample(t: np.ndarray, *arrays: np.ndarray) -> dict[str, list[float]]:
 
 def run_one(spec: RunSpec) -> RunResult:
     """Build the scenario and controller of ``spec``, run it and compute its metrics."""
+    began = time.perf_counter()
     sc = scenarios.build(spec.scenario, None, spec.scenario_params)
     cls = spec.controller if spec.controller is not None else controller_spec(spec.method).cls
     options: dict[str, Any] = dict(spec.params)
@@ -259,6 +260,7 @@ def run_one(spec: RunSpec) -> RunResult:
         "seed": spec.seed,
     }
     row |= metrics.compute(trace, sc, spec.dt)
+    row["run_s"] = time.perf_counter() - began  # timing (metrics.TIMING_COLUMNS)
     series = None
     if spec.record and trace.t.size:
         qd = trace.physics.qd if trace.physics is not None else trace.u  # measured on a plant
@@ -401,7 +403,7 @@ def pool_map(
     ``concurrent.futures.process.BrokenProcessPool``. ``fn(i, spec)`` (default: run the spec)
     must be importable by the workers."""
     import multiprocessing
-    from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(
@@ -412,7 +414,7 @@ def pool_map(
         work = _indexed if fn is None else fn
         pending = {pool.submit(work, i, s) for i, s in enumerate(specs)}
         while pending:
-            finished, pending = wait(pending, return_when=FIRST_EXCEPTION)
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)  # result() re-raises
             for fut in finished:
                 yield fut.result()
         ok = True
@@ -582,6 +584,8 @@ def machine() -> dict[str, Any]:
         "numpy": np.__version__,
         "pinocchio": pin.__version__,
         "filtered_code_path": "compiled (numba)" if compiled.AVAILABLE else "numpy",
+        # how busy the machine was (1, 5, 15 min), read when the results are written
+        "load_average": " / ".join(f"{x:.1f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "",
     }
 
 
