@@ -13,12 +13,16 @@ from filtered_ik.experiments.benchmark.sweep import RunSpec, default_specs, run_
 SHORT = (("period", 1.0), ("cycles", 0.25))
 
 
+#: The deployed peers, where installed: each on the ideal and the physics plant.
+PEERS = tuple(m for m in ("servo-scaling", "mink", "drake") if m in sweep.available_methods())
+
+
 def _specs():
     return [
         RunSpec(m, "ur5:wrist-pass", v, params=p, scenario_params=SHORT)
         for m, p in (("filtered", (("gamma", 1.5e4),)), ("sdls", ()))
         for v in ("clean", "noise", "delay", "physics", "physics-noise")
-    ]
+    ] + [RunSpec(m, "ur5:wrist-pass", v, scenario_params=SHORT) for m in PEERS for v in ("clean", "physics")]
 
 
 def _rows(results):
@@ -49,6 +53,7 @@ def test_process_pool_and_dask_cluster_match_exactly():
     _same(serial, pool)
     _same(pool, dask)
     assert {r["variant"] for r in pool} == {"clean", "noise", "delay", "physics", "physics-noise"}
+    assert {r["method"] for r in pool} == {"filtered", "sdls", *PEERS}
 
 
 def test_noise_is_common_to_all_methods():

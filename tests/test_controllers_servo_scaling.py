@@ -144,3 +144,39 @@ def test_bad_parameters_are_refused(kwargs):
         velocity_scaling_factor(np.ones((7, 3)), np.ones(7))
     with pytest.raises(InvalidParameterError):
         velocity_scaling_factor(np.ones((3, 7)), np.array([1.0, math.nan, 0.0]))
+
+
+@pytest.mark.parametrize(("arm", "task"), [("panda", "pose"), ("ur5", "pose"), ("panda", "position")])
+def test_agrees_with_the_reference_on_real_arms_at_moveits_defaults(arm, task):
+    # random configurations of a real arm (κ in MoveIt's 17…30 band on a share of them) and random
+    # commands; the sign check is unambiguous where the steps along ±u_m move κ in opposite
+    # directions. Where both lower (or both raise) κ, MoveIt's own outcome depends on its SVD
+    # routine's sign convention, so there the two implementations may differ, as MoveIt on two
+    # Eigen versions could.
+    robot = load_robot(arm)
+    rng = np.random.default_rng(1)
+
+    def jac(qq):
+        return robot.jacobian(qq, task)
+
+    def kappa(qq):
+        s = np.linalg.svd(jac(qq), compute_uv=False)
+        return s[0] / s[-1]
+
+    checked = in_band = ambiguous = 0
+    for _ in range(150):
+        q = robot.default_q0 + rng.normal(scale=0.8, size=robot.default_q0.size)
+        J = jac(q)
+        v = rng.normal(size=J.shape[0])
+        k = kappa(q)
+        step = np.linalg.pinv(J) @ (np.linalg.svd(J)[0][:, -1] * 0.01)
+        if (kappa(q + step) - k) * (kappa(q - step) - k) >= 0.0:
+            ambiguous += 1
+            continue
+        ref, _ = moveit_reference(J, v, q, jac)
+        got, _ = velocity_scaling_factor(J, v, lambda dq, q=q: jac(q + dq))
+        assert got == pytest.approx(ref, rel=1e-9, abs=1e-12), (q, k)
+        checked += 1
+        in_band += 17.0 < k < 30.0
+    assert ambiguous <= 20 and checked >= 130
+    assert in_band >= (1 if task == "position" else 20)  # the decelerating band is exercised
