@@ -21,10 +21,48 @@ for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 from filtered_ik.experiments.benchmark import report, scenarios, sweep  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+FAMILY_SEEDS = sweep.FAMILY_RESEEDS + 1
+
+
+def merge_rows(df: Any, previous: Path, reseeded: bool) -> tuple[Any, str]:
+    """``df`` plus the rows of ``previous`` (a table.csv of the same family paths) for the methods
+    ``df`` lacks (and its re-seeds when this run made none), and the sentence that says so.
+    Refuses a table of other paths."""
+    import pandas as pd
+
+    old = pd.read_csv(previous, keep_default_na=False, na_values=[""])
+    key = ["scenario", "path_seed"]
+    new_paths = set(map(tuple, df[key].drop_duplicates().to_numpy().tolist()))
+    old_paths = set(map(tuple, old[key].drop_duplicates().to_numpy().tolist()))
+    if new_paths != old_paths:
+        raise SystemExit(f"benchmark_families: {previous} holds other paths than this run; not merged")
+    have = set(df.loc[df["group"] == "family", "method"])
+    keep = old[(old["group"] == "family") & ~old["method"].isin(have)]
+    if not reseeded:
+        keep = pd.concat([keep, old[old["group"] == "reseed"]])
+    kept = sorted(set(keep["method"]) | ({"filtered re-seeds"} if not reseeded else set()))
+    return pd.concat([df, keep], ignore_index=True), (
+        f"Rows of {', '.join(kept)} merged from an earlier run of the same paths (`--merge {previous}`), "
+        f"made by the code of commit {_commit(previous)}."
+    )
+
+
+def _commit(path: Path) -> str:
+    """The git commit of the run that wrote ``path`` (its run.json's ``commit``), or 'unknown'."""
+    import json
+
+    run = path.parent / "run.json"
+    try:
+        return str(json.loads(run.read_text()).get("commit", "unknown"))
+    except (OSError, ValueError):
+        return "unknown"
 
 
 def main() -> None:
@@ -37,6 +75,18 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--families", default=",".join(scenarios.DEFAULT_FAMILIES))
     ap.add_argument("--methods", default=",".join(sweep.FAMILY_METHODS))
+    ap.add_argument(
+        "--reseeds",
+        type=int,
+        default=sweep.FAMILY_RESEEDS,
+        help=f"extra noise seeds of the filtered inverse per path, the tie band [{sweep.FAMILY_RESEEDS}]",
+    )
+    ap.add_argument(
+        "--merge",
+        type=Path,
+        default=None,
+        help="a table.csv of the same paths: keep its rows of the methods (and re-seeds) this run does not make",
+    )
     ap.add_argument("--report-only", action="store_true", help="re-render table.md from the saved table.csv")
     a = ap.parse_args()
     families = a.families.split(",")
@@ -48,19 +98,23 @@ def main() -> None:
         import pandas as pd
 
         df = pd.read_csv(a.out / "table.csv", keep_default_na=False, na_values=[""])
-        elapsed = json.loads((a.out / "run.json").read_text())["elapsed_s"]
+        run = json.loads((a.out / "run.json").read_text())
+        elapsed, merged = run["elapsed_s"], run.get("merged", "")
     else:
         import json
 
         start = time.perf_counter()
         tasks = [m for fam in families for m in scenarios.family(fam, a.paths, a.first_seed)]
-        results = sweep.run_families_tasks(tasks, a.methods.split(","), jobs=a.jobs)
+        results = sweep.run_families_tasks(tasks, a.methods.split(","), jobs=a.jobs, reseeds=a.reseeds)
         elapsed = time.perf_counter() - start
         df = sweep.tidy(results)
+        merged = ""
+        if a.merge is not None:
+            df, merged = merge_rows(df, a.merge, a.reseeds > 0)
         a.out.mkdir(parents=True, exist_ok=True)
         df.to_csv(a.out / "table.csv", index=False)
         info = sweep.machine() | {"runs": len(df), "elapsed_s": elapsed}
-        info |= {"paths": a.paths, "first_seed": a.first_seed}
+        info |= {"paths": a.paths, "first_seed": a.first_seed, "merged": merged}
         (a.out / "run.json").write_text(json.dumps(info, indent=2), encoding="utf-8")
     info = sweep.machine()
     lines = [
@@ -70,12 +124,12 @@ def main() -> None:
         f"--families {a.families} --methods {a.methods}` "
         f"({len(df)} runs in {elapsed:.0f} s on {info['machine']}, {info['cores']} cores; "
         f"Python {info['python']}, numpy {info['numpy']}, Pinocchio {info['pinocchio']}; "
-        f"filtered inverse: {info['filtered_code_path']}).",
+        f"filtered inverse: {info['filtered_code_path']})." + (f" {merged}" if merged else ""),
         "",
         "Settings: ideal plant q̇ = u, sensor noise N(0, (5e-4 rad)²), every method's joint limits off, dt = 1 ms, "
         "λ = 5 1/s, each method at its source's defaults. A run that stopped counts as +∞. Tie band: the 90th "
         "percentile over the family's paths of the filtered inverse's relative spread (max − min)/median across "
-        f"{sweep.FAMILY_RESEEDS + 1} noise seeds; two methods tie on a path when they differ by less than it.",
+        f"{FAMILY_SEEDS} noise seeds; two methods tie on a path when they differ by less than it.",
         "",
         "## RMS tip error in the reachable window [mm]",
         "",

@@ -320,18 +320,22 @@ def run_families_tasks(
     methods: Sequence[str] = FAMILY_METHODS,
     jobs: int = 1,
     progress: Callable[[str], None] | None = None,
+    reseeds: int = FAMILY_RESEEDS,
 ) -> list[RunResult]:
-    """:func:`run_families` on given (scenario id, params) family members."""
+    """:func:`run_families` on given (scenario id, params) family members (``reseeds``: as
+    :func:`run_family_path`)."""
     say = progress if progress is not None else _stderr
     start = time.perf_counter()
     results: list[list[RunResult]] = [[] for _ in tasks]
     if jobs == 1:
-        done = ((i, run_family_path(sid, prm, methods)) for i, (sid, prm) in enumerate(tasks))
+        done = ((i, run_family_path(sid, prm, methods, reseeds=reseeds)) for i, (sid, prm) in enumerate(tasks))
     else:
         from joblib import Parallel, delayed
 
         runner = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
-        done = runner(delayed(_family_indexed)(i, sid, prm, tuple(methods)) for i, (sid, prm) in enumerate(tasks))
+        done = runner(
+            delayed(_family_indexed)(i, sid, prm, tuple(methods), reseeds) for i, (sid, prm) in enumerate(tasks)
+        )
     for k, (i, res) in enumerate(done, 1):
         results[i] = res
         seed = dict(tasks[i][1])["seed"]
@@ -340,9 +344,9 @@ def run_families_tasks(
 
 
 def _family_indexed(
-    i: int, scenario_id: str, params: tuple[tuple[str, float], ...], methods: tuple[str, ...]
+    i: int, scenario_id: str, params: tuple[tuple[str, float], ...], methods: tuple[str, ...], reseeds: int
 ) -> tuple[int, list[RunResult]]:
-    return i, run_family_path(scenario_id, params, methods)
+    return i, run_family_path(scenario_id, params, methods, reseeds=reseeds)
 
 
 def _label(spec: RunSpec) -> str:
@@ -571,6 +575,29 @@ def _stderr(line: str) -> None:
     print(f"benchmark: {line}", file=sys.stderr, flush=True)
 
 
+def code_commit() -> str:
+    """The git commit of the package's source tree (``+dirty`` with uncommitted changes to
+    tracked files), or ``"unknown"`` outside a git checkout (an installed wheel)."""
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, timeout=10
+        )
+        if head.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+
+
 def machine() -> dict[str, Any]:
     """Where and how the suite ran (machine, versions, compiled or numpy code path)."""
     import pinocchio as pin
@@ -584,6 +611,7 @@ def machine() -> dict[str, Any]:
         "numpy": np.__version__,
         "pinocchio": pin.__version__,
         "filtered_code_path": "compiled (numba)" if compiled.AVAILABLE else "numpy",
+        "commit": code_commit(),
         # how busy the machine was (1, 5, 15 min), read when the results are written
         "load_average": " / ".join(f"{x:.1f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "",
     }
