@@ -29,45 +29,6 @@ SCENARIOS = ("panda:stretch", "kinova:stretch", "ur5:wrist-pass", "ur5:elbow-pas
 VARIANTS = ("clean", "physics", "physics-nolimits")  # (physics-noise/-delay: in the default suite)
 
 
-def run_reusing(out: Path, suite: Path, jobs: int) -> dict[str, Path]:
-    """The physics run with its ``clean`` and ``physics`` rows taken from the default suite's
-    results in ``suite`` (the same specs: the same rows, bit for bit; only ``physics-nolimits`` is
-    run), written to ``out`` as :func:`run_benchmark` would, run.json naming what was reused."""
-    import json
-    import time
-
-    import pandas as pd
-
-    from filtered_ik.experiments.benchmark.suite import write_report
-    from filtered_ik.experiments.benchmark.sweep import RunResult, default_specs, run_sweep, write_results
-
-    df = pd.read_parquet(suite / "table.parquet")
-    series = json.loads((suite / "series.json").read_text(encoding="utf-8"))
-    src = json.loads((suite / "run.json").read_text(encoding="utf-8"))
-    rows = {(r["method"], r["scenario"], r["variant"]): r for r in df[df["group"] == "suite"].to_dict("records")}
-    specs = default_specs(METHODS, SCENARIOS, variants=VARIANTS, with_map=False)
-    todo = [sp for sp in specs if (sp.method, sp.scenario, sp.variant) not in rows]
-    start = time.perf_counter()
-    fresh = iter(run_sweep(todo, jobs=jobs))
-    elapsed = time.perf_counter() - start
-    results = []
-    for sp in specs:
-        key = (sp.method, sp.scenario, sp.variant)
-        if key in rows:
-            results.append(RunResult(rows[key], series.get(f"{sp.scenario}|{sp.method}|{sp.variant}")))
-        else:
-            results.append(next(fresh))
-    out.mkdir(parents=True, exist_ok=True)
-    paths = write_results(results, out, elapsed)
-    info = json.loads(paths["run"].read_text(encoding="utf-8"))
-    info["reused"] = (
-        f"{len(specs) - len(todo)} rows (clean, physics) from the default suite's {suite.name}/ "
-        f"(commit {src.get('commit', 'unknown')}); {len(todo)} runs made here in {elapsed:.0f} s"
-    )
-    paths["run"].write_text(json.dumps(info, indent=2), encoding="utf-8")
-    return paths | write_report(out)
-
-
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results/benchmark_physics", help="output folder [results/benchmark_physics]")
@@ -82,10 +43,9 @@ if __name__ == "__main__":
         "running them again",
     )
     a = ap.parse_args()
-    if a.reuse_suite is not None:
-        paths = run_reusing(Path(a.out), a.reuse_suite, a.jobs)
-    else:
-        paths = run_benchmark(a.out, METHODS, SCENARIOS, jobs=a.jobs, variants=VARIANTS, with_map=False)
+    paths = run_benchmark(
+        a.out, METHODS, SCENARIOS, jobs=a.jobs, variants=VARIANTS, with_map=False, reuse=a.reuse_suite
+    )
     text = paths["table"].read_text(encoding="utf-8")
     keep = [text.split("\n\n")[1]]  # the machine / code-path line
     for title in (

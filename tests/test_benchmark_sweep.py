@@ -89,3 +89,20 @@ def test_a_users_own_controller_runs_under_its_name():
     mine = RunSpec("my-pinv", "ur5:wrist-pass", scenario_params=SHORT, controller=_MyPinv)
     a, b = run_sweep([spec, mine], progress=lambda _: None)
     assert b.row["method"] == "my-pinv" and b.row["rms_error_m"] == a.row["rms_error_m"]
+
+
+@pytest.mark.slow
+def test_reusing_saved_rows_gives_the_rows_a_rerun_gives(tmp_path):
+    pd = pytest.importorskip("pandas")
+    from filtered_ik.experiments.benchmark.suite import run_benchmark
+
+    kw = {"methods": ["pinv", "dls"], "scenario_ids": ["ur5:wrist-pass"], "variants": ["clean", "noise"]}
+    kw |= {"with_map": False, "progress": lambda _: None}
+    run_benchmark(tmp_path / "a", **kw)
+    run_benchmark(tmp_path / "b", reuse=tmp_path / "a", rerun=["dls"], **kw)
+    a, b = (pd.read_parquet(tmp_path / x / "table.parquet") for x in "ab")
+    keep = [c for c in a.columns if c not in TIMING_COLUMNS]
+    pd.testing.assert_frame_equal(a[keep], b[keep])
+    assert "2 rows reused from a/" in (tmp_path / "b" / "table.md").read_text(encoding="utf-8")
+    with pytest.raises(InvalidParameterError, match="no complete benchmark results"):
+        run_benchmark(tmp_path / "c", reuse=tmp_path / "nowhere", **kw)

@@ -184,7 +184,12 @@ def table_markdown(df: Any, info: dict[str, Any]) -> str:
         f"Machine: {info.get('machine', '?')}, {info.get('cores', '?')} cores, Python {info.get('python', '?')}, "
         f"numpy {info.get('numpy', '?')}, Pinocchio {info.get('pinocchio', '?')}; filtered inverse code path: "
         f"{info.get('filtered_code_path', '?')}; {len(df)} runs"
-        + (f" in {info['elapsed_s']:.0f} s." if info.get("elapsed_s") else "."),
+        + (f" in {info['elapsed_s']:.0f} s." if info.get("elapsed_s") else ".")
+        + "".join(
+            f" {k.replace('_', ' ').capitalize()}: {info[k]}."
+            for k in ("commit", "load_average", "reused")
+            if info.get(k)
+        ),
         "",
         "Variants: clean, noise = N(0, (5e-4 rad)²) on the measured q, delay = command applied 3 ticks late, "
         "on the ideal plant q̇ = u with every method's joint limits off; physics, physics-noise, physics-delay = "

@@ -9,11 +9,21 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from ...atomic import check_names, move_into
 from ...errors import InvalidParameterError, OutputError
 from . import report
-from .sweep import default_specs, parse_scheduler, run_sweep, write_results, write_text
+from .sweep import (
+    RunResult,
+    default_specs,
+    parse_scheduler,
+    run_sweep,
+    saved_results,
+    spec_key,
+    write_results,
+    write_text,
+)
 
 
 def run_benchmark(
@@ -26,6 +36,8 @@ def run_benchmark(
     with_map: bool = True,
     progress: Callable[[str], None] | None = None,
     limits: Sequence[str] = (),
+    reuse: str | Path | None = None,
+    rerun: Sequence[str] = (),
 ) -> dict[str, Path]:
     """Run the suite (:func:`~filtered_ik.experiments.benchmark.sweep.default_specs`) and
     write ``out``/table.csv, table.parquet, table.md, run.json, series.json and plots/.
@@ -36,6 +48,9 @@ def run_benchmark(
         jobs: Local worker processes; ``scheduler``: Dask scheduler address instead.
         with_map: Also run the Γ × dt map.
         limits: Joint limits for every method (:attr:`~filtered_ik.experiments.benchmark.sweep.RunSpec.limits`).
+        reuse: A folder an earlier run wrote: its rows of the same specs are kept instead of run
+            again (:func:`~filtered_ik.experiments.benchmark.sweep.saved_results`), except those
+            of the methods in ``rerun``; run.json says how many and from which commit.
     """
     out = check_out_folder(out)
     check_names(out, OUTPUT_NAMES, "benchmark output", folders=("plots",))  # a planted link refused first
@@ -45,13 +60,25 @@ def run_benchmark(
         raise InvalidParameterError("the chosen methods and scenarios give no runs")
     if isinstance(scheduler, str):
         parse_scheduler(scheduler)
+    saved: dict[Any, RunResult] = {}
+    extra: dict[str, Any] = {}
+    if reuse is not None:
+        saved, old = saved_results(Path(reuse))
+        saved = {k: v for k, v in saved.items() if k[1] not in set(rerun)}
+    todo = [s for s in specs if spec_key(s) not in saved]
     start = time.perf_counter()
-    results = run_sweep(specs, jobs=jobs, scheduler=scheduler, progress=progress)
+    fresh = iter(run_sweep(todo, jobs=jobs, scheduler=scheduler, progress=progress)) if todo else iter(())
     elapsed = time.perf_counter() - start
+    results = [saved[spec_key(s)] if spec_key(s) in saved else next(fresh) for s in specs]
+    if reuse is not None:
+        extra["reused"] = (
+            f"{len(specs) - len(todo)} rows reused from {Path(reuse).name}/ "
+            f"(commit {old.get('commit', 'unknown')}), {len(todo)} run here in {elapsed:.0f} s"
+        )
     out.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=".benchmark-", dir=out))
     try:  # the whole set is written beside the old one, then moved into place
-        write_results(results, staging, elapsed)
+        write_results(results, staging, elapsed, extra)
         write_report(staging)
         return publish(staging, out)
     finally:

@@ -635,8 +635,35 @@ def write_text(path: Path, text: str, what: str, inside: Path | None = None) -> 
     return write_atomic(path, write, what, inside=inside)
 
 
-def write_results(results: Sequence[RunResult], out: Path, elapsed_s: float | None = None) -> dict[str, Path]:
-    """Write table.csv, table.parquet, series.json and run.json into ``out`` (atomically)."""
+def spec_key(spec: RunSpec) -> tuple[str, str, str, str, float, str]:
+    """What identifies a run among saved results: group, method, scenario, variant, dt, options."""
+    return (spec.group, spec.method, spec.scenario, spec.variant, float(spec.dt), spec.params_text)
+
+
+def saved_results(folder: Path) -> tuple[dict[tuple[str, str, str, str, float, str], RunResult], dict[str, Any]]:
+    """The runs a suite wrote into ``folder`` (table.parquet, series.json), keyed as
+    :func:`spec_key`, and its run.json. A row is a pure function of its spec and the code, so
+    a saved row stands for a rerun of the same spec on the same code (run.json's ``commit``)."""
+    import pandas as pd
+
+    try:
+        df = pd.read_parquet(folder / "table.parquet")
+        series = json.loads((folder / "series.json").read_text(encoding="utf-8"))
+        info = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InvalidParameterError(f"'{folder}' holds no complete benchmark results to reuse: {exc}") from None
+    out = {}
+    for row in df.to_dict("records"):
+        key = (row["group"], row["method"], row["scenario"], row["variant"], float(row["dt"]), row["params"] or "")
+        out[key] = RunResult(row, series.get(f"{row['scenario']}|{row['method']}|{row['variant']}"))
+    return out, info
+
+
+def write_results(
+    results: Sequence[RunResult], out: Path, elapsed_s: float | None = None, extra: dict[str, Any] | None = None
+) -> dict[str, Path]:
+    """Write table.csv, table.parquet, series.json and run.json (plus ``extra`` keys) into ``out``
+    (atomically)."""
     from ...atomic import write_atomic
 
     out.mkdir(parents=True, exist_ok=True)
@@ -654,7 +681,7 @@ def write_results(results: Sequence[RunResult], out: Path, elapsed_s: float | No
         for r in results
         if r.series is not None
     }
-    info = machine() | {"runs": len(results), "elapsed_s": elapsed_s}
+    info = machine() | {"runs": len(results), "elapsed_s": elapsed_s} | (extra or {})
     write_text(paths["series"], json.dumps(series), "benchmark series", inside=out)
     write_text(paths["run"], json.dumps(info, indent=2), "benchmark run info", inside=out)
     return paths
