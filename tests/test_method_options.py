@@ -215,7 +215,7 @@ def test_weighting_leaves_the_exact_inverse_unchanged():
     robot = load_robot("ur5")
     q = robot.default_q0
     a = FilteredInverseController(robot, task="pose", sigma_floor=1e-3, floor_rate=40.0, length="reach", jit=False)
-    b = FilteredInverseController(robot, task="pose", sigma_floor=1e-3, floor_rate=40.0, jit=False)
+    b = FilteredInverseController(robot, task="pose", sigma_floor=1e-3, floor_rate=40.0, length=1.0, jit=False)
     p = robot.pose(q)
     target = p.homogeneous.copy()
     target[:3, 3] += [0.01, -0.02, 0.005]
@@ -231,10 +231,10 @@ def test_bad_options_are_refused():
     with pytest.raises(InvalidParameterError, match="not both"):
         FilteredInverseController(robot, gamma=1e4, sigma_floor=0.05)
     with pytest.raises(InvalidParameterError, match="sigma_floor"):
-        FilteredInverseController(robot, leak=True)
+        FilteredInverseController(robot, sigma_floor=0, leak=True)
     with pytest.raises(InvalidParameterError, match="length"):
         FilteredInverseController(robot, length="far")
-    with pytest.raises(InvalidParameterError, match="> 0"):
+    with pytest.raises(InvalidParameterError, match=">= 0"):
         FilteredInverseController(robot, sigma_floor=-1.0)
     with pytest.raises(InvalidParameterError, match="exact integrator"):
         FilteredInverse(3, 3, 1.0, integrator="euler", floor=0.1, jit=False)
@@ -300,26 +300,27 @@ def test_limit_demand_sets_the_qp_damping_from_the_commanded_task_speed(monkeypa
     assert ctrl.limit_damping == 1e-5  # the configured μ is not changed
 
 
-def test_floor_law_runs_on_numpy_and_refuses_the_compiled_path():
+def test_floor_law_config_records_every_gain_and_the_numpy_only_options_refuse_jit():
     import json
 
     from filtered_ik.controllers.filtered import FLOOR_LAW
 
     robot = load_robot("panda")
-    ctrl = FilteredInverseController(robot, **FLOOR_LAW)
+    ctrl = FilteredInverseController(robot, **FLOOR_LAW, jit=False)
     assert ctrl.backend == "numpy"
     cfg = json.loads(json.dumps(ctrl.config()))
     assert cfg["sigma_floor"] == 0.03 and cfg["leak"] and cfg["demand"] == 4.0 and cfg["limit_demand"] == 1.0
-    assert cfg["length"] == pytest.approx(arm_reach(robot))
+    assert cfg["floor_rate"] == 2.5 and cfg["length"] == pytest.approx(arm_reach(robot))
     assert ctrl.estimator.gamma_scalar == pytest.approx(2.5 / (1e-3 * 0.03**2), rel=1e-15)
     with pytest.raises(InvalidParameterError, match="numpy path only"):
-        FilteredInverseController(robot, **FLOOR_LAW, jit=True)
+        FilteredInverseController(robot, feedforward=True, jit=True)
     # never silently ignored: the estimator refuses them on the compiled path too
     from filtered_ik.estimator import compiled
 
     if compiled.usable():
         with pytest.raises(InvalidParameterError, match="numpy path only"):
-            FilteredInverse(3, 7, 1.0, floor=0.03)
+            FilteredInverse(3, 7, 1.0, floor=0.03, step_bound=0.5)
+        assert FilteredInverse(3, 7, 1.0, floor=0.03, demand=4.0).backend == "compiled"
 
 
 def test_cli_takes_the_floor_law_options(capsys):
@@ -330,6 +331,6 @@ def test_cli_takes_the_floor_law_options(capsys):
         ["compare", "--robot", "ur5", "--trajectory", "singular", "--duration", "0.05", "--controllers", spec]
     )
     assert code == 0, capsys.readouterr().err
-    code = main(["compare", "--robot", "ur5", "--duration", "0.05", "--controllers", "filtered:demand=4"])
+    code = main(["compare", "--robot", "ur5", "--duration", "0.05", "--controllers", "filtered:leak=off:demand=4"])
     assert code == 2  # demand without the leak: one line on stderr
     assert "leak" in capsys.readouterr().err
