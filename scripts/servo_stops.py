@@ -20,7 +20,6 @@ import csv
 from pathlib import Path
 
 import numpy as np
-from filtered_ik.plant.metrics import following_error
 
 from filtered_ik.controllers.registry import REGISTRY
 from filtered_ik.experiments.benchmark import scenarios
@@ -31,6 +30,7 @@ from filtered_ik.plant.mujoco import (
     DEFAULT_TORQUE_RATE_LIMIT,
     MujocoPlant,
 )
+from filtered_ik.sim.plant_metrics import following_error
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = (

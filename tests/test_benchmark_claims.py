@@ -137,3 +137,15 @@ def test_family_wins_ties_and_losses_use_the_reseeding_band():
     (line,) = claims.family_claims(pd.DataFrame(rows))
     assert "(4 paths, tie band 1 %)" in line and "DLS 1.25 mm (3 / 1 / 0)" in line
     assert "More accurate than the filtered inverse on most paths: DLS." in line
+
+
+@pytest.mark.parametrize(
+    "name", ["benchmark_suite", "benchmark_physics", "servo_stops", "benchmark_families", "benchmark_claims"]
+)
+def test_the_scripts_that_make_the_tables_import(name, monkeypatch):
+    # each script's imports resolve (a moved module breaks the regeneration before any run)
+    pytest.importorskip("mujoco")
+    monkeypatch.syspath_prepend(str(ROOT / "scripts"))
+    spec = importlib.util.spec_from_file_location(f"_script_{name}", ROOT / "scripts" / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    spec.loader.exec_module(importlib.util.module_from_spec(spec))
