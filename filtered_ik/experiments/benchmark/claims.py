@@ -371,20 +371,21 @@ def stops_claims(stops: Any) -> list[str]:
     ours = stops[(stops["method"] == OURS) & (stops["limits"] == "on") & (stops["stops"] == "off")]
     if not ours.empty:
         clean = ours[ours["exceeds"] == "none"]
-        i = ours["speed_ratio"].idxmax()
+
+        def peak(col: str, unit: str) -> str:
+            k = ours[col].idxmax()
+            return f"{fmt(float(ours.loc[k, col]))}{unit} (`{ours.loc[k, 'scenario']}`)"
+
         out.append(
             "- the filtered inverse with its limits on exceeds none of the default stop limits on "
-            f"{len(clean)} of "
-            f"{len(ours)} real-arm scenarios"
+            f"{len(clean)} of {len(ours)} real-arm scenarios"
             + (
                 f" (it exceeds them on {_join([f'`{x}`' for x in ours[ours['exceeds'] != 'none']['scenario']])})"
                 if len(clean) < len(ours)
                 else ""
             )
-            + f"; its largest measured speed ratio {fmt(ours.loc[i, 'speed_ratio'])} "
-            f"(`{ours.loc[i, 'scenario']}`), "
-            f"following error {fmt(ours['following_error_rad'].max())} rad, torque rate "
-            f"{fmt(ours['torque_rate_per_s'].max())}/s;"
+            + f"; its largest measured speed ratio {peak('speed_ratio', '')}, following error "
+            f"{peak('following_error_rad', ' rad')}, torque rate {peak('torque_rate_per_s', '/s')};"
         )
     dls = stops[(stops["method"] == "dls") & (stops["limits"] == "on") & (stops["stops"] == "off")]
     over = dls[dls["exceeds"] != "none"]
@@ -413,9 +414,9 @@ def stops_claims(stops: Any) -> list[str]:
     if not on.empty and not off.empty:
         a, b = on.iloc[0], off.iloc[0]
         out.append(
-            f"- the judge's case (`{a['scenario']}`, {label(str(a['method']))} with its limits off, torque "
-            f"limits × {a['effort_scale']:g}, anti-windup on) with the stops on ends `{a['end']}`; with them off "
-            f"it reaches {fmt(b['speed_ratio'])} × its speed limit and a following error of "
+            f"- a deliberately saturated arm (`{a['scenario']}`, {label(str(a['method']))} with its limits off, "
+            f"torque limits × {a['effort_scale']:g}, anti-windup on) with the stops on ends `{a['end']}`; "
+            f"with them off it reaches {fmt(b['speed_ratio'])} × its speed limit and a following error of "
             f"{fmt(b['following_error_rad'])} rad."
         )
     return out
