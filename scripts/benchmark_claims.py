@@ -53,10 +53,20 @@ def runtime(t: dict[str, Any]) -> list[str]:
     out = []
     if t["suite_run"]:
         r = t["suite_run"]
+        full = r.get("full_run")
+        if full:
+            out.append(
+                f"A full run of the default suite ({full['runs']} runs, every installed method, commit "
+                f"{full['commit']}): {full['elapsed_s']:.0f} s wall ({full['elapsed_s'] / 60:.0f} min) at load "
+                f"average {full['load']} on the {r['cores']} cores, {full['cpu_s']:.0f} s of CPU (user + system, "
+                f"all worker processes): about {full['cpu_s'] / r['cores'] / 60:.0f} min on {r['cores']} idle "
+                "cores, an estimate (CPU time over the cores; not measured idle)."
+            )
         out.append(
-            f"The default suite: {r['runs']} runs in {r['elapsed_s']:.0f} s ({r['elapsed_s'] / 60:.1f} min) on "
+            f"The tables' run: {r['runs']} rows, {r['elapsed_s']:.0f} s ({r['elapsed_s'] / 60:.1f} min) on "
             f"{r['machine']}, {r['cores']} cores, 2 worker processes"
             + (f", load average (1 / 5 / 15 min, at the end) {r['load_average']}" if r.get("load_average") else "")
+            + (f"; {r['reused']}" if r.get("reused") else "")
             + " (docs/benchmark/run.json)."
         )
     if t["families_run"]:

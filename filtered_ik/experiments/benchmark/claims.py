@@ -161,8 +161,8 @@ def suite_claims(df: Any) -> list[str]:
         lo, hi = per.min(), per.max()
         rng = [f"{label(m)} {lo[m]:.0f}–{hi[m]:.0f}" for m in _methods(us)]
         out.append(
-            "**Cost** (µs per controller step, median per run, rows `clean`, this machine; timings vary between "
-            "runs): " + "; ".join(rng) + "."
+            "**Cost** (µs per controller step, median per run, rows `clean`; wall-clock timings on a shared "
+            "machine, under the load run.json gives, so only their order is meaningful): " + "; ".join(rng) + "."
         )
     return out
 
@@ -334,11 +334,12 @@ def physics_claims(df: Any) -> list[str]:
             else:
                 better = [(m, v) for m, v in err if m != OURS and not _is_lowest(ours, v) and v < ours]
                 text += f"; the filtered inverse finished, RMS error {fmt(ours)} mm"
-                text += (
-                    "; finished closer: " + ", ".join(f"{label(m)} {fmt(v)} mm" for m, v in better) + "."
-                    if better
-                    else ", the lowest of the runs that finished."
-                )
+                if better:
+                    text += "; finished closer: " + ", ".join(f"{label(m)} {fmt(v)} mm" for m, v in better) + "."
+                elif len(err) == 1:
+                    text += ", the only run that finished."
+                else:
+                    text += ", the lowest of the runs that finished."
             out.append(text)
         out.append("")
     if "clean" in set(s["variant"]):
