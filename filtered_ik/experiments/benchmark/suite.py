@@ -60,17 +60,19 @@ def run_benchmark(
         raise InvalidParameterError("the chosen methods and scenarios give no runs")
     if isinstance(scheduler, str):
         parse_scheduler(scheduler)
-    saved: dict[Any, RunResult] = {}
     extra: dict[str, Any] = {}
-    if reuse is not None:
+    start = time.perf_counter()
+    if reuse is None:
+        results = run_sweep(specs, jobs=jobs, scheduler=scheduler, progress=progress)
+        elapsed = time.perf_counter() - start
+    else:
+        saved: dict[Any, RunResult]
         saved, old = saved_results(Path(reuse))
         saved = {k: v for k, v in saved.items() if k[1] not in set(rerun)}
-    todo = [s for s in specs if spec_key(s) not in saved]
-    start = time.perf_counter()
-    fresh = iter(run_sweep(todo, jobs=jobs, scheduler=scheduler, progress=progress)) if todo else iter(())
-    elapsed = time.perf_counter() - start
-    results = [saved[spec_key(s)] if spec_key(s) in saved else next(fresh) for s in specs]
-    if reuse is not None:
+        todo = [s for s in specs if spec_key(s) not in saved]
+        fresh = iter(run_sweep(todo, jobs=jobs, scheduler=scheduler, progress=progress)) if todo else iter(())
+        elapsed = time.perf_counter() - start
+        results = [saved[spec_key(s)] if spec_key(s) in saved else next(fresh) for s in specs]
         extra["reused"] = (
             f"{len(specs) - len(todo)} rows reused from {Path(reuse).name}/ "
             f"(commit {old.get('commit', 'unknown')}), {len(todo)} run here in {elapsed:.0f} s"
