@@ -71,9 +71,14 @@ def runtime(t: dict[str, Any]) -> list[str]:
         )
     if t["families_run"]:
         r = t["families_run"]
+        n = len(t["families"]) if t["families"] is not None else r["runs"]
         out.append(
-            f"The family sweep: {r['runs']} runs in {r['elapsed_s']:.0f} s ({r['elapsed_s'] / 60:.1f} min)"
-            + (f", load average (1 / 5 / 15 min, at the end) {r['load_average']}" if r.get("load_average") else "")
+            f"The family sweep ({r.get('paths', '?')} paths per family): {n} rows"
+            + (
+                f"; {r['parts']}"
+                if r.get("parts")
+                else f", {r['elapsed_s']:.0f} s ({r['elapsed_s'] / 60:.1f} min)"
+            )
             + " (docs/benchmark_families/run.json)."
         )
     return out

@@ -48,6 +48,8 @@ def merge_rows(df: Any, previous: Path, reseeded: bool) -> tuple[Any, str]:
     if not reseeded:
         keep = pd.concat([keep, old[old["group"] == "reseed"]])
     kept = sorted(set(keep["method"]) | ({"filtered re-seeds"} if not reseeded else set()))
+    if keep.empty:  # merged already
+        return df, ""
     return pd.concat([df, keep], ignore_index=True), (
         f"Rows of {', '.join(kept)} merged from an earlier run of the same paths (`--merge {previous}`), "
         f"made by the code of commit {_commit(previous)}."
@@ -114,6 +116,7 @@ def main() -> None:
     else:
         import json
 
+        commit = sweep.code_commit()  # the code that runs: HEAD now, not when the results are written
         start = time.perf_counter()
         tasks = [m for fam in families for m in scenarios.family(fam, a.paths, a.first_seed)]
         results = sweep.run_families_tasks(tasks, a.methods.split(","), jobs=a.jobs, reseeds=a.reseeds)
@@ -121,12 +124,13 @@ def main() -> None:
         df = sweep.tidy(results)
         merged = ""
         info = sweep.machine() | {"runs": len(df), "elapsed_s": elapsed}
-        info |= {"paths": a.paths, "first_seed": a.first_seed}
+        info |= {"paths": a.paths, "first_seed": a.first_seed, "commit": commit}
     if a.merge is not None:
         if not a.merge.exists():  # keep this run's rows; merge later with --report-only --merge
             save(a.out, df, info | {"merged": ""})
             raise SystemExit(f"benchmark_families: {a.merge} does not exist; this run's rows are in {a.out}")
-        df, merged = merge_rows(df, a.merge, bool((df["group"] == "reseed").any()))
+        df, note = merge_rows(df, a.merge, bool((df["group"] == "reseed").any()))
+        merged = note or merged
     if not a.report_only or a.merge is not None:
         save(a.out, df, info | {"merged": merged})
     runs = int(info.get("runs", len(df)))

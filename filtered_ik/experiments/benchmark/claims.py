@@ -435,20 +435,36 @@ def readme_claims(suite: Any, families: Any | None = None) -> list[str]:
         f"{len(ys) + len(ns)}."
     )
     if "physics" in set(s["variant"]):
-        out.append(
-            "On the MuJoCo plant with the real-arm defaults (joint limits on, servo with anti-windup and safety "
-            f"stops), {_fault_sentence(s, 'physics')}."
+        counts = fault_counts(s, "physics")
+        n = max(t for _, t in counts.values())
+        none = [m for m in _methods(s) if counts.get(m, (1, 0))[0] == 0]
+        some = {m: c for m, (c, _) in counts.items() if c > 0}
+        text = (
+            "On the MuJoCo plant with the real-arm defaults (joint limits on; a servo with anti-windup and "
+            f"safety stops), no run of {_join([('the ' if m == OURS else '') + label(m) for m in none], 'or')} "
+            "was ended by a safety stop"
         )
+        if some:
+            text += (
+                f", while the {len(some)} other methods were stopped on {min(some.values())}–{max(some.values())} "
+                f"of the {n} scenarios"
+            )
+        out.append(text + ".")
     if families is not None:
-        bits = []
+        groups: dict[tuple[str, ...], list[str]] = {}
+        paths = 0
         for f in family_summary(families):
-            beat = f"more accurate on most paths: {_join([label(m) for m in f['beat']])}" if f["beat"] else ""
-            lost = f"less accurate on most paths: {_join([label(m) for m in f['lost']])}" if f["lost"] else ""
-            both = "; ".join(x for x in (beat, lost) if x)
-            bits.append(f"`{f['scenario']}` ({f['paths']} paths) {both or 'no method differs on most paths'}")
+            groups.setdefault(tuple(f["beat"]), []).append(f"`{f['scenario']}`")
+            paths = max(paths, f["paths"])
+        bits = []
+        for beat, fams in groups.items():
+            if beat:
+                bits.append(f"{_join([label(m) for m in beat])} track more closely on most paths of {_join(fams)}")
+            else:
+                bits.append(f"no method is more accurate on most paths of {_join(fams)}")
         if bits:
             out.append(
-                "Against the filtered inverse on seeded path families (ideal plant, sensor noise, ties within the "
-                "re-seeding noise): " + "; ".join(bits) + "."
+                f"Over {paths} seeded paths per family (ideal plant, sensor noise, ties within the re-seeding "
+                "noise), " + "; ".join(bits) + "."
             )
     return [" ".join(out)]

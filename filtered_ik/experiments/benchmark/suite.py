@@ -16,6 +16,7 @@ from ...errors import InvalidParameterError, OutputError
 from . import report
 from .sweep import (
     RunResult,
+    code_commit,
     default_specs,
     parse_scheduler,
     run_sweep,
@@ -60,7 +61,7 @@ def run_benchmark(
         raise InvalidParameterError("the chosen methods and scenarios give no runs")
     if isinstance(scheduler, str):
         parse_scheduler(scheduler)
-    extra: dict[str, Any] = {}
+    extra: dict[str, Any] = {"commit": code_commit()}  # the code that runs: HEAD now, not when writing
     start = time.perf_counter()
     if reuse is None:
         results = run_sweep(specs, jobs=jobs, scheduler=scheduler, progress=progress)
