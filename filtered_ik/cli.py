@@ -294,6 +294,12 @@ _PLANT_OPTIONS: tuple[tuple[str, Callable[[str], Any], object, str], ...] = (
         "mujoco viscous damping per joint [N·m·s/rad] [URDF's]",
     ),
     ("--torque-limits", _on_off, True, "mujoco: clip torques to the URDF effort (on/off) [on]"),
+    (
+        "--effort-scale",
+        _number(0.0, 1e3),
+        1.0,
+        "mujoco: torque limits = this × the URDF effort (< 1: a weaker arm) [1]",
+    ),
     ("--joint-limits", _on_off, True, "mujoco: enforce the URDF joint limits (on/off) [on]"),
     (
         "--stops",
@@ -664,6 +670,7 @@ def _plant(args: argparse.Namespace, robot: Any, dt: float) -> Any:
         armature=args.armature,
         joint_damping=args.joint_damping,
         torque_limits=args.torque_limits,
+        effort_scale=args.effort_scale,
         joint_limits=args.joint_limits,
         faults=args.stops,
         anti_windup=args.anti_windup,

@@ -2,6 +2,7 @@
 """The singularity benchmark on the MuJoCo physics plant: the "On the physics plant" tables of docs/benchmark.md.
 
     python scripts/benchmark_physics.py [--out results/benchmark_physics] [--jobs 2] [--page PAGE]
+       [--reuse-suite docs/benchmark]
        (the docs' tables: --out docs/benchmark_physics --page docs/benchmark.md)
 
 Runs the paper's methods and the deployed peers (filtered, DLS, pinv, SDLS, Pink, MoveIt Servo's
@@ -27,14 +28,24 @@ METHODS = ("filtered", "dls", "pinv", "sdls", "pink", "servo-scaling", "mink", "
 SCENARIOS = ("panda:stretch", "kinova:stretch", "ur5:wrist-pass", "ur5:elbow-pass")
 VARIANTS = ("clean", "physics", "physics-nolimits")  # (physics-noise/-delay: in the default suite)
 
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="results/benchmark_physics", help="output folder [results/benchmark_physics]")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--page", type=Path, default=None, help=f"page with the markers, e.g. {DOCS / 'benchmark.md'}")
     ap.add_argument("--no-page", action="store_true", help="print the tables only (the default without --page)")
+    ap.add_argument(
+        "--reuse-suite",
+        type=Path,
+        default=None,
+        help="take the clean and physics rows from this default-suite folder (e.g. docs/benchmark) instead of "
+        "running them again",
+    )
     a = ap.parse_args()
-    paths = run_benchmark(a.out, METHODS, SCENARIOS, jobs=a.jobs, variants=VARIANTS, with_map=False)
+    paths = run_benchmark(
+        a.out, METHODS, SCENARIOS, jobs=a.jobs, variants=VARIANTS, with_map=False, reuse=a.reuse_suite
+    )
     text = paths["table"].read_text(encoding="utf-8")
     keep = [text.split("\n\n")[1]]  # the machine / code-path line
     for title in (

@@ -13,12 +13,16 @@ from filtered_ik.experiments.benchmark.sweep import RunSpec, default_specs, run_
 SHORT = (("period", 1.0), ("cycles", 0.25))
 
 
+#: The deployed peers, where installed: each on the ideal and the physics plant.
+PEERS = tuple(m for m in ("servo-scaling", "mink", "drake") if m in sweep.available_methods())
+
+
 def _specs():
     return [
         RunSpec(m, "ur5:wrist-pass", v, params=p, scenario_params=SHORT)
         for m, p in (("filtered", (("gamma", 1.5e4),)), ("sdls", ()))
         for v in ("clean", "noise", "delay", "physics", "physics-noise")
-    ]
+    ] + [RunSpec(m, "ur5:wrist-pass", v, scenario_params=SHORT) for m in PEERS for v in ("clean", "physics")]
 
 
 def _rows(results):
@@ -49,6 +53,7 @@ def test_process_pool_and_dask_cluster_match_exactly():
     _same(serial, pool)
     _same(pool, dask)
     assert {r["variant"] for r in pool} == {"clean", "noise", "delay", "physics", "physics-noise"}
+    assert {r["method"] for r in pool} == {"filtered", "sdls", *PEERS}
 
 
 def test_noise_is_common_to_all_methods():
@@ -84,3 +89,20 @@ def test_a_users_own_controller_runs_under_its_name():
     mine = RunSpec("my-pinv", "ur5:wrist-pass", scenario_params=SHORT, controller=_MyPinv)
     a, b = run_sweep([spec, mine], progress=lambda _: None)
     assert b.row["method"] == "my-pinv" and b.row["rms_error_m"] == a.row["rms_error_m"]
+
+
+@pytest.mark.slow
+def test_reusing_saved_rows_gives_the_rows_a_rerun_gives(tmp_path):
+    pd = pytest.importorskip("pandas")
+    from filtered_ik.experiments.benchmark.suite import run_benchmark
+
+    kw = {"methods": ["pinv", "dls"], "scenario_ids": ["ur5:wrist-pass"], "variants": ["clean", "noise"]}
+    kw |= {"with_map": False, "progress": lambda _: None}
+    run_benchmark(tmp_path / "a", **kw)
+    run_benchmark(tmp_path / "b", reuse=tmp_path / "a", rerun=["dls"], **kw)
+    a, b = (pd.read_parquet(tmp_path / x / "table.parquet") for x in "ab")
+    keep = [c for c in a.columns if c not in TIMING_COLUMNS]
+    pd.testing.assert_frame_equal(a[keep], b[keep])
+    assert "2 rows reused from a/" in (tmp_path / "b" / "table.md").read_text(encoding="utf-8")
+    with pytest.raises(InvalidParameterError, match="no complete benchmark results"):
+        run_benchmark(tmp_path / "c", reuse=tmp_path / "nowhere", **kw)

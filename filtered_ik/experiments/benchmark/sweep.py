@@ -219,6 +219,7 @@ def _downsample(t: np.ndarray, *arrays: np.ndarray) -> dict[str, list[float]]:
 
 def run_one(spec: RunSpec) -> RunResult:
     """Build the scenario and controller of ``spec``, run it and compute its metrics."""
+    began = time.perf_counter()
     sc = scenarios.build(spec.scenario, None, spec.scenario_params)
     cls = spec.controller if spec.controller is not None else controller_spec(spec.method).cls
     options: dict[str, Any] = dict(spec.params)
@@ -259,6 +260,7 @@ def run_one(spec: RunSpec) -> RunResult:
         "seed": spec.seed,
     }
     row |= metrics.compute(trace, sc, spec.dt)
+    row["run_s"] = time.perf_counter() - began  # timing (metrics.TIMING_COLUMNS)
     series = None
     if spec.record and trace.t.size:
         qd = trace.physics.qd if trace.physics is not None else trace.u  # measured on a plant
@@ -318,18 +320,22 @@ def run_families_tasks(
     methods: Sequence[str] = FAMILY_METHODS,
     jobs: int = 1,
     progress: Callable[[str], None] | None = None,
+    reseeds: int = FAMILY_RESEEDS,
 ) -> list[RunResult]:
-    """:func:`run_families` on given (scenario id, params) family members."""
+    """:func:`run_families` on given (scenario id, params) family members (``reseeds``: as
+    :func:`run_family_path`)."""
     say = progress if progress is not None else _stderr
     start = time.perf_counter()
     results: list[list[RunResult]] = [[] for _ in tasks]
     if jobs == 1:
-        done = ((i, run_family_path(sid, prm, methods)) for i, (sid, prm) in enumerate(tasks))
+        done = ((i, run_family_path(sid, prm, methods, reseeds=reseeds)) for i, (sid, prm) in enumerate(tasks))
     else:
         from joblib import Parallel, delayed
 
         runner = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
-        done = runner(delayed(_family_indexed)(i, sid, prm, tuple(methods)) for i, (sid, prm) in enumerate(tasks))
+        done = runner(
+            delayed(_family_indexed)(i, sid, prm, tuple(methods), reseeds) for i, (sid, prm) in enumerate(tasks)
+        )
     for k, (i, res) in enumerate(done, 1):
         results[i] = res
         seed = dict(tasks[i][1])["seed"]
@@ -338,9 +344,9 @@ def run_families_tasks(
 
 
 def _family_indexed(
-    i: int, scenario_id: str, params: tuple[tuple[str, float], ...], methods: tuple[str, ...]
+    i: int, scenario_id: str, params: tuple[tuple[str, float], ...], methods: tuple[str, ...], reseeds: int
 ) -> tuple[int, list[RunResult]]:
-    return i, run_family_path(scenario_id, params, methods)
+    return i, run_family_path(scenario_id, params, methods, reseeds=reseeds)
 
 
 def _label(spec: RunSpec) -> str:
@@ -401,7 +407,7 @@ def pool_map(
     ``concurrent.futures.process.BrokenProcessPool``. ``fn(i, spec)`` (default: run the spec)
     must be importable by the workers."""
     import multiprocessing
-    from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     ctx = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(
@@ -412,7 +418,7 @@ def pool_map(
         work = _indexed if fn is None else fn
         pending = {pool.submit(work, i, s) for i, s in enumerate(specs)}
         while pending:
-            finished, pending = wait(pending, return_when=FIRST_EXCEPTION)
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)  # result() re-raises
             for fut in finished:
                 yield fut.result()
         ok = True
@@ -569,6 +575,29 @@ def _stderr(line: str) -> None:
     print(f"benchmark: {line}", file=sys.stderr, flush=True)
 
 
+def code_commit() -> str:
+    """The git commit of the package's source tree (``+dirty`` with uncommitted changes to
+    tracked files), or ``"unknown"`` outside a git checkout (an installed wheel)."""
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, timeout=10
+        )
+        if head.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+
+
 def machine() -> dict[str, Any]:
     """Where and how the suite ran (machine, versions, compiled or numpy code path)."""
     import pinocchio as pin
@@ -582,6 +611,9 @@ def machine() -> dict[str, Any]:
         "numpy": np.__version__,
         "pinocchio": pin.__version__,
         "filtered_code_path": "compiled (numba)" if compiled.AVAILABLE else "numpy",
+        "commit": code_commit(),
+        # how busy the machine was (1, 5, 15 min), read when the results are written
+        "load_average": " / ".join(f"{x:.1f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "",
     }
 
 
@@ -603,8 +635,35 @@ def write_text(path: Path, text: str, what: str, inside: Path | None = None) -> 
     return write_atomic(path, write, what, inside=inside)
 
 
-def write_results(results: Sequence[RunResult], out: Path, elapsed_s: float | None = None) -> dict[str, Path]:
-    """Write table.csv, table.parquet, series.json and run.json into ``out`` (atomically)."""
+def spec_key(spec: RunSpec) -> tuple[str, str, str, str, float, str]:
+    """What identifies a run among saved results: group, method, scenario, variant, dt, options."""
+    return (spec.group, spec.method, spec.scenario, spec.variant, float(spec.dt), spec.params_text)
+
+
+def saved_results(folder: Path) -> tuple[dict[tuple[str, str, str, str, float, str], RunResult], dict[str, Any]]:
+    """The runs a suite wrote into ``folder`` (table.parquet, series.json), keyed as
+    :func:`spec_key`, and its run.json. A row is a pure function of its spec and the code, so
+    a saved row stands for a rerun of the same spec on the same code (run.json's ``commit``)."""
+    import pandas as pd
+
+    try:
+        df = pd.read_parquet(folder / "table.parquet")
+        series = json.loads((folder / "series.json").read_text(encoding="utf-8"))
+        info = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InvalidParameterError(f"'{folder}' holds no complete benchmark results to reuse: {exc}") from None
+    out = {}
+    for row in df.to_dict("records"):
+        key = (row["group"], row["method"], row["scenario"], row["variant"], float(row["dt"]), row["params"] or "")
+        out[key] = RunResult(row, series.get(f"{row['scenario']}|{row['method']}|{row['variant']}"))
+    return out, info
+
+
+def write_results(
+    results: Sequence[RunResult], out: Path, elapsed_s: float | None = None, extra: dict[str, Any] | None = None
+) -> dict[str, Path]:
+    """Write table.csv, table.parquet, series.json and run.json (plus ``extra`` keys) into ``out``
+    (atomically)."""
     from ...atomic import write_atomic
 
     out.mkdir(parents=True, exist_ok=True)
@@ -622,7 +681,7 @@ def write_results(results: Sequence[RunResult], out: Path, elapsed_s: float | No
         for r in results
         if r.series is not None
     }
-    info = machine() | {"runs": len(results), "elapsed_s": elapsed_s}
+    info = machine() | {"runs": len(results), "elapsed_s": elapsed_s} | (extra or {})
     write_text(paths["series"], json.dumps(series), "benchmark series", inside=out)
     write_text(paths["run"], json.dumps(info, indent=2), "benchmark run info", inside=out)
     return paths
