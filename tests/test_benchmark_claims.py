@@ -54,10 +54,9 @@ def test_every_block_is_what_the_committed_tables_give():
         assert got == text, f"docs/{page}: {name} is stale: run python scripts/benchmark_claims.py"
 
 
-def test_the_readme_block_where_the_readme_has_one():
+def test_the_readme_block_is_the_generated_one():
     readme = script.current(ROOT / "README.md", "readme-claims")
-    if readme is None:
-        pytest.skip("the README has no readme-claims block (the lead pastes it from docs/benchmark.md)")
+    assert readme is not None, "the README lost its readme-claims block (paste it from docs/benchmark.md)"
     assert readme == script.generated(DOCS)[("benchmark.md", "readme-claims")]
 
 
