@@ -106,3 +106,75 @@ def test_reusing_saved_rows_gives_the_rows_a_rerun_gives(tmp_path):
     assert "2 rows reused from a/" in (tmp_path / "b" / "table.md").read_text(encoding="utf-8")
     with pytest.raises(InvalidParameterError, match="no complete benchmark results"):
         run_benchmark(tmp_path / "c", reuse=tmp_path / "nowhere", **kw)
+
+
+_USER_MODULE = """
+import numpy as np
+from filtered_ik.controllers.base import Controller
+from filtered_ik.limits import Limit
+
+
+class Picky(Controller):
+    name = "picky"
+
+    def __init__(self, robot, dt=1e-3, *, mu=1e-4, **kwargs):
+        super().__init__(robot, dt, **kwargs)
+        if mu <= 0:
+            raise ValueError(f"mu must be > 0, got {mu}")
+        self.mu = float(mu)
+
+    def _inverse_and_command(self, K, v):
+        X = K.T @ np.linalg.inv(K @ K.T + self.mu * np.eye(K.shape[0]))
+        return X @ v, X, 1.0
+
+
+class SlowJoints(Limit):
+    name = "slow-joints"
+
+    def __init__(self, robot, s=0.05):
+        self.n, self.s = robot.dof, float(s)
+
+    def bounds(self, q, u_prev, dt):
+        return np.full(self.n, -self.s), np.full(self.n, self.s)
+"""
+
+
+@pytest.fixture
+def user_module(tmp_path, monkeypatch):
+    (tmp_path / "sweep_user_ext.py").write_text(_USER_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import importlib
+
+    return importlib.import_module("sweep_user_ext")
+
+
+def test_a_users_limit_is_logged_as_limits_on_and_may_be_given_as_its_class(user_module):
+    """A user limit that binds was logged as limits "off" (the column read the position and
+    velocity switches only); a Limit subclass in RunSpec.limits was an AttributeError."""
+    text_spec = RunSpec("dls", "zebra_zero:approach", limits=("sweep_user_ext.SlowJoints:s=0.05",))
+    by_text = sweep.run_one(text_spec).row
+    by_class = RunSpec("dls", "zebra_zero:approach", limits=(user_module.SlowJoints,))
+    assert by_class.limits == ("sweep_user_ext.SlowJoints",)
+    row = sweep.run_one(by_class).row
+    assert by_text["limits"] == row["limits"] == "on" and row["peak_joint_speed"] <= 0.05 * (1 + 1e-9)
+    assert sweep.run_one(RunSpec("dls", "zebra_zero:approach")).row["limits"] == "off"
+    assert "limits=" in sweep._label(by_class)  # the progress line names them without options too
+
+
+def test_runspec_refuses_unknown_options_limit_objects_and_a_users_own_refusal(user_module, panda):
+    with pytest.raises(InvalidParameterError, match=r"dls has no option 'bogus'\. Valid: .*alpha0"):
+        sweep.run_one(RunSpec("dls", "zebra_zero:approach", params=(("bogus", 1.0),)))
+    with pytest.raises(InvalidParameterError, match="text specs KIND"):
+        RunSpec("dls", "zebra_zero:approach", limits=(user_module.SlowJoints(panda),))
+    with pytest.raises(InvalidParameterError, match="tuple of limit specs"):
+        RunSpec("dls", "zebra_zero:approach", limits="position")
+    with pytest.raises(InvalidParameterError, match=r"sweep_user_ext.Picky \(mu=-1\): mu must be > 0"):
+        sweep.run_one(RunSpec("sweep_user_ext.Picky", "zebra_zero:approach", params=(("mu", -1.0),)))
+
+
+def test_benchmark_cli_a_users_refused_gain_is_one_line_and_exit_2(user_module, tmp_path, capsys):
+    from cli_helpers import cli, one_line_error
+
+    argv = ["benchmark", "--out", str(tmp_path / "b"), "--methods", "sweep_user_ext.Picky:mu=-1"]
+    assert cli([*argv, "--scenarios", "zebra_zero:approach", "--variants", "clean", "--no-map"]) == 2
+    assert "mu must be > 0" in one_line_error(capsys)

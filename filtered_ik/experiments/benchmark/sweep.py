@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from ...controllers.base import Controller
+from ...controllers.base import Controller, controller_options
 from ...controllers.registry import REGISTRY
 from ...controllers.registry import spec as controller_spec
-from ...errors import InvalidParameterError
+from ...errors import FilteredIKError, InvalidParameterError
 from ...limits.spec import build_limit, build_limits
 from ...settings import REAL_ARM
 from ...validation import named_options, unknown_name_message
@@ -94,6 +94,13 @@ class RunSpec:
     controller: type[Controller] | None = None
     limits: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        if isinstance(self.limits, str) or not isinstance(self.limits, Iterable):
+            raise InvalidParameterError(
+                f"RunSpec.limits is a tuple of limit specs, e.g. ('position', 'velocity'), got {self.limits!r}"
+            )
+        object.__setattr__(self, "limits", tuple(_limit_text(lim) for lim in self.limits))
+
     @property
     def noise(self) -> float:
         return VARIANTS[self.variant][0]
@@ -112,6 +119,38 @@ class RunSpec:
         return ",".join(f"{k}={_text(v)}" for k, v in self.params) + (
             f"{',' if self.params else ''}limits={'+'.join(self.limits)}" if self.limits else ""
         )
+
+
+COMMON_OPTIONS = ("lam", "posture_gain", "limit_damping")
+"""Options every method takes in a sweep (the :class:`~filtered_ik.controllers.base.Controller`
+gains a run may set; the task, limits and dt come from the scenario and the spec)."""
+
+
+def check_options(method: str, options: Sequence[str], given: Iterable[str], where: str) -> None:
+    """Refuse an option ``method`` does not have (``options``: its constructor's own), naming the
+    valid ones; ``where``: how the user wrote it (``"--methods"``, ``"RunSpec.params"``)."""
+    allowed = (*options, *COMMON_OPTIONS)
+    for key in given:
+        if key not in allowed:
+            raise InvalidParameterError(
+                f"{where} {method}:{key}=…: {method} has no option '{key}'. Valid: {', '.join(allowed)}"
+            )
+
+
+def _limit_text(limit: object) -> str:
+    """A limit of :attr:`RunSpec.limits` as its text spec: a spec as given, a
+    :class:`~filtered_ik.limits.Limit` subclass as its dotted path (built on each run's arm)."""
+    from ...limits import Limit
+
+    if isinstance(limit, str):
+        return limit
+    if isinstance(limit, type) and issubclass(limit, Limit):
+        return f"{limit.__module__}.{limit.__qualname__}"
+    raise InvalidParameterError(
+        f"RunSpec.limits takes text specs KIND[:key=value] (e.g. 'position', 'velocity:scale=0.5', "
+        f"'my_pkg.MyLimit:s_max=1') or Limit subclasses, got {type(limit).__name__} {limit!r}: a limit "
+        "object is tied to one arm, the spec is built on each run's"
+    )
 
 
 def _text(v: Any) -> str:
@@ -164,12 +203,7 @@ def default_specs(
             raise InvalidParameterError(
                 f"method '{m}' needs the package {OPTIONAL_METHODS[m]}: pip install it, or leave '{m}' out"
             )
-        allowed = (*entry.options, "lam", "posture_gain", "limit_damping")
-        for key in opts:
-            if key not in allowed:
-                raise InvalidParameterError(
-                    f"--methods {m}:{key}=…: {m} has no option '{key}'. Valid: {', '.join(allowed)}"
-                )
+        check_options(m, entry.options, opts, "--methods")
     methods = [m for m, _ in entries]
     params = {m: tuple(sorted(opts.items())) for m, opts in entries}
     lims = tuple(limits)
@@ -221,8 +255,13 @@ def run_one(spec: RunSpec) -> RunResult:
     """Build the scenario and controller of ``spec``, run it and compute its metrics."""
     began = time.perf_counter()
     sc = scenarios.build(spec.scenario, None, spec.scenario_params)
-    cls = spec.controller if spec.controller is not None else controller_spec(spec.method).cls
+    if spec.controller is not None:
+        cls, own = spec.controller, controller_options(spec.controller)
+    else:
+        entry = controller_spec(spec.method)
+        cls, own = entry.cls, entry.options
     options: dict[str, Any] = dict(spec.params)
+    check_options(spec.method, own, options, "RunSpec.params")
     if spec.limits == ("on",) or (not spec.limits and spec.variant in LIMITS_ON_VARIANTS):
         # the robot's profile defaults (URDF position and velocity limits): the physics variants
         options.setdefault("position_limits", True)
@@ -232,7 +271,12 @@ def run_one(spec: RunSpec) -> RunResult:
     else:  # the suite compares the inverses without joint limits (real arms default to limits on)
         options.setdefault("position_limits", False)
         options.setdefault("velocity_limits", False)
-    controller = cls(sc.robot, spec.dt, task=sc.task, lam=spec.lam, **options)
+    try:
+        controller = cls(sc.robot, spec.dt, task=sc.task, lam=spec.lam, **options)
+    except FilteredIKError:
+        raise
+    except (ValueError, TypeError) as exc:  # a user's class refusing a value in its own words
+        raise InvalidParameterError(f"{spec.method} ({spec.params_text or 'defaults'}): {exc}") from exc
     plant = None
     if spec.variant in PHYSICS_VARIANTS:
         from ...plant.mujoco import MujocoPlant
@@ -253,7 +297,7 @@ def run_one(spec: RunSpec) -> RunResult:
         "noise_rad": spec.noise,
         "delay_ticks": spec.delay,
         "plant": "mujoco" if plant is not None else "ideal",
-        "limits": "on" if (controller.position_limits or controller.velocity_limits) else "off",
+        "limits": "on" if controller.limits else "off",
         "stops": "on" if plant is not None and plant.faults else "off",
         "params": spec.params_text,
         "gamma": dict(spec.params).get("gamma", math.nan),
@@ -350,7 +394,7 @@ def _family_indexed(
 
 
 def _label(spec: RunSpec) -> str:
-    extra = f" dt={spec.dt:g}" + (f" {spec.params_text}" if spec.params else "")
+    extra = f" dt={spec.dt:g}" + (f" {spec.params_text}" if spec.params or spec.limits else "")
     return f"{spec.scenario} / {spec.method} / {spec.variant}{extra}"
 
 
