@@ -450,18 +450,13 @@ _COMMON_RUN_OPTIONS = ("lam", "posture_gain")
 
 
 def parse_run_spec(text: str) -> tuple[str, dict[str, str]]:
-    """``"filtered:gamma=1e3:law=right"`` → (``"filtered"``, {"gamma": "1e3", "law": "right"})."""
-    name, *opts = text.strip().split(":")
-    overrides: dict[str, str] = {}
-    for opt in opts:
-        key, sep, value = opt.partition("=")
-        if not sep or not key.strip() or not value.strip():
-            raise InvalidParameterError(
-                f"--controllers entry '{_cap(text)}': options are key=value after the name, "
-                "e.g. filtered:gamma=1e3"
-            )
-        overrides[key.strip().replace("-", "_")] = value.strip()
-    return name.strip(), overrides
+    """``"filtered:gamma=1e3:law=right"`` → (``"filtered"``, {"gamma": "1e3", "law": "right"}):
+    checked by :func:`~filtered_ik.validation.named_options`, values kept as written (labels)."""
+    from .validation import named_options
+
+    name, _ = named_options(text, "--controllers entry")
+    written = (opt.partition("=") for opt in text.strip().split(":")[1:])
+    return name, {key.strip().replace("-", "_"): value.strip() for key, _, value in written}
 
 
 def _override_value(name: str, key: str, text: str) -> object:

@@ -309,6 +309,11 @@ def named_options(text: str, what: str) -> tuple[str, dict[str, bool | float | s
     name, *opts = text.strip().split(":")
     if not name.strip():
         raise InvalidParameterError(f"{what} '{_clip(text)}': give a name first, e.g. NAME:key=value")
+    if "=" in name:  # "dls:alpha0=0.01,w0=1" split at the comma: an option left without its name
+        raise InvalidParameterError(
+            f"{what} '{_clip(text)}' is an option without a name: options follow their name with ':' "
+            "(e.g. dls:alpha0=0.01:w0=1), ',' separates names"
+        )
     out: dict[str, bool | float | str] = {}
     for opt in opts:
         key, sep, value = opt.partition("=")

@@ -253,3 +253,18 @@ def test_scripts_do_not_write_into_the_source_tree_by_default():
             call = m.group(0)
             assert "parents[" not in call and "ROOT" not in call and '"docs' not in call, (script.name, call)
         assert "readme.write_text" not in text or 'add_argument("--readme"' in text, script.name
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["compare", "--robot", "panda", "--trajectory", "circle", "--duration", "0.2", "--controllers"],
+        ["benchmark", "--out", "OUT", "--scenarios", "zebra_zero:approach", "--no-map", "--methods"],
+    ],
+)
+def test_a_second_option_after_a_comma_is_explained(argv, tmp_path, capsys):
+    """'dls:alpha0=0.01,w0=1' split at the comma into 'unknown controller w0=1': the message now
+    says how several options are written."""
+    argv = [str(tmp_path / "b") if a == "OUT" else a for a in argv]
+    assert cli([*argv, "dls:alpha0=0.01,w0=1"]) == 2
+    assert "'w0=1' is an option without a name" in one_line_error(capsys)
