@@ -33,7 +33,6 @@ def _vector(value: object, size: int | None, what: str) -> np.ndarray:
     if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
         want = f"({size},)" if size is not None else "(n,)"
         raise CommandError(f"{what} must have shape {want}, got shape {arr.shape}")
-    arr.flags.writeable = False
     return arr
 
 
@@ -52,6 +51,16 @@ def _seq(value: object) -> int | None:
     return int(value)
 
 
+def _seal(cmd: Twist | PoseTarget | JointJog, name: str, values: np.ndarray) -> None:
+    """Store a command's checked (read-only) array under ``name``, its stamp and seq, and
+    whether all its numbers are finite (once, here: the servo reads it at every submit)."""
+    values.flags.writeable = False
+    object.__setattr__(cmd, name, values)
+    object.__setattr__(cmd, "stamp", _stamp(cmd.stamp))
+    object.__setattr__(cmd, "seq", _seq(cmd.seq))
+    object.__setattr__(cmd, "finite", math.isfinite(cmd.stamp) and bool(np.isfinite(values).all()))
+
+
 @dataclass(frozen=True)
 class Twist:
     """An end-effector twist: hold this velocity until the next command or the timeout.
@@ -64,6 +73,7 @@ class Twist:
         stamp: Sender's ``time.monotonic()`` when the command was made [s].
         seq: Increasing integer per ``source`` (``None``: no order check).
         source: Who sent it; sequence numbers are checked per source.
+        finite: All its numbers are finite (set when built; the servo drops it otherwise).
     """
 
     v: np.ndarray
@@ -71,18 +81,12 @@ class Twist:
     stamp: float = field(default_factory=time.monotonic)
     seq: int | None = None
     source: str = ""
+    finite: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "v", _vector(self.v, 6, "Twist.v [m/s, rad/s]"))
         if self.frame not in FRAMES:
             raise CommandError(f"Twist.frame must be one of {', '.join(FRAMES)}, got {self.frame!r}")
-        object.__setattr__(self, "stamp", _stamp(self.stamp))
-        object.__setattr__(self, "seq", _seq(self.seq))
-
-    @property
-    def finite(self) -> bool:
-        """All numbers finite (the servo drops the command otherwise)."""
-        return math.isfinite(self.stamp) and bool(np.isfinite(self.v).all())
+        _seal(self, "v", _vector(self.v, 6, "Twist.v [m/s, rad/s]"))
 
 
 @dataclass(frozen=True)
@@ -92,13 +96,14 @@ class PoseTarget:
     Attributes:
         pose: 4×4 homogeneous transform [m] (a ``pinocchio.SE3`` is converted); the rotation
             must be orthonormal with det 1 (checked when finite).
-        stamp, seq, source: As :class:`Twist`.
+        stamp, seq, source, finite: As :class:`Twist`.
     """
 
     pose: np.ndarray
     stamp: float = field(default_factory=time.monotonic)
     seq: int | None = None
     source: str = ""
+    finite: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         value = self.pose
@@ -117,14 +122,7 @@ class PoseTarget:
                 as_rotation(T[:3, :3], "the rotation of PoseTarget.pose")
             except ValueError as exc:
                 raise CommandError(str(exc)) from exc
-        T.flags.writeable = False
-        object.__setattr__(self, "pose", T)
-        object.__setattr__(self, "stamp", _stamp(self.stamp))
-        object.__setattr__(self, "seq", _seq(self.seq))
-
-    @property
-    def finite(self) -> bool:
-        return math.isfinite(self.stamp) and bool(np.isfinite(self.pose).all())
+        _seal(self, "pose", T)
 
 
 @dataclass(frozen=True)
@@ -133,22 +131,17 @@ class JointJog:
 
     Attributes:
         dq: Joint-velocity command (n,) [rad/s or m/s] (length checked at submit).
-        stamp, seq, source: As :class:`Twist`.
+        stamp, seq, source, finite: As :class:`Twist`.
     """
 
     dq: np.ndarray
     stamp: float = field(default_factory=time.monotonic)
     seq: int | None = None
     source: str = ""
+    finite: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "dq", _vector(self.dq, None, "JointJog.dq [rad/s]"))
-        object.__setattr__(self, "stamp", _stamp(self.stamp))
-        object.__setattr__(self, "seq", _seq(self.seq))
-
-    @property
-    def finite(self) -> bool:
-        return math.isfinite(self.stamp) and bool(np.isfinite(self.dq).all())
+        _seal(self, "dq", _vector(self.dq, None, "JointJog.dq [rad/s]"))
 
 
 Command = Twist | PoseTarget | JointJog

@@ -1,22 +1,84 @@
-"""The servo's limit box in one compiled call (optional: needs numba).
+"""The servo's per-tick small-vector work in compiled calls (optional: needs numba).
 
-The box of :meth:`Servo._box <filtered_ik.servo.servo.Servo>` — position ∩ braking ∩ velocity,
-then the acceleration window clipped into it — is ~18 small numpy operations per tick (tens of
-µs, nearly all call overhead); compiled it is a loop over the joints well under 1 µs.
-:func:`servo_box` returns the kernel, or ``None`` (no numba, ``FILTERED_IK_JIT=0``, or it cannot
-compile here): the servo then keeps the numpy path, which gives the same box (tested).
+A servo tick around the controller's own tick is a few dozen operations on 3-, 6- and n-vectors:
+the twist integrated into the target, the target held within the lead of the tip, the limit box
+— position ∩ braking ∩ velocity, then the acceleration window clipped into it — σ_min, the
+status and the tick's rows in the log. As numpy calls they cost about as much as the controller
+tick itself (each call ~1 µs of overhead); here they are two compiled calls:
+
+* :func:`cartesian_pre` — the command into the target and the feed-forward twist, the
+  position lead clamp (the rare orientation clamp is left to the caller: it needs log₃);
+* :func:`cartesian_post` — the box, σ_min, the status, the log row and the snapshot row;
+
+and :func:`servo_box` (the box alone, for joint jogs). :func:`kernels` returns them, or
+``None`` (no numba, ``FILTERED_IK_JIT=0``, or they cannot compile here): the servo then runs its
+numpy path, which gives the same numbers (tests/test_servo_compiled.py).
+
+Row layouts (log: t, q, u, p, p_des, error, rot_error, w, position_limited, velocity_limited,
+status — 2n + 13 values; snapshot: the log row, then the tip rotation (9), the target (12), σ_min
+whether there is a target and the applied command's seq — 2n + 37) are :mod:`~filtered_ik.servo.session_log`'s.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..estimator import compiled as jit
 from ..estimator.jit_cache import njit_cached
+
+# -- kernel parameters (the P vector of cartesian_pre) ------------------------------------------
+P_DT, P_LEAD, P_LEAD_ANGLE, P_COS_LEAD, P_POSE, P_SKIP = range(6)
+P_SIZE = 6
+KIND_BASE, KIND_TOOL, KIND_POSE, KIND_CLAMP = 0, 1, 2, 3
+"""Command kinds of :func:`cartesian_pre`: a base-frame twist, a tool-frame twist, a pose; and
+"clamp only" (the target was already moved, the tip pose is now known)."""
+PRE_CLAMPED, PRE_ANGLE, PRE_BAD_Q, PRE_NEED_TIP = 1, 2, 4, 8
+"""Bits of :func:`cartesian_pre`'s result: the position was clamped; the orientation lead must
+be checked (log₃) by the caller; q is not finite (nothing was done); the lead cannot be
+bounded from the previous tick: compute the tip pose and call again with :data:`KIND_CLAMP`."""
+SKIP_MARGIN, SKIP_MARGIN_ANGLE = 1e-9, 1e-6
+"""How far inside the lead [m, rad] the bound must keep the target to skip the tip pose."""
+
+
+def prev_size(n: int) -> int:
+    """Values of the previous-tick record of :func:`cartesian_pre`: valid flag, tip position
+    (3), tip rotation (9), q (n), reach r (n)."""
+    return 13 + 2 * n
+
+
+REVOLUTE = frozenset(
+    ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ",
+     "JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned")
+)  # fmt: skip
+"""Pinocchio joint kinds that turn about an axis (the bound of :func:`cartesian_pre` holds)."""
+
+
+def joint_reach(robot: Any) -> np.ndarray | None:
+    """rᵢ [m]: an upper bound of the distance from each joint's axis to the tip, any
+    configuration (the lengths of the joint placements after it on the way to the tip, and
+    the tip frame's offset: the triangle inequality); 0 for joints off that path. ``None``
+    when a joint is not revolute (a prismatic joint changes the distances)."""
+    model = robot.model
+    n = robot.dof
+    if model.nv != n:
+        return None
+    for j in range(1, model.njoints):
+        if model.joints[j].shortname() not in REVOLUTE or model.joints[j].nv != 1:
+            return None
+    frame = model.frames[robot.tip_frame_id]
+    parent = int(frame.parentJoint)
+    reach = np.zeros(n)
+    below = float(np.linalg.norm(frame.placement.translation))  # tip to the frame's joint
+    j = parent
+    while j > 0:
+        reach[model.joints[j].idx_v] = below
+        below += float(np.linalg.norm(model.jointPlacements[j].translation))
+        j = int(model.parents[j])
+    return reach * (1.0 + 1e-9) + 1e-12
 
 
 def _servo_box(
@@ -67,25 +129,264 @@ def _servo_box(
     return limited
 
 
-_kernel = njit_cached(_servo_box) if jit.AVAILABLE else None
+if jit.AVAILABLE:  # pragma: no cover - helpers are compiled before the kernels that call them
+    _servo_box = njit_cached(_servo_box)
 
 
-def servo_box(n: int) -> Callable[..., int] | None:
-    """The compiled kernel, loaded/compiled now for n joints, or ``None``."""
-    if _kernel is None:
+def _cartesian_pre(
+    q: np.ndarray,
+    H: np.ndarray,
+    cmd: np.ndarray,
+    kind: int,
+    target: np.ndarray,
+    ff: np.ndarray,
+    P: np.ndarray,
+    prev: np.ndarray,
+) -> int:
+    """Move ``target`` (12,: p then R row-major) by the command and write the feed-forward twist
+    (6,, world axes) to ``ff``; hold the target position within the lead of the tip ``H`` (4×4),
+    dropping the outward part of the feed-forward. ``cmd``: the twist (6,) or the pose (16,).
+    A non-finite measured ``q`` returns :data:`PRE_BAD_Q` at once.
+
+    With ``P[P_SKIP]`` and a valid ``prev`` (the tip pose at the previous tick's q, from the
+    controller's report; :func:`prev_size`) ``H`` is not read: the tip moved at most
+    Σ rᵢ|Δqᵢ| [m] and turned at most Σ|Δqᵢ| [rad] since (revolute joints; rᵢ an upper bound of
+    the distance from joint i to the tip), so when the target is that much inside the lead of
+    the previous tip it is inside the lead of this one and nothing is clamped — the same result
+    as clamping against the tip. Otherwise :data:`PRE_NEED_TIP`."""
+    n = q.shape[0]
+    for i in range(n):
+        if not math.isfinite(q[i]):
+            return PRE_BAD_Q
+    if kind == KIND_CLAMP:
+        pass
+    elif kind == KIND_POSE:
+        for i in range(3):
+            target[i] = cmd[4 * i + 3]
+            for j in range(3):
+                target[3 + 3 * i + j] = cmd[4 * i + j]
+        for i in range(6):
+            ff[i] = 0.0
+    else:
+        if kind == KIND_TOOL:  # rotate both parts into the base axes
+            for part in range(2):
+                o = 3 * part
+                x, y, z = cmd[o], cmd[o + 1], cmd[o + 2]
+                for i in range(3):
+                    ff[o + i] = H[i, 0] * x + H[i, 1] * y + H[i, 2] * z
+        else:
+            for i in range(6):
+                ff[i] = cmd[i]
+        dt = P[P_DT]
+        for i in range(3):
+            target[i] += dt * ff[i]
+        wx, wy, wz = dt * ff[3], dt * ff[4], dt * ff[5]
+        if P[P_POSE] != 0.0 and (ff[3] != 0.0 or ff[4] != 0.0 or ff[5] != 0.0):
+            # R ← exp₃(dt ω) R (Rodrigues; series below 1e-4 rad)
+            th2 = wx * wx + wy * wy + wz * wz
+            th = math.sqrt(th2)
+            if th < 1e-4:
+                sa = 1.0 - th2 / 6.0
+                sb = 0.5 - th2 / 24.0
+            else:
+                sa = math.sin(th) / th
+                sb = (1.0 - math.cos(th)) / th2
+            E = np.empty((3, 3))
+            E[0, 0] = 1.0 - sb * (wy * wy + wz * wz)
+            E[1, 1] = 1.0 - sb * (wx * wx + wz * wz)
+            E[2, 2] = 1.0 - sb * (wx * wx + wy * wy)
+            E[0, 1] = -sa * wz + sb * wx * wy
+            E[1, 0] = sa * wz + sb * wx * wy
+            E[0, 2] = sa * wy + sb * wx * wz
+            E[2, 0] = -sa * wy + sb * wx * wz
+            E[1, 2] = -sa * wx + sb * wy * wz
+            E[2, 1] = sa * wx + sb * wy * wz
+            R = np.empty((3, 3))
+            for i in range(3):
+                for j in range(3):
+                    R[i, j] = target[3 + 3 * i + j]
+            for i in range(3):
+                for j in range(3):
+                    target[3 + 3 * i + j] = E[i, 0] * R[0, j] + E[i, 1] * R[1, j] + E[i, 2] * R[2, j]
+    lead = P[P_LEAD]
+    if kind != KIND_CLAMP and kind != KIND_TOOL and P[P_SKIP] != 0.0 and prev[0] != 0.0:
+        moved = turned = 0.0
+        for i in range(n):
+            dq = abs(q[i] - prev[13 + i])
+            moved += prev[13 + n + i] * dq
+            turned += dq
+        d0, d1, d2 = target[0] - prev[1], target[1] - prev[2], target[2] - prev[3]
+        if math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + moved > lead - SKIP_MARGIN:
+            return PRE_NEED_TIP
+        if P[P_POSE] != 0.0:
+            tr = 0.0
+            for i in range(3):
+                for j in range(3):
+                    tr += target[3 + 3 * i + j] * prev[4 + 3 * i + j]
+            c = 0.5 * (tr - 1.0)
+            c = 1.0 if c > 1.0 else (-1.0 if c < -1.0 else c)
+            if math.acos(c) + turned > P[P_LEAD_ANGLE] - SKIP_MARGIN_ANGLE:
+                return PRE_NEED_TIP
+        return 0
+    out = 0
+    d0, d1, d2 = target[0] - H[0, 3], target[1] - H[1, 3], target[2] - H[2, 3]
+    dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    if dist > lead:
+        out |= PRE_CLAMPED
+        s = lead / dist
+        d0, d1, d2 = d0 * s, d1 * s, d2 * s
+        target[0], target[1], target[2] = H[0, 3] + d0, H[1, 3] + d1, H[2, 3] + d2
+        outward = (ff[0] * d0 + ff[1] * d1 + ff[2] * d2) / lead
+        if outward > 0.0:
+            ff[0] -= outward * d0 / lead
+            ff[1] -= outward * d1 / lead
+            ff[2] -= outward * d2 / lead
+    if P[P_POSE] != 0.0:  # tr(R_t R_tipᵀ) = Σ R_t ⊙ R_tip = 1 + 2 cos θ
+        tr = 0.0
+        for i in range(3):
+            for j in range(3):
+                tr += target[3 + 3 * i + j] * H[i, j]
+        if tr < P[P_COS_LEAD]:
+            out |= PRE_ANGLE
+    return out
+
+
+def _cartesian_post(
+    q: np.ndarray,
+    u_ctrl: np.ndarray,
+    u: np.ndarray,
+    B: np.ndarray,
+    sv: np.ndarray,
+    log: np.ndarray,
+    row: int,
+    snap: np.ndarray,
+    tp: np.ndarray,
+    tR: np.ndarray,
+    target: np.ndarray,
+    prev: np.ndarray,
+    t: float,
+    error: float,
+    rot_error: float,
+    w: float,
+    report_pl: int,
+    report_vl: int,
+    clamped: int,
+    singular_sigma: float,
+    seq: float,
+) -> int:
+    """The controller's command into the box (written to ``u``, which holds the last command on
+    entry), σ_min of ``sv``, the status code, the log row ``row`` of ``log`` (skipped when < 0)
+    and the snapshot row ``snap`` (with ``seq``, the applied command's, NaN for none); the tip
+    pose (``tp``, ``tR``) and q go to ``prev`` for the next :func:`cartesian_pre`.
+    ``B`` (7, 2n): bound, a, d, xg, cap, [vmax, step], [c]."""
+    n = q.shape[0]
+    u_last = np.empty(n)
+    for i in range(n):
+        u_last[i] = u[i]
+    pl = _servo_box(q, u_last, u_ctrl, B[0], B[6, 0], B[1], B[2], B[3], B[4], B[5, :n], B[5, n:], u)
+    pl = 1 if (pl or report_pl) else 0
+    sigma = math.inf
+    for i in range(sv.shape[0]):
+        if sv[i] < sigma:
+            sigma = sv[i]
+    if pl:
+        status = 2  # JOINT_LIMITED
+    elif sigma < singular_sigma:
+        status = 1  # NEAR_SINGULAR
+    elif clamped:
+        status = 3  # TARGET_CLAMPED
+    else:
+        status = 0  # TRACKING
+    _fill(snap, t, q, u, tp, tR, target, error, rot_error, w, pl, report_vl, status)
+    prev[0] = 1.0
+    for i in range(3):
+        prev[1 + i] = tp[i]
+        for j in range(3):
+            prev[4 + 3 * i + j] = tR[i, j]
+    for i in range(n):
+        prev[13 + i] = q[i]
+    snap[2 * n + 34] = sigma
+    snap[2 * n + 35] = 1.0
+    snap[2 * n + 36] = seq
+    if row >= 0:
+        for k in range(2 * n + 13):
+            log[row, k] = snap[k]
+    return status
+
+
+def _fill(
+    r: np.ndarray,
+    t: float,
+    q: np.ndarray,
+    u: np.ndarray,
+    tp: np.ndarray,
+    tR: np.ndarray,
+    target: np.ndarray,
+    error: float,
+    rot_error: float,
+    w: float,
+    pl: int,
+    vl: int,
+    status: int,
+) -> None:
+    n = q.shape[0]
+    r[0] = t
+    for i in range(n):
+        r[1 + i] = q[i]
+        r[1 + n + i] = u[i]
+    o = 1 + 2 * n
+    for i in range(3):
+        r[o + i] = tp[i]
+        r[o + 3 + i] = target[i]
+    o += 6
+    r[o] = error
+    r[o + 1] = rot_error
+    r[o + 2] = w
+    r[o + 3] = pl
+    r[o + 4] = vl
+    r[o + 5] = status
+    o += 6
+    for i in range(3):
+        for j in range(3):
+            r[o + 3 * i + j] = tR[i, j]
+    o += 9
+    for k in range(12):
+        r[o + k] = target[k]
+
+
+if jit.AVAILABLE:  # pragma: no cover
+    _fill = njit_cached(_fill)
+    _pre_kernel: Any = njit_cached(_cartesian_pre)
+    _post_kernel: Any = njit_cached(_cartesian_post)
+    _box_kernel: Any = _servo_box
+else:  # pragma: no cover
+    _pre_kernel = _post_kernel = _box_kernel = None
+
+
+class Kernels(NamedTuple):
+    """The compiled calls (see the module docstring)."""
+
+    pre: Callable[..., int]
+    post: Callable[..., int]
+    box: Callable[..., int]
+
+
+def kernels(n: int) -> Kernels | None:
+    """The compiled kernels, loaded/compiled now for n joints, or ``None``. (Called directly:
+    a Ctrl-C inside these sub-µs calls is left to arrive after them.)"""
+    if _pre_kernel is None or _post_kernel is None or _box_kernel is None:
         return None
-    kernel: Any = _kernel
     z, z2 = np.zeros(n), np.ones(2 * n)
-
-    def box(*args: Any) -> int:
-        try:
-            return int(kernel(*args))
-        except SystemError as exc:  # Ctrl-C inside numba arrives wrapped
-            jit.reraise_interrupt(exc)
-            raise
-
+    H, target, ff, P, prev = np.eye(4), np.zeros(12), np.zeros(6), np.zeros(P_SIZE), np.zeros(prev_size(n))
     try:
-        box(z, z, z, z2, 1.0, z2, z2, z2, z2, np.ones(n), np.ones(n), np.zeros(n))
+        _box_kernel(z, z, z, z2, 1.0, z2, z2, z2, z2, np.ones(n), np.ones(n), np.zeros(n))
+        _pre_kernel(z, H, np.zeros(6), KIND_BASE, target, ff, P, prev)
+        _pre_kernel(z, H, np.eye(4).ravel(), KIND_POSE, target, ff, P, prev)
+        _post_kernel(
+            z, z, np.zeros(n), np.ones((7, 2 * n)), np.ones(3), np.zeros((2, 2 * n + 13)), 0,
+            np.zeros(2 * n + 37), H[:3, 3], H[:3, :3], target, prev, 0.0, 0.0, 0.0, 0.0, False, False, 0, 0.0,
+            0.0,
+        )  # fmt: skip
     except KeyboardInterrupt:
         raise
     except Exception as exc:
@@ -94,7 +395,13 @@ def servo_box(n: int) -> Callable[..., int] | None:
         from ..errors import CompiledPathWarning
 
         warnings.warn(
-            f"compiled servo box unavailable ({type(exc).__name__}); using numpy", CompiledPathWarning, 2
+            f"compiled servo kernels unavailable ({type(exc).__name__}); using numpy", CompiledPathWarning, 2
         )
         return None
-    return box
+    return Kernels(_pre_kernel, _post_kernel, _box_kernel)
+
+
+def servo_box(n: int) -> Callable[..., int] | None:
+    """The compiled box kernel alone, loaded/compiled now for n joints, or ``None``."""
+    k = kernels(n)
+    return None if k is None else k.box

@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -21,9 +20,8 @@ from ..robot.model import Robot
 from ..validation import positive
 
 
-@dataclass(frozen=True)
-class RobotState:
-    """What the robot measured.
+class RobotState(NamedTuple):
+    """What the robot measured (immutable: a named tuple, cheap to build at every tick).
 
     Attributes:
         t: Time of the measurement on the robot's clock [s].

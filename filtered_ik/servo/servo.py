@@ -44,11 +44,26 @@ from ..robot.model import Robot
 from ..validation import non_negative, positive
 from .braking import BrakingLimit
 from .commands import Command, JointJog, PoseTarget, Twist
-from .compiled_box import servo_box
+from .compiled_box import (
+    KIND_BASE,
+    KIND_CLAMP,
+    KIND_POSE,
+    KIND_TOOL,
+    P_SIZE,
+    P_SKIP,
+    PRE_ANGLE,
+    PRE_BAD_Q,
+    PRE_CLAMPED,
+    PRE_NEED_TIP,
+    Kernels,
+    joint_reach,
+    kernels,
+    prev_size,
+)
 from .interface import RobotInterface, RobotState
-from .session_log import DEFAULT_LOG_CAPACITY, SessionLog
+from .session_log import DEFAULT_LOG_CAPACITY, SessionLog, fill_row, snap_width
 from .stats import DEFAULT_CAPACITY, RealTimeStats, TickStats
-from .status import ServoStatus
+from .status import STATUS_BY_CODE, ServoStatus
 
 logger = logging.getLogger("filtered_ik.servo")
 
@@ -113,10 +128,12 @@ class ServoSnapshot:
         target: Target pose the controller tracked, 4×4 [m] (``None`` when not tracking one).
         sigma_min: Latest σ_min of the task Jacobian [SI].
         fault: Why the servo is in ``FAULT`` (empty otherwise).
-        ticks: Ticks run.
+        ticks: Ticks run up to and including this one (the tick counter).
         accepted: Commands accepted.
         drops: Commands dropped, by reason.
         stats: Timing over the last 1000 ticks.
+        applied_seq: ``seq`` of the command this tick applied (``None``: no fresh command, or
+            one sent without a ``seq``).
     """
 
     status: ServoStatus
@@ -131,6 +148,7 @@ class ServoSnapshot:
     accepted: int
     drops: DropCounts
     stats: RealTimeStats
+    applied_seq: int | None = None
 
 
 _CARTESIAN, _JOG = "cartesian", "jog"
@@ -158,6 +176,9 @@ class Servo:
         clock: Time source [s] for stamps and freshness (default ``time.monotonic``; a fake
             clock makes :meth:`step_once` runs deterministic).
         spin: The real-time loop sleeps until this long before a deadline, then spins [s].
+        compiled: Run the servo's own per-tick work in compiled calls where numba is available
+            (:mod:`~filtered_ik.servo.compiled_box`); ``False``: the numpy path (the same
+            numbers, several times the cost). :attr:`backend` says which runs.
     """
 
     def __init__(
@@ -176,6 +197,7 @@ class Servo:
         stats_capacity: int = DEFAULT_CAPACITY,
         clock: Callable[[], float] = time.monotonic,
         spin: float = 5e-4,
+        compiled: bool = True,
     ) -> None:
         if not isinstance(controller, Controller):
             raise InvalidParameterError(f"Servo needs a filtered_ik Controller, got {type(controller).__name__}")
@@ -208,14 +230,28 @@ class Servo:
         self._clock = clock
         n = self.robot.dof
         self._n = n
+        self._shape = (n,)
         self._acceleration = acceleration
-        self._compiled_box: Any = None  # the compiled _box kernel; False where unavailable
+        self._kernels: Kernels | None = kernels(n) if compiled else None  # the compiled per-tick calls
+        self._compiled_box: Any = False if self._kernels is None else self._kernels.box  # False: numpy
         self._box_out = np.zeros(n)
+        self._ff = np.zeros(6)  # the tick's feed-forward twist [m/s, rad/s], world axes
+        self._ff3 = self._ff[:3]
+        self._P = np.zeros(P_SIZE)  # constants of the compiled target update (compiled_box.P_*)
+        self._P[:] = (self.dt, self.max_lead, self.max_lead_angle, self._cos_lead, 0.0, 0.0)
+        # the previous compiled tick's tip pose and q, and each joint's reach (compiled_box.prev_size)
+        self._prev = np.zeros(prev_size(n))
+        reach = joint_reach(self.robot)
+        if reach is not None:
+            self._prev[13 + n :] = reach
+        self._reach_known = reach is not None
+        self._eye4 = np.eye(4)
+        self._sigma_one = np.full(1, math.inf)  # σ_min for controllers that report no singular values
         self._controller = controller
         self._configure_limits(controller)
         # command intake (any thread): guarded by _lock
         self._lock = threading.Lock()
-        self._pending: Command | None = None
+        self._pending: tuple[Command | None, float] = (None, -math.inf)  # newest accepted, its stamp
         self._newest = -math.inf  # stamp of the newest accepted command
         self._seqs: dict[str, int] = {}
         self._accepted = 0
@@ -225,8 +261,10 @@ class Servo:
         self._tick_lock = threading.Lock()
         self._mode: str | None = None
         self._u = np.zeros(n)
-        self._target_p: np.ndarray | None = None
-        self._target_R: np.ndarray | None = None
+        self._target = np.zeros(12)  # target pose: position [m], then rotation row-major
+        self._target_p = self._target[:3]
+        self._target_R = self._target[3:].reshape(3, 3)
+        self._has_target = False
         self._fault = ""
         self._status = ServoStatus.STOPPED
         self._sigma = math.inf
@@ -236,7 +274,14 @@ class Servo:
         self._data = self.robot.create_data()
         self._qpin = pin.neutral(self.robot.model)
         self._tip_id = self.robot.tip_frame_id
-        self._snap: tuple[Any, ...] | None = None
+        self._direct_q = self.robot.model.nq == self.robot.model.nv
+        self._oMf = self._data.oMf[self._tip_id]  # a reference into the workspace: each forward pass updates it
+        # the last ticks' snapshot rows (session_log.snap_width); a reader copies the newest one
+        self._snaps = np.zeros((4, snap_width(n)))
+        self._snap_k = -1  # the newest complete row is _snaps[_snap_k % 4]; -1: none yet
+        w = 2 * n
+        self._col_status, self._col_w, self._col_tipR, self._col_target = w + 12, w + 9, w + 13, w + 22
+        self._col_sigma, self._col_has, self._col_seq = w + 34, w + 35, w + 36
         self._stats = TickStats(self.rate, stats_capacity)
         self._log = SessionLog(n, log_capacity, log_every)
         self.status_counts = dict.fromkeys(ServoStatus, 0)
@@ -283,11 +328,23 @@ class Servo:
                 np.r_[d, d] / pos.gain,
                 np.full(self._n, np.inf) if vel is None else vel.limit,
             )
-            if self._compiled_box is None:
-                self._compiled_box = servo_box(self._n) or False
+            B = np.zeros((7, 2 * self._n))
+            bound, c, a2, d2, xg, cap, vmax = self._fast
+            B[0], B[1], B[2], B[3], B[4] = bound, a2, d2, xg, cap
+            B[5, : self._n], B[5, self._n :], B[6, 0] = vmax, self._a_step, c
+            self._B = B
         self._pose_task = controller.m == 6
+        self._P[4] = float(self._pose_task)
+        # the tip pose from the controller's report: pose tasks (their report has the rotation)
+        self._P[P_SKIP] = float(self._pose_task and self._reach_known)
+        self._prev[0] = 0.0
         est = getattr(controller, "estimator", None)
         self._sigma_from = est if est is not None and hasattr(est, "singular_values") else None
+
+    @property
+    def backend(self) -> str:
+        """``"compiled"`` where the servo's per-tick work runs in compiled calls, else ``"numpy"``."""
+        return "compiled" if self._kernels is not None and self._compiled_box else "numpy"
 
     @property
     def controller(self) -> Controller:
@@ -332,7 +389,8 @@ class Servo:
 
         Raises :class:`~filtered_ik.errors.CommandError` for something that is not a command,
         or a :class:`JointJog` of the wrong length."""
-        if not isinstance(command, (Twist, PoseTarget, JointJog)):
+        kind = type(command)
+        if kind is not Twist and kind is not PoseTarget and not isinstance(command, (Twist, PoseTarget, JointJog)):
             raise CommandError(
                 f"submit() takes a Twist, PoseTarget or JointJog (filtered_ik.servo), got {type(command).__name__}"
             )
@@ -359,7 +417,7 @@ class Servo:
                 if source not in self._seqs and len(self._seqs) >= MAX_SOURCES:
                     self._seqs.pop(next(iter(self._seqs)))
                 self._seqs[source] = seq
-            self._pending = command
+            self._pending = (command, stamp)  # one reference: the tick reads it without the lock
             self._newest = stamp
             self._accepted += 1
         return True
@@ -396,20 +454,38 @@ class Servo:
         if self._t0 is None:
             self._t0 = now
         t = now - self._t0
-        with self._lock:
-            cmd = self._pending
-            fresh = cmd is not None and now - self._newest <= self.timeout and not self._halting
-            new_controller, self._next_controller = self._next_controller, None
-        if new_controller is not None:
-            self._switch_controller(new_controller)
+        cmd, newest = self._pending  # one reference, replaced whole by submit(): no lock needed
+        fresh = cmd is not None and now - newest <= self.timeout and not self._halting
+        if self._next_controller is not None:
+            with self._lock:
+                new_controller, self._next_controller = self._next_controller, None
+            if new_controller is not None:
+                self._switch_controller(new_controller)
         try:
             state = self.interface.read_state()
         except RobotInterfaceError as exc:
             return self._faulted(t, f"robot interface: {exc}", None)
         except Exception as exc:  # an adapter's own error: report it, never crash the loop
             return self._faulted(t, f"robot interface raised {type(exc).__name__}: {exc}", None)
-        q = np.asarray(state.q, dtype=float)
-        if q.shape != (self._n,) or not np.isfinite(q).all():
+        q = state.q
+        if type(q) is not np.ndarray or q.dtype != np.float64:
+            q = np.asarray(q, dtype=float)
+        if (
+            fresh
+            and self._mode == _CARTESIAN
+            and not self._fault
+            and not state.fault
+            and self._kernels is not None
+            and self._compiled_box
+            and self._fast is not None
+            and type(cmd) is not JointJog
+            and q.shape == self._shape
+        ):
+            status = self._cartesian_compiled(now, t, cmd, state, q)  # type: ignore[arg-type]
+            if status is not None:
+                return status
+        self._prev[0] = 0.0  # the next compiled tick starts from its own tip pose
+        if q.shape != self._shape or not np.isfinite(q).all():
             return self._faulted(t, f"robot reported a bad configuration {q.tolist()}", None)
         if state.fault:
             self._fault = self._fault or f"robot: {state.fault}"
@@ -425,16 +501,18 @@ class Servo:
         elif isinstance(cmd, JointJog):
             if self._mode != _JOG:
                 self._mode = _JOG
-                self._target_p = self._target_R = None
+                self._has_target = False
             u = np.asarray(cmd.dq, dtype=float)
             u, position_limited = self._clip(q, u)
             status = ServoStatus.JOINT_LIMITED if position_limited else ServoStatus.TRACKING
         else:
+            assert cmd is not None
             if self._mode != _CARTESIAN:  # (re)enter from the tip: no jump
                 self._mode = _CARTESIAN
                 self._controller.reset()
-                self._target_p, self._target_R = tip_p.copy(), tip_R.copy()
-            assert self._target_p is not None and self._target_R is not None and cmd is not None
+                self._target_p[:] = tip_p
+                self._target_R[:] = tip_R
+                self._has_target = True
             v = self._target_update(cmd, tip_R)
             clamped, v = self._clamp(tip_p, tip_R, v)
             try:
@@ -469,12 +547,110 @@ class Servo:
         except Exception as exc:
             return self._faulted(t, f"robot interface raised {type(exc).__name__}: {exc}", None)
         self._u = u
-        p_des = tip_p if self._target_p is None else self._target_p
-        self._finish(t, status, q, u, tip_p, tip_R, p_des, error, rot_error, w, position_limited, velocity_limited)
+        p_des = self._target_p if self._has_target else tip_p
+        seq = cmd.seq if fresh and cmd is not None else None
+        self._finish(
+            t, status, q, u, tip_p, tip_R, p_des, error, rot_error, w, position_limited, velocity_limited, seq
+        )
         return status
 
+    def _cartesian_compiled(
+        self, now: float, t: float, cmd: Twist | PoseTarget, state: RobotState, q: np.ndarray
+    ) -> ServoStatus | None:
+        """A tracking tick of a twist or pose command in compiled calls around the controller's
+        tick (the same numbers as the numpy path of :meth:`_tick_locked`); ``None`` (nothing
+        done) for a non-finite q, which that path reports. The tip pose comes from the
+        controller's own forward pass (its report) unless the lead clamp may act this tick
+        (:func:`~filtered_ik.servo.compiled_box.cartesian_pre`): one forward pass per tick."""
+        kern = self._kernels
+        assert kern is not None
+        if type(cmd) is Twist:
+            kind, values = KIND_TOOL if cmd.frame == "tool" else KIND_BASE, cmd.v
+        else:
+            kind, values = KIND_POSE, cmd.pose.ravel()  # type: ignore[union-attr]
+        H = None
+        if kind == KIND_TOOL or self._prev[0] == 0.0 or not self._P[P_SKIP]:
+            H = self._tip_pose(q)
+        code = kern.pre(
+            q, self._eye4 if H is None else H, values, kind, self._target, self._ff, self._P, self._prev
+        )
+        if code & PRE_BAD_Q:
+            return None
+        if code & PRE_NEED_TIP:
+            H = self._tip_pose(q)
+            code = kern.pre(q, H, values, KIND_CLAMP, self._target, self._ff, self._P, self._prev)
+        clamped = code & PRE_CLAMPED
+        if code & PRE_ANGLE and H is not None and self._clamp_angle(H[:3, :3], self._ff):
+            clamped = 1
+        ctrl = self._controller
+        try:
+            if self._pose_task:
+                report = ctrl.tick(q, self._target_p, self._target_R, self._ff)
+            else:
+                report = ctrl.tick(q, self._target_p, None, self._ff3)
+        except Exception as exc:  # NonFiniteError, or anything a user's controller raises
+            self._fault = f"controller {ctrl.name} raised {type(exc).__name__}: {exc}"
+            return self._faulted(t, self._fault, state)
+        if H is None:  # the controller's forward pass at this q
+            tp, tR = report.position, report.rotation
+        else:
+            tp, tR = H[:3, 3], H[:3, :3]
+        est = self._sigma_from
+        if est is not None:
+            sv = est.singular_values
+        else:
+            self._update_sigma(q)
+            self._sigma_one[0] = self._sigma
+            sv = self._sigma_one
+        log = self._log
+        k = self._snap_k + 1
+        snap = self._snaps[k & 3]
+        seq = cmd.seq
+        code = kern.post(
+            q, report.u, self._u, self._B, sv, log.ring, log.next_row(), snap, tp, tR, self._target, self._prev,
+            t, report.position_error, report.rotation_error, report.manipulability, report.position_limited,
+            report.velocity_limited, clamped, self.singular_sigma, math.nan if seq is None else float(seq),
+        )  # fmt: skip
+        status = STATUS_BY_CODE[code]
+        try:
+            self.interface.write_command(now, self._u)
+        except RobotInterfaceError as exc:
+            return self._faulted(t, f"robot interface: {exc}", None)
+        except Exception as exc:
+            return self._faulted(t, f"robot interface raised {type(exc).__name__}: {exc}", None)
+        self._snap_k = k
+        self._sigma = snap[self._col_sigma]
+        if status is not self._status or not log.status_runs:
+            self._status_changed(t, status)
+        self.status_counts[status] += 1
+        return status
+
+    def _tip_pose(self, q: np.ndarray) -> np.ndarray:
+        """The tip pose at q as a fresh 4×4 [m] (the servo's own Pinocchio workspace)."""
+        robot = self.robot
+        qp = q if self._direct_q else robot.to_pinocchio(q, out=self._qpin)
+        pin.forwardKinematics(robot.model, self._data, qp)
+        pin.updateFramePlacement(robot.model, self._data, self._tip_id)
+        return self._oMf.homogeneous
+
     def _log_w(self) -> float:
-        return float(self._snap[6]) if self._snap is not None and math.isfinite(self._snap[6]) else 0.0
+        if self._snap_k < 0:
+            return 0.0
+        w = float(self._snaps[self._snap_k & 3, self._col_w])
+        return w if math.isfinite(w) else 0.0
+
+    def _status_changed(self, t: float, status: ServoStatus) -> None:
+        if status is not self._status:
+            if status is ServoStatus.FAULT:
+                level = logging.WARNING
+            elif status in _QUIET and self._status in _QUIET:
+                level = logging.DEBUG  # tracking-state flicker (near singular, clamped ...)
+            else:
+                level = logging.INFO  # starts, stops, recoveries
+            logger.log(level, "servo t=%.3f s: %s -> %s%s", t, self._status.name, status.name,
+                       f" ({self._fault})" if self._fault else "")  # fmt: skip
+        self._status = status
+        self._log.note_status(t, status)
 
     def _finish(
         self,
@@ -490,23 +666,24 @@ class Servo:
         w: float,
         position_limited: bool,
         velocity_limited: bool,
+        seq: int | None = None,
     ) -> None:
-        if status is not self._status:
-            if status is ServoStatus.FAULT:
-                level = logging.WARNING
-            elif status in _QUIET and self._status in _QUIET:
-                level = logging.DEBUG  # tracking-state flicker (near singular, clamped ...)
-            else:
-                level = logging.INFO  # starts, stops, recoveries
-            logger.log(level, "servo t=%.3f s: %s -> %s%s", t, self._status.name, status.name,
-                       f" ({self._fault})" if self._fault else "")  # fmt: skip
-        self._status = status
+        if status is not self._status or not self._log.status_runs:
+            self._status_changed(t, status)
         self.status_counts[status] += 1
-        self._log.record(t, q, u, tip_p, p_des, error, rot_error, w, position_limited, velocity_limited, status)
-        target = None
-        if self._target_p is not None and self._target_R is not None:
-            target = (self._target_p.copy(), self._target_R.copy())
-        self._snap = (status, t, q, u, tip_p, tip_R, w, target, self._sigma)
+        k = self._snap_k + 1
+        row = self._snaps[k & 3]
+        fill_row(
+            row, t, q, u, tip_p, tip_R, p_des, error, rot_error, w, position_limited, velocity_limited, status
+        )
+        row[self._col_target : self._col_target + 12] = self._target if self._has_target else 0.0
+        row[self._col_sigma] = self._sigma
+        row[self._col_has] = float(self._has_target)
+        row[self._col_seq] = math.nan if seq is None else float(seq)
+        i = self._log.next_row()
+        if i >= 0:
+            self._log.ring[i] = row[: self._log.ring.shape[1]]
+        self._snap_k = k
 
     def _faulted(
         self,
@@ -526,8 +703,10 @@ class Servo:
             u, _ = self._decelerate(q)
             with contextlib.suppress(Exception):  # already faulted: the reason is kept
                 self.interface.write_command(self._clock() if self._t0 is None else self._t0 + t, u)
+        elif self._snap_k >= 0:
+            q = self._snaps[self._snap_k & 3, 1 : 1 + self._n].copy()
         else:
-            q = self._snap[2] if self._snap is not None else np.zeros(self._n)
+            q = np.zeros(self._n)
         if tip_p is None or tip_R is None:
             tip_p, tip_R = self._forward(q)
         self._u = u
@@ -555,7 +734,7 @@ class Servo:
             self._mode = None
             self._u = np.zeros(self._n)
             with self._lock:
-                self._pending = None
+                self._pending = (None, -math.inf)
             return True
 
     # -- tick helpers ---------------------------------------------------------------------------
@@ -583,47 +762,51 @@ class Servo:
 
     def _target_update(self, cmd: Command, tip_R: np.ndarray) -> np.ndarray:
         """Move the target by the command; returns the feed-forward twist (6,) in world axes."""
-        assert self._target_p is not None and self._target_R is not None
         if isinstance(cmd, Twist):
             v = np.array(cmd.v, dtype=float)
             if cmd.frame == "tool":
                 v[:3] = tip_R @ v[:3]
                 v[3:] = tip_R @ v[3:]
-            self._target_p = self._target_p + self.dt * v[:3]
+            self._target_p += self.dt * v[:3]
             if self._pose_task and v[3:].any():
-                self._target_R = pin.exp3(self.dt * v[3:]) @ self._target_R
+                self._target_R[:] = pin.exp3(self.dt * v[3:]) @ self._target_R
             return v
         assert isinstance(cmd, PoseTarget)
-        self._target_p = cmd.pose[:3, 3].copy()
-        self._target_R = cmd.pose[:3, :3].copy()
+        self._target_p[:] = cmd.pose[:3, 3]
+        self._target_R[:] = cmd.pose[:3, :3]
         return np.zeros(6)
 
     def _clamp(self, tip_p: np.ndarray, tip_R: np.ndarray, v: np.ndarray) -> tuple[bool, np.ndarray]:
         """Hold the target within max_lead / max_lead_angle of the tip; drop the outward part of
         the feed-forward where it was clamped."""
-        assert self._target_p is not None and self._target_R is not None
         clamped = False
         d = self._target_p - tip_p
         dist = math.sqrt(float(d @ d))
         if dist > self.max_lead:
             clamped = True
             d *= self.max_lead / dist
-            self._target_p = tip_p + d
+            self._target_p[:] = tip_p + d
             out = float(v[:3] @ d) / self.max_lead
             if out > 0.0:
                 v[:3] -= out * d / self.max_lead
         # the lead angle from the trace: tr(R_t R_tipᵀ) = Σ R_t ⊙ R_tip = 1 + 2 cos θ (log₃ only when over)
         if self._pose_task and float(np.sum(self._target_R * tip_R)) < self._cos_lead:
-            e = pin.log3(self._target_R @ tip_R.T)
-            angle = math.sqrt(float(e @ e))
-            if angle > self.max_lead_angle:
-                clamped = True
-                e *= self.max_lead_angle / angle
-                self._target_R = pin.exp3(e) @ tip_R
-                out = float(v[3:] @ e) / self.max_lead_angle
-                if out > 0.0:
-                    v[3:] -= out * e / self.max_lead_angle
+            clamped = self._clamp_angle(tip_R, v) or clamped
         return clamped, v
+
+    def _clamp_angle(self, tip_R: np.ndarray, v: np.ndarray) -> bool:
+        """Hold the target orientation within max_lead_angle of the tip's (log₃); drop the
+        outward part of the angular feed-forward v[3:] (in place). True when it clamped."""
+        e = pin.log3(self._target_R @ tip_R.T)
+        angle = math.sqrt(float(e @ e))
+        if angle <= self.max_lead_angle:
+            return False
+        e *= self.max_lead_angle / angle
+        self._target_R[:] = pin.exp3(e) @ tip_R
+        out = float(v[3:] @ e) / self.max_lead_angle
+        if out > 0.0:
+            v[3:] -= out * e / self.max_lead_angle
+        return True
 
     def _clip(self, q: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, bool]:
         """u inside the box of the servo's limits (the controller's, an acceleration limit and a
@@ -700,24 +883,33 @@ class Servo:
         return self._fault
 
     def snapshot(self) -> ServoSnapshot:
-        """The last tick's :class:`ServoSnapshot` (safe from any thread)."""
-        snap = self._snap
-        if snap is None:
-            q = np.zeros(self._n)
-            return ServoSnapshot(
-                ServoStatus.STOPPED, 0.0, q, q.copy(), np.eye(4), None, math.inf, self._fault, 0,
-                self._accepted, self.drops, self._stats.snapshot(1000),
-            )  # fmt: skip
-        status, t, q, u, tip_p, tip_R, _w, target, sigma = snap
+        """The last tick's :class:`ServoSnapshot` (safe from any thread: the tick writes the
+        next of four rows, so a copy taken while fewer than three ticks ran is whole)."""
+        n = self._n
+        while True:
+            k = self._snap_k
+            if k < 0:
+                q = np.zeros(n)
+                return ServoSnapshot(
+                    ServoStatus.STOPPED, 0.0, q, q.copy(), np.eye(4), None, math.inf, self._fault, 0,
+                    self._accepted, self.drops, self._stats.snapshot(1000),
+                )  # fmt: skip
+            r = self._snaps[k & 3].copy()
+            if self._snap_k - k < 3:
+                break
+        o = 1 + 2 * n
         tip = np.eye(4)
-        tip[:3, :3], tip[:3, 3] = tip_R, tip_p
+        tip[:3, :3], tip[:3, 3] = r[self._col_tipR : self._col_tipR + 9].reshape(3, 3), r[o : o + 3]
         target_H = None
-        if target is not None:
+        if r[self._col_has] > 0.5:
             target_H = np.eye(4)
-            target_H[:3, :3], target_H[:3, 3] = target[1], target[0]
+            c = self._col_target
+            target_H[:3, :3], target_H[:3, 3] = r[c + 3 : c + 12].reshape(3, 3), r[c : c + 3]
+        seq = r[self._col_seq]
         return ServoSnapshot(
-            status, t, q.copy(), u.copy(), tip, target_H, sigma, self._fault, self._stats.ticks,
-            self._accepted, self.drops, self._stats.snapshot(1000),
+            STATUS_BY_CODE[int(r[self._col_status])], float(r[0]), r[1 : 1 + n], r[1 + n : o], tip, target_H,
+            float(r[self._col_sigma]), self._fault, k + 1, self._accepted, self.drops,
+            self._stats.snapshot(1000), None if math.isnan(seq) else int(seq),
         )  # fmt: skip
 
     def stats(self, window: int | None = None) -> RealTimeStats:
@@ -738,7 +930,7 @@ class Servo:
                 "task": ctrl.task,
                 "dt": self.dt * self._log.every,
                 "trajectory": "servo",
-                "duration": float(self._snap[1]) if self._snap is not None else 0.0,
+                "duration": float(self._snaps[self._snap_k & 3, 0]) if self._snap_k >= 0 else 0.0,
                 "log_every": self._log.every,
                 "joint_names": list(robot.joint_names),
                 "lower": robot.lower.tolist(),
@@ -787,8 +979,28 @@ class Servo:
         with self._tick_lock:
             p, R = self._forward(q)
             ctrl = self._controller
+            report = None
             with contextlib.suppress(FilteredIKError):  # a failing controller faults the first tick
-                ctrl.tick(q, p, R if self._pose_task else None, np.zeros(ctrl.m))
+                report = ctrl.tick(q, p, R if self._pose_task else None, np.zeros(ctrl.m))
+            kern = self._kernels
+            if kern is not None and self._fast is not None and report is not None:  # same argument types as a tick
+                H = self._tip_pose(q)
+                target, ff, prev = self._target.copy(), np.zeros(6), self._prev.copy()
+                kern.pre(q, H, np.zeros(6), KIND_BASE, target, ff, self._P, prev)
+                kern.pre(q, H, np.eye(4).ravel(), KIND_POSE, target, ff, self._P, prev)
+                est = self._sigma_from
+                sv = est.singular_values if est is not None else self._sigma_one
+                ring = np.zeros((2, self._log.ring.shape[1]))
+                tips = [(H[:3, 3], H[:3, :3])]
+                if report.rotation is not None:
+                    tips.append((report.position, report.rotation))
+                for tp, tR in tips:
+                    kern.post(
+                        q, report.u, np.zeros(self._n), self._B, sv, ring, -1, np.zeros(self._snaps.shape[1]), tp,
+                        tR, target, prev, 0.0, report.position_error, report.rotation_error,
+                        report.manipulability, report.position_limited, report.velocity_limited, 0,
+                        self.singular_sigma, math.nan,
+                    )  # fmt: skip
             ctrl.reset()
             self._clip(q, np.zeros(self._n))
             self._mode = None

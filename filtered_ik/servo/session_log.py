@@ -19,8 +19,51 @@ MAX_STATUS_RUNS = 10_000
 """Most status changes kept in the log's metadata."""
 
 
+def log_width(n: int) -> int:
+    """Values in a log row for n joints: t, q (n), u (n), p (3), p_des (3), error, rot_error,
+    manipulability, position_limited, velocity_limited, status."""
+    return 2 * n + 13
+
+
+def snap_width(n: int) -> int:
+    """Values in a snapshot row: the log row, the tip rotation (9, row-major), the target (12:
+    position, then rotation row-major), σ_min, 1 when there is a target, and the applied
+    command's seq (NaN: none)."""
+    return 2 * n + 37
+
+
+def fill_row(
+    r: np.ndarray,
+    t: float,
+    q: np.ndarray,
+    u: np.ndarray,
+    tip_p: np.ndarray,
+    tip_R: np.ndarray,
+    p_des: np.ndarray,
+    error: float,
+    rot_error: float,
+    w: float,
+    position_limited: bool,
+    velocity_limited: bool,
+    status: ServoStatus,
+) -> None:
+    """Write one tick into a row of :func:`snap_width` values (the first :func:`log_width` are
+    its log row); the caller writes the target, σ_min and the target flag."""
+    n = q.shape[0]
+    r[0] = t
+    r[1 : 1 + n] = q
+    r[1 + n : 1 + 2 * n] = u
+    o = 1 + 2 * n
+    r[o : o + 3] = tip_p
+    r[o + 3 : o + 6] = p_des
+    r[o + 6 : o + 12] = (error, rot_error, w, float(position_limited), float(velocity_limited), status.value)
+    r[o + 12 : o + 21] = tip_R.ravel()
+
+
 class SessionLog:
-    """Ring of per-tick rows with the arrays of a :class:`SimulationLog` plus the status.
+    """Ring of per-tick rows with the arrays of a :class:`SimulationLog` plus the status, packed
+    in one preallocated array (:attr:`ring`, :func:`log_width` columns) so that a compiled
+    tick writes a row in one go; :attr:`t`, :attr:`q` ... are views of its columns.
 
     Args:
         n: Joints.
@@ -34,56 +77,43 @@ class SessionLog:
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise InvalidParameterError(f"log_every must be an integer >= 1, got {every!r}")
         self.capacity, self.every, self.n = capacity, every, n
-        self.t = np.zeros(capacity)
-        self.q = np.zeros((capacity, n))
-        self.dq = np.zeros((capacity, n))
-        self.p = np.zeros((capacity, 3))
-        self.p_des = np.zeros((capacity, 3))
-        self.error = np.zeros(capacity)
-        self.rot_error = np.zeros(capacity)
-        self.manipulability = np.zeros(capacity)
-        self.position_limited = np.zeros(capacity, dtype=bool)
-        self.velocity_limited = np.zeros(capacity, dtype=bool)
-        self.status = np.zeros(capacity, dtype=np.int8)
+        self.ring = np.zeros((capacity, log_width(n)))
+        o = 1 + 2 * n
+        self.t = self.ring[:, 0]
+        self.q = self.ring[:, 1 : 1 + n]
+        self.dq = self.ring[:, 1 + n : o]
+        self.p = self.ring[:, o : o + 3]
+        self.p_des = self.ring[:, o + 3 : o + 6]
+        self.error = self.ring[:, o + 6]
+        self.rot_error = self.ring[:, o + 7]
+        self.manipulability = self.ring[:, o + 8]
+        self._flags = o + 9  # position_limited, velocity_limited, status
         self.rows = 0  # rows written in total
         self._tick = 0
         self.status_runs: list[tuple[float, str]] = []  # (t, status) at every change
 
-    def record(
-        self,
-        t: float,
-        q: np.ndarray,
-        u: np.ndarray,
-        p: np.ndarray,
-        p_des: np.ndarray,
-        error: float,
-        rot_error: float,
-        manipulability: float,
-        position_limited: bool,
-        velocity_limited: bool,
-        status: ServoStatus,
-    ) -> None:
-        """One tick (kept when it is an ``every``-th one)."""
-        changed = not self.status_runs or self.status_runs[-1][1] != status.name
-        if changed and len(self.status_runs) < MAX_STATUS_RUNS:
-            self.status_runs.append((t, status.name))
+    def next_row(self) -> int:
+        """Count a tick; the ring row it is logged in, or -1 when it is not an ``every``-th one."""
         k = self._tick
         self._tick = k + 1
         if k % self.every:
-            return
+            return -1
         i = self.rows % self.capacity
-        self.t[i] = t
-        self.q[i] = q
-        self.dq[i] = u
-        self.p[i] = p
-        self.p_des[i] = p_des
-        self.error[i] = error
-        self.rot_error[i] = rot_error
-        self.manipulability[i] = manipulability
-        self.position_limited[i] = position_limited
-        self.velocity_limited[i] = velocity_limited
-        self.status[i] = status.value
         self.rows += 1
+        return i
+
+    def note_status(self, t: float, status: ServoStatus) -> None:
+        """Remember a status change at time t [s] (the first :data:`MAX_STATUS_RUNS`)."""
+        changed = not self.status_runs or self.status_runs[-1][1] != status.name
+        if changed and len(self.status_runs) < MAX_STATUS_RUNS:
+            self.status_runs.append((t, status.name))
+
+    def record_row(self, row: np.ndarray, t: float, status: ServoStatus) -> None:
+        """One tick whose log row (the first :func:`log_width` values of ``row``) is filled."""
+        self.note_status(t, status)
+        i = self.next_row()
+        if i >= 0:
+            self.ring[i] = row[: self.ring.shape[1]]
 
     def order(self) -> np.ndarray:
         """Indices of the kept rows, oldest first."""
@@ -95,6 +125,7 @@ class SessionLog:
         """The kept rows as a :class:`SimulationLog` (copies) with ``meta``; the per-row status
         codes and the status changes go into ``meta["servo"]``."""
         idx = self.order()
+        flags = self.ring[idx, self._flags :]
         log = SimulationLog(
             t=self.t[idx],
             q=self.q[idx],
@@ -104,12 +135,13 @@ class SessionLog:
             error=self.error[idx],
             rot_error=self.rot_error[idx],
             manipulability=self.manipulability[idx],
-            position_limited=self.position_limited[idx],
-            velocity_limited=self.velocity_limited[idx],
+            position_limited=flags[:, 0] > 0.5,
+            velocity_limited=flags[:, 1] > 0.5,
             meta=meta,
         )
+        codes = flags[:, 2].astype(np.int8)
         servo = dict(meta.get("servo", {}))
         servo["status_changes"] = [[t, name] for t, name in self.status_runs]
-        servo["status_counts"] = {s.name: int(np.count_nonzero(self.status[idx] == s.value)) for s in ServoStatus}
+        servo["status_counts"] = {s.name: int(np.count_nonzero(codes == s.value)) for s in ServoStatus}
         log.meta["servo"] = servo
         return log

@@ -1,0 +1,104 @@
+"""The servo's compiled per-tick path (filtered_ik.servo.compiled_box) against its numpy path:
+the same commands, statuses, targets and logs tick by tick, on streams that exercise every
+branch (base and tool twists with rotation, far pose targets clamped in position and angle,
+a jog in between, a timeout stop), and the tip-pose bound that lets a tick skip its own
+forward pass."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from numeric import assert_close
+from servo_helpers import drive, make_servo
+
+from filtered_ik.servo import JointJog, PoseTarget, ServoStatus, Twist
+from filtered_ik.servo.compiled_box import joint_reach, kernels
+
+pytestmark = pytest.mark.skipif(kernels(7) is None, reason="numba unavailable: no compiled path to compare")
+
+
+def _stream(robot):
+    """A command per tick covering every branch of the cartesian tick."""
+    start = robot.pose(robot.default_q0)
+    far = start.homogeneous.copy()
+    far[:3, 3] += np.array([0.4, -0.3, 0.2])  # beyond the lead: position clamp
+    turned = far.copy()
+    turned[:3, :3] = pin.exp3(np.array([0.0, 1.2, 0.4])) @ start.rotation  # and the angle clamp
+
+    def command(k, t):
+        if k < 120:
+            return Twist([0.05, -0.02, 0.03, 0.2, -0.1, 0.3], stamp=t, seq=k)
+        if k < 220:
+            return Twist([0.0, 0.0, 0.08, 0.0, 0.4, 0.0], "tool", stamp=t, seq=k)
+        if k < 320:
+            return PoseTarget(far, stamp=t, seq=k)
+        if k < 420:
+            return PoseTarget(turned, stamp=t, seq=k)
+        if k < 460:
+            return JointJog(np.full(robot.dof, 0.3), stamp=t, seq=k)
+        if k < 600:
+            return Twist([0.6, 0.0, 0.0, 0.0, 0.0, 0.0], stamp=t, seq=k)  # outrun the arm: clamped
+        return None  # the watchdog stops the arm
+
+    return command
+
+
+@pytest.mark.parametrize(("controller", "task"), [("filtered", "pose"), ("filtered", "position"), ("dls", "pose")])
+def test_compiled_and_numpy_paths_send_the_same_commands(panda, controller, task):
+    runs, logs = [], []
+    for compiled in (True, False):
+        servo, clock, _ = make_servo(panda, controller=controller, task=task, compiled=compiled)
+        assert servo.backend == ("compiled" if compiled else "numpy")
+        runs.append(drive(servo, clock, 700, _stream(panda)))
+        logs.append(servo.log())
+    fast, slow = runs
+    assert fast.status == slow.status
+    assert ServoStatus.TARGET_CLAMPED in fast.status and ServoStatus.STOPPED in fast.status
+    assert_close(fast.U, slow.U, rtol=1e-9, scale=float(np.abs(slow.U).max()))
+    assert_close(fast.Q, slow.Q, rtol=1e-9, scale=float(np.abs(slow.Q).max()))
+    assert_close(fast.P, slow.P, rtol=1e-9, scale=1.0)
+    for a, b in zip(fast.target, slow.target, strict=True):
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert_close(a, b, rtol=1e-9, scale=1.0)
+    for name in ("q", "dq", "p", "p_des", "error", "rot_error", "manipulability"):
+        a, b = getattr(logs[0], name), getattr(logs[1], name)
+        assert_close(a, b, rtol=1e-9, scale=max(1.0, float(np.abs(b).max())))
+    np.testing.assert_array_equal(logs[0].position_limited, logs[1].position_limited)
+    assert logs[0].meta["servo"]["status_changes"] == logs[1].meta["servo"]["status_changes"]
+
+
+def test_snapshot_reports_the_applied_seq_and_the_tick_counter(panda):
+    servo, clock, _ = make_servo(panda)
+    drive(servo, clock, 5, lambda k, t: Twist([0.01, 0, 0, 0, 0, 0], stamp=t, seq=100 + k))
+    snap = servo.snapshot()
+    assert snap.applied_seq == 104 and snap.ticks == 5
+    clock.t = 1.0  # no fresh command: nothing applied
+    servo.step_once(clock.t)
+    assert servo.snapshot().applied_seq is None and servo.snapshot().ticks == 6
+
+
+def test_joint_reach_bounds_how_far_the_tip_moves(panda, ur5, kinova):
+    """|p(q') − p(q)| ≤ Σ rᵢ|Δqᵢ| and the turn ≤ Σ|Δqᵢ| (random pairs of configurations): the
+    bound that lets a tick take its tip pose from the controller."""
+    rng = np.random.default_rng(3)
+    for robot in (panda, ur5, kinova):
+        r = joint_reach(robot)
+        assert r is not None and r.shape == (robot.dof,) and (r >= 0).all()
+        lo, hi = np.maximum(robot.lower, -np.pi), np.minimum(robot.upper, np.pi)
+        for _ in range(200):
+            q = rng.uniform(lo, hi)
+            dq = rng.normal(size=robot.dof) * rng.choice([1e-3, 1e-1, 1.0])
+            a, b = robot.pose(q), robot.pose(q + dq)
+            moved = np.linalg.norm(b.translation - a.translation)
+            turned = np.linalg.norm(pin.log3(b.rotation @ a.rotation.T))
+            assert moved <= r @ np.abs(dq) * (1 + 1e-12) + 1e-15
+            assert turned <= np.abs(dq).sum() * (1 + 1e-12) + 1e-15
+
+
+@pytest.fixture
+def kinova():
+    import filtered_ik as fi
+
+    return fi.load_robot("kinova")
