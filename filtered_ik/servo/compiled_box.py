@@ -34,10 +34,10 @@ from ..estimator.jit_cache import njit_cached
 P_DT, P_LEAD, P_LEAD_ANGLE, P_COS_LEAD, P_POSE, P_SKIP = range(6)
 P_SIZE = 6
 KIND_BASE, KIND_TOOL, KIND_POSE, KIND_CLAMP = 0, 1, 2, 3
-"""Command kinds of :func:`cartesian_pre`: a base-frame twist, a tool-frame twist, a pose; and
+"""Command kinds of :func:`_pre_body`: a base-frame twist, a tool-frame twist, a pose; and
 "clamp only" (the target was already moved, the tip pose is now known)."""
 PRE_CLAMPED, PRE_ANGLE, PRE_BAD_Q, PRE_NEED_TIP = 1, 2, 4, 8
-"""Bits of :func:`cartesian_pre`'s result: the position was clamped; the orientation lead must
+"""Bits of :func:`_pre_body`'s result: the position was clamped; the orientation lead must
 be checked (log₃) by the caller; q is not finite (nothing was done); the lead cannot be
 bounded from the previous tick: compute the tip pose and call again with :data:`KIND_CLAMP`."""
 SKIP_MARGIN, SKIP_MARGIN_ANGLE = 1e-9, 1e-6
@@ -45,16 +45,40 @@ SKIP_MARGIN, SKIP_MARGIN_ANGLE = 1e-9, 1e-6
 
 
 def prev_size(n: int) -> int:
-    """Values of the previous-tick record of :func:`cartesian_pre`: valid flag, tip position
+    """Values of the previous-tick record of :func:`_pre_body`: valid flag, tip position
     (3), tip rotation (9), q (n), reach r (n)."""
     return 13 + 2 * n
+
+
+class Layout(NamedTuple):
+    """Offsets into the servo's one workspace vector W (one argument per kernel call instead of
+    eight: numba's per-argument dispatch cost is most of a sub-µs kernel's)."""
+
+    P: int
+    target: int
+    ff: int
+    prev: int
+    u: int
+    B: int
+    sigma: int
+    size: int
+
+
+def layout(n: int) -> Layout:
+    """W for n joints: P (:data:`P_SIZE`), target (12), ff (6), prev (:func:`prev_size`), the
+    last command u (n), the box constants B (7 × 2n), the NEAR_SINGULAR threshold (1)."""
+    P, target, ff, prev = 0, P_SIZE, P_SIZE + 12, P_SIZE + 18
+    u = prev + prev_size(n)
+    B = u + n
+    sigma = B + 14 * n
+    return Layout(P, target, ff, prev, u, B, sigma, sigma + 1)
 
 
 REVOLUTE = frozenset(
     ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ",
      "JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned")
 )  # fmt: skip
-"""Pinocchio joint kinds that turn about an axis (the bound of :func:`cartesian_pre` holds)."""
+"""Pinocchio joint kinds that turn about an axis (the bound of :func:`_pre_body` holds)."""
 
 
 def joint_reach(robot: Any) -> np.ndarray | None:
@@ -133,7 +157,7 @@ if jit.AVAILABLE:  # pragma: no cover - helpers are compiled before the kernels 
     _servo_box = njit_cached(_servo_box)
 
 
-def _cartesian_pre(
+def _pre_body(
     q: np.ndarray,
     H: np.ndarray,
     cmd: np.ndarray,
@@ -251,7 +275,7 @@ def _cartesian_pre(
     return out
 
 
-def _cartesian_post(
+def _post_body(
     q: np.ndarray,
     u_ctrl: np.ndarray,
     u: np.ndarray,
@@ -277,7 +301,7 @@ def _cartesian_post(
     """The controller's command into the box (written to ``u``, which holds the last command on
     entry), σ_min of ``sv``, the status code, the log row ``row`` of ``log`` (skipped when < 0)
     and the snapshot row ``snap`` (with ``seq``, the applied command's, NaN for none); the tip
-    pose (``tp``, ``tR``) and q go to ``prev`` for the next :func:`cartesian_pre`.
+    pose (``tp``, ``tR``) and q go to ``prev`` for the next :func:`_pre_body`.
     ``B`` (7, 2n): bound, a, d, xg, cap, [vmax, step], [c]."""
     n = q.shape[0]
     u_last = np.empty(n)
@@ -354,13 +378,80 @@ def _fill(
         r[o + k] = target[k]
 
 
+def cartesian_pre(q: np.ndarray, H: np.ndarray, cmd: np.ndarray, kind: int, W: np.ndarray) -> int:
+    """The target update and lead clamp of a tick (see :func:`_pre_body`) on the workspace W
+    (:func:`layout`)."""
+    n = q.shape[0]
+    L0 = P_SIZE
+    return _pre_body(q, H, cmd, kind, W[L0 : L0 + 12], W[L0 + 12 : L0 + 18], W[:L0], W[L0 + 18 : L0 + 31 + 2 * n])
+
+
+def cartesian_post(
+    q: np.ndarray,
+    u_ctrl: np.ndarray,
+    sv: np.ndarray,
+    W: np.ndarray,
+    S: np.ndarray,
+    slot: int,
+    log: np.ndarray,
+    row: int,
+    tp: np.ndarray,
+    tR: np.ndarray,
+    t: float,
+    error: float,
+    rot_error: float,
+    w: float,
+    report_pl: int,
+    report_vl: int,
+    clamped: int,
+    seq: float,
+) -> int:
+    """The box, σ_min, status, log and snapshot rows of a tick (see :func:`_post_body`) on the
+    workspace W (:func:`layout`); the snapshot row is ``S[slot]``."""
+    n = q.shape[0]
+    L0 = P_SIZE
+    prev0 = L0 + 18
+    u0 = prev0 + 13 + 2 * n
+    b0 = u0 + n
+    B = W[b0 : b0 + 14 * n].reshape((7, 2 * n))
+    return _post_body(
+        q, u_ctrl, W[u0 : u0 + n], B, sv, log, row, S[slot], tp, tR, W[L0 : L0 + 12], W[prev0:u0], t, error,
+        rot_error, w, report_pl, report_vl, clamped, W[b0 + 14 * n], seq,
+    )  # fmt: skip
+
+
 if jit.AVAILABLE:  # pragma: no cover
     _fill = njit_cached(_fill)
-    _pre_kernel: Any = njit_cached(_cartesian_pre)
-    _post_kernel: Any = njit_cached(_cartesian_post)
+    _pre_body = njit_cached(_pre_body)
+    _post_body = njit_cached(_post_body)
+    _pre_kernel: Any = njit_cached(cartesian_pre)
+    _post_kernel: Any = njit_cached(cartesian_post)
     _box_kernel: Any = _servo_box
 else:  # pragma: no cover
     _pre_kernel = _post_kernel = _box_kernel = None
+
+
+def _hold_and_step(q: np.ndarray, held: np.ndarray, u: np.ndarray, dt: float) -> None:
+    """The ideal arm's lock-step period: held ← u, q ← q + dt·u."""
+    for i in range(q.shape[0]):
+        held[i] = u[i]
+        q[i] += dt * u[i]
+
+
+def _hold_and_step_numpy(q: np.ndarray, held: np.ndarray, u: np.ndarray, dt: float) -> None:
+    held[:] = u
+    q += dt * held
+
+
+hold_and_step: Callable[[np.ndarray, np.ndarray, np.ndarray, float], None] = _hold_and_step_numpy
+"""The ideal arm's lock-step period (compiled where numba is, else numpy: the same numbers)."""
+if jit.AVAILABLE:  # pragma: no cover
+    try:
+        _compiled_step = njit_cached(_hold_and_step)
+        _compiled_step(np.zeros(2), np.zeros(2), np.zeros(2), 1.0)
+        hold_and_step = _compiled_step
+    except Exception:
+        pass
 
 
 class Kernels(NamedTuple):
@@ -377,15 +468,14 @@ def kernels(n: int) -> Kernels | None:
     if _pre_kernel is None or _post_kernel is None or _box_kernel is None:
         return None
     z, z2 = np.zeros(n), np.ones(2 * n)
-    H, target, ff, P, prev = np.eye(4), np.zeros(12), np.zeros(6), np.zeros(P_SIZE), np.zeros(prev_size(n))
+    H, W = np.eye(4), np.zeros(layout(n).size)
     try:
         _box_kernel(z, z, z, z2, 1.0, z2, z2, z2, z2, np.ones(n), np.ones(n), np.zeros(n))
-        _pre_kernel(z, H, np.zeros(6), KIND_BASE, target, ff, P, prev)
-        _pre_kernel(z, H, np.eye(4).ravel(), KIND_POSE, target, ff, P, prev)
+        _pre_kernel(z, H, np.zeros(6), KIND_BASE, W)
+        _pre_kernel(z, H, np.eye(4).ravel(), KIND_POSE, W)
         _post_kernel(
-            z, z, np.zeros(n), np.ones((7, 2 * n)), np.ones(3), np.zeros((2, 2 * n + 13)), 0,
-            np.zeros(2 * n + 37), H[:3, 3], H[:3, :3], target, prev, 0.0, 0.0, 0.0, 0.0, False, False, 0, 0.0,
-            0.0,
+            z, z, np.ones(3), W, np.zeros((4, 2 * n + 37)), 0, np.zeros((2, 2 * n + 13)), 0, H[:3, 3], H[:3, :3],
+            0.0, 0.0, 0.0, 0.0, False, False, 0, 0.0,
         )  # fmt: skip
     except KeyboardInterrupt:
         raise

@@ -18,6 +18,7 @@ import numpy as np
 from ..errors import InvalidParameterError
 from ..robot.model import Robot
 from ..validation import positive
+from .compiled_box import hold_and_step
 
 
 class RobotState(NamedTuple):
@@ -107,8 +108,11 @@ class KinematicRobot:
 
     def write_command(self, t: float, u: np.ndarray) -> None:
         if self._clock is None:
-            self._u[:] = u
-            self._q += self.dt * self._u
+            if type(u) is np.ndarray and u.dtype == np.float64 and u.shape == self._u.shape:
+                hold_and_step(self._q, self._u, u, self.dt)
+            else:
+                self._u[:] = u
+                self._q += self.dt * self._u
             self._t += self.dt
         else:
             self._advance_to(self._clock())

@@ -58,6 +58,7 @@ from .compiled_box import (
     Kernels,
     joint_reach,
     kernels,
+    layout,
     prev_size,
 )
 from .interface import RobotInterface, RobotState
@@ -235,12 +236,19 @@ class Servo:
         self._kernels: Kernels | None = kernels(n) if compiled else None  # the compiled per-tick calls
         self._compiled_box: Any = False if self._kernels is None else self._kernels.box  # False: numpy
         self._box_out = np.zeros(n)
-        self._ff = np.zeros(6)  # the tick's feed-forward twist [m/s, rad/s], world axes
+        # one workspace (compiled_box.layout): the tick's vectors are views of it
+        lay = layout(n)
+        self._W = W = np.zeros(lay.size)
+        self._ff = W[lay.ff : lay.ff + 6]  # the tick's feed-forward twist [m/s, rad/s], world axes
         self._ff3 = self._ff[:3]
-        self._P = np.zeros(P_SIZE)  # constants of the compiled target update (compiled_box.P_*)
+        self._P = W[lay.P : lay.P + P_SIZE]  # constants of the compiled target update (compiled_box.P_*)
         self._P[:] = (self.dt, self.max_lead, self.max_lead_angle, self._cos_lead, 0.0, 0.0)
         # the previous compiled tick's tip pose and q, and each joint's reach (compiled_box.prev_size)
-        self._prev = np.zeros(prev_size(n))
+        self._prev = W[lay.prev : lay.prev + prev_size(n)]
+        self._u = W[lay.u : lay.u + n]  # the last command sent [rad/s]
+        self._B = W[lay.B : lay.B + 14 * n].reshape(7, 2 * n)  # the one-pass box's constants
+        W[lay.sigma] = self.singular_sigma
+        self._target = W[lay.target : lay.target + 12]  # target pose: position [m], then rotation row-major
         reach = joint_reach(self.robot)
         if reach is not None:
             self._prev[13 + n :] = reach
@@ -260,8 +268,6 @@ class Servo:
         # tick state (the tick's thread only), guarded by _tick_lock against concurrent ticks
         self._tick_lock = threading.Lock()
         self._mode: str | None = None
-        self._u = np.zeros(n)
-        self._target = np.zeros(12)  # target pose: position [m], then rotation row-major
         self._target_p = self._target[:3]
         self._target_R = self._target[3:].reshape(3, 3)
         self._has_target = False
@@ -328,11 +334,10 @@ class Servo:
                 np.r_[d, d] / pos.gain,
                 np.full(self._n, np.inf) if vel is None else vel.limit,
             )
-            B = np.zeros((7, 2 * self._n))
+            B = self._B
             bound, c, a2, d2, xg, cap, vmax = self._fast
             B[0], B[1], B[2], B[3], B[4] = bound, a2, d2, xg, cap
             B[5, : self._n], B[5, self._n :], B[6, 0] = vmax, self._a_step, c
-            self._B = B
         self._pose_task = controller.m == 6
         self._P[4] = float(self._pose_task)
         # the tip pose from the controller's report: pose tasks (their report has the rotation)
@@ -546,7 +551,7 @@ class Servo:
             return self._faulted(t, f"robot interface: {exc}", None)
         except Exception as exc:
             return self._faulted(t, f"robot interface raised {type(exc).__name__}: {exc}", None)
-        self._u = u
+        self._u[:] = u
         p_des = self._target_p if self._has_target else tip_p
         seq = cmd.seq if fresh and cmd is not None else None
         self._finish(
@@ -571,14 +576,12 @@ class Servo:
         H = None
         if kind == KIND_TOOL or self._prev[0] == 0.0 or not self._P[P_SKIP]:
             H = self._tip_pose(q)
-        code = kern.pre(
-            q, self._eye4 if H is None else H, values, kind, self._target, self._ff, self._P, self._prev
-        )
+        code = kern.pre(q, self._eye4 if H is None else H, values, kind, self._W)
         if code & PRE_BAD_Q:
             return None
         if code & PRE_NEED_TIP:
             H = self._tip_pose(q)
-            code = kern.pre(q, H, values, KIND_CLAMP, self._target, self._ff, self._P, self._prev)
+            code = kern.pre(q, H, values, KIND_CLAMP, self._W)
         clamped = code & PRE_CLAMPED
         if code & PRE_ANGLE and H is not None and self._clamp_angle(H[:3, :3], self._ff):
             clamped = 1
@@ -604,12 +607,11 @@ class Servo:
             sv = self._sigma_one
         log = self._log
         k = self._snap_k + 1
-        snap = self._snaps[k & 3]
         seq = cmd.seq
         code = kern.post(
-            q, report.u, self._u, self._B, sv, log.ring, log.next_row(), snap, tp, tR, self._target, self._prev,
-            t, report.position_error, report.rotation_error, report.manipulability, report.position_limited,
-            report.velocity_limited, clamped, self.singular_sigma, math.nan if seq is None else float(seq),
+            q, report.u, sv, self._W, self._snaps, k & 3, log.ring, log.next_row(), tp, tR, t,
+            report.position_error, report.rotation_error, report.manipulability, report.position_limited,
+            report.velocity_limited, clamped, math.nan if seq is None else float(seq),
         )  # fmt: skip
         status = STATUS_BY_CODE[code]
         try:
@@ -619,7 +621,7 @@ class Servo:
         except Exception as exc:
             return self._faulted(t, f"robot interface raised {type(exc).__name__}: {exc}", None)
         self._snap_k = k
-        self._sigma = snap[self._col_sigma]
+        self._sigma = self._snaps[k & 3, self._col_sigma]
         if status is not self._status or not log.status_runs:
             self._status_changed(t, status)
         self.status_counts[status] += 1
@@ -709,7 +711,7 @@ class Servo:
             q = np.zeros(self._n)
         if tip_p is None or tip_R is None:
             tip_p, tip_R = self._forward(q)
-        self._u = u
+        self._u[:] = u
         self._finish(t, ServoStatus.FAULT, q, u, tip_p, tip_R, tip_p, 0.0, 0.0, 0.0, False, False)
         return ServoStatus.FAULT
 
@@ -732,7 +734,7 @@ class Servo:
                 return False
             self._fault = ""
             self._mode = None
-            self._u = np.zeros(self._n)
+            self._u[:] = 0.0
             with self._lock:
                 self._pending = (None, -math.inf)
             return True
@@ -985,21 +987,20 @@ class Servo:
             kern = self._kernels
             if kern is not None and self._fast is not None and report is not None:  # same argument types as a tick
                 H = self._tip_pose(q)
-                target, ff, prev = self._target.copy(), np.zeros(6), self._prev.copy()
-                kern.pre(q, H, np.zeros(6), KIND_BASE, target, ff, self._P, prev)
-                kern.pre(q, H, np.eye(4).ravel(), KIND_POSE, target, ff, self._P, prev)
+                W = self._W.copy()  # scratch: the same types as a tick's arguments
+                kern.pre(q, H, np.zeros(6), KIND_BASE, W)
+                kern.pre(q, H, np.eye(4).ravel(), KIND_POSE, W)
                 est = self._sigma_from
                 sv = est.singular_values if est is not None else self._sigma_one
-                ring = np.zeros((2, self._log.ring.shape[1]))
+                ring, snaps = np.zeros((2, self._log.ring.shape[1])), np.zeros_like(self._snaps)
                 tips = [(H[:3, 3], H[:3, :3])]
                 if report.rotation is not None:
                     tips.append((report.position, report.rotation))
                 for tp, tR in tips:
                     kern.post(
-                        q, report.u, np.zeros(self._n), self._B, sv, ring, -1, np.zeros(self._snaps.shape[1]), tp,
-                        tR, target, prev, 0.0, report.position_error, report.rotation_error,
-                        report.manipulability, report.position_limited, report.velocity_limited, 0,
-                        self.singular_sigma, math.nan,
+                        q, report.u, sv, W, snaps, 0, ring, -1, tp, tR, 0.0, report.position_error,
+                        report.rotation_error, report.manipulability, report.position_limited,
+                        report.velocity_limited, 0, math.nan,
                     )  # fmt: skip
             ctrl.reset()
             self._clip(q, np.zeros(self._n))
