@@ -3,14 +3,17 @@
 error and missed deadlines, and (optionally) the memory of a long session.
 
     python scripts/servo_bench.py --out DIR [--robot panda] [--seconds 5] [--rate 1000]
-                                  [--busy] [--hours 1]
+                                  [--busy] [--priority N] [--hours 1]
 
-1. **compute** — ``--ticks`` lock-step ticks of ``Servo.step_once`` with a twist submitted every
-   tick, against the same number of bare ``controller.tick`` calls on the same arm, controller and
-   limits (q̇ = u integrated in both); medians and p99 of the per-tick time and their ratio.
+1. **compute** — ``--ticks`` lock-step ticks of ``Servo.submit`` + ``Servo.step_once`` with a
+   twist every tick (built before the timer: the sender's work, in its own thread in real use),
+   against the same number of bare public ``controller.tick`` calls on the same arm, controller,
+   limits and task (q̇ = u integrated in both, outside the bare timer; inside the servo's, as the
+   ideal arm's ``write_command`` — timed alone too); medians and p99 and their ratio.
 2. **real time** — the servo's real-time loop at ``--rate`` on the wall-clock ideal arm for
    ``--seconds``, fed at 100 Hz from another thread: period p50/p99.9, period error p99.9, compute
-   p99.9, deadline misses. ``--busy`` repeats it next to a busy neighbour process (one core spun).
+   p99.9, deadline misses. ``--busy`` repeats it next to a busy neighbour process (one core spun);
+   ``--priority N`` runs the loop under SCHED_FIFO N (where permitted; the table says if not).
 3. **memory** (``--hours H``) — the same loop for H hours, resident memory sampled every 10 s
    (memory.csv); the growth after the first minute is reported.
 
@@ -60,27 +63,45 @@ def compute(robot: fi.Robot, dt: float, ticks: int) -> dict[str, float]:
     servo = Servo(_controller(robot, dt), KinematicRobot(robot, dt), clock=lambda: clock[0])
     servo.warm_up()
     full = np.empty(ticks)
+    commands = [Twist(v, stamp=k * dt) for k in range(ticks)]
     for k in range(ticks):
         clock[0] = k * dt
+        cmd = commands[k]
         t0 = time.perf_counter_ns()
-        servo.submit(Twist(v, stamp=clock[0]))
+        servo.submit(cmd)
         servo.step_once(clock[0])
         full[k] = time.perf_counter_ns() - t0
+    assert servo.status_counts[fi.servo.ServoStatus.FAULT] == 0
+    arm = KinematicRobot(robot, dt)  # the ideal arm's own share of a servo tick
+    u = np.zeros(robot.dof)
+    plant = np.empty(ticks)
+    for k in range(ticks):
+        t0 = time.perf_counter_ns()
+        arm.read_state()
+        arm.write_command(k * dt, u)
+        plant[k] = time.perf_counter_ns() - t0
     warm = slice(min(100, ticks // 10), None)  # skip the first ticks (caches)
-    b, f = bare[warm] * 1e-3, full[warm] * 1e-3
+    b, f, a = bare[warm] * 1e-3, full[warm] * 1e-3, plant[warm] * 1e-3
     return {
         "bare_p50_us": float(np.median(b)),
         "bare_p99_us": float(np.percentile(b, 99)),
         "servo_p50_us": float(np.median(f)),
         "servo_p99_us": float(np.percentile(f, 99)),
         "ratio_p50": float(np.median(f) / np.median(b)),
+        "arm_p50_us": float(np.median(a)),
+        "backend": servo.backend,
+        "controller_path": servo.controller.backend,
     }
 
 
-def real_time(robot: fi.Robot, rate: float, seconds: float) -> tuple[dict[str, float], Servo]:
+def real_time(
+    robot: fi.Robot, rate: float, seconds: float, priority: int | None = None
+) -> tuple[dict[str, Any], Servo]:
     """The real-time loop at ``rate`` for ``seconds``, fed at 100 Hz by another thread."""
     dt = 1.0 / rate
-    servo = Servo(_controller(robot, dt), KinematicRobot(robot, dt, clock=time.monotonic), timeout=0.2)
+    servo = Servo(
+        _controller(robot, dt), KinematicRobot(robot, dt, clock=time.monotonic), timeout=0.2, priority=priority
+    )
     stop = threading.Event()
 
     def feed() -> None:
@@ -109,6 +130,7 @@ def real_time(robot: fi.Robot, rate: float, seconds: float) -> tuple[dict[str, f
         "compute_p999_us": s.compute_p999 * 1e6,
         "deadline_misses": s.deadline_misses,
         "miss_percent": 100 * s.miss_fraction,
+        "scheduling": servo.scheduling,
     }, servo
 
 
@@ -124,7 +146,9 @@ def memory(robot: fi.Robot, rate: float, hours: float, out: Path) -> dict[str, f
     servo = Servo(_controller(robot, dt), KinematicRobot(robot, dt, clock=time.monotonic), timeout=0.2)
     rows = []
     t_end = time.monotonic() + hours * 3600
-    with servo:
+    path = out / "memory.csv"
+    with servo, path.open("w") as csv:
+        csv.write("t_s,rss_bytes,ticks,deadline_misses\n")
         t0 = time.monotonic()
         k = 0
         next_sample = t0
@@ -133,9 +157,11 @@ def memory(robot: fi.Robot, rate: float, hours: float, out: Path) -> dict[str, f
             k += 1
             if time.monotonic() >= next_sample:
                 rows.append((time.monotonic() - t0, rss_bytes()))
+                st = servo.stats(1)
+                csv.write(f"{rows[-1][0]:.1f},{rows[-1][1]},{st.ticks},{st.deadline_misses}\n")
+                csv.flush()  # readable while it runs
                 next_sample += 10.0
             time.sleep(0.01)
-    (out / "memory.csv").write_text("t_s,rss_bytes\n" + "".join(f"{t:.1f},{m}\n" for t, m in rows))
     after = [m for t, m in rows if t >= 60.0] or [rows[-1][1]]
     return {
         "hours": hours,
@@ -153,16 +179,24 @@ def main() -> int:
     ap.add_argument("--ticks", type=int, default=5000, help="compute-benchmark ticks [5000]")
     ap.add_argument("--busy", action="store_true", help="repeat the real-time run next to a busy process")
     ap.add_argument("--hours", type=float, default=0.0, help="also run the memory session for this long [h]")
+    ap.add_argument("--priority", type=int, default=None, help="SCHED_FIFO priority of the loop (1-99) [off]")
+    ap.add_argument("--skip-timing", action="store_true", help="only the memory session (with --hours)")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     robot = fi.load_robot(a.robot)
     results: dict[str, Any] = {"machine": machine(), "robot": a.robot, "rate": a.rate}
+    if a.hours > 0 and a.skip_timing:
+        results["memory"] = memory(robot, a.rate, a.hours, a.out)
+        (a.out / "servo_bench.json").write_text(json.dumps(results, indent=2))
+        m = results["memory"]
+        print(f"{m['hours']:g} h session: RSS growth after the first minute {m['rss_growth_mib']:.2f} MiB")
+        return 0
     results["compute"] = compute(robot, 1.0 / a.rate, a.ticks)
-    results["real_time"], servo = real_time(robot, a.rate, a.seconds)
+    results["real_time"], servo = real_time(robot, a.rate, a.seconds, a.priority)
     if a.busy:
         neighbour = subprocess.Popen([sys.executable, "-c", "while True: pass"])
         try:
-            results["real_time_busy"], _ = real_time(robot, a.rate, a.seconds)
+            results["real_time_busy"], _ = real_time(robot, a.rate, a.seconds, a.priority)
         finally:
             neighbour.kill()
             neighbour.wait()
@@ -175,17 +209,21 @@ def main() -> int:
         "",
         f"| {a.robot}, filtered inverse, pose task | value |",
         "|---|---|",
-        f"| bare controller tick p50 / p99 [µs] | {c['bare_p50_us']:.1f} / {c['bare_p99_us']:.1f} |",
-        f"| servo tick (submit + step_once) p50 / p99 [µs] | {c['servo_p50_us']:.1f} / {c['servo_p99_us']:.1f} |",
+        f"| bare controller tick (public tick(), {c['controller_path']} path) p50 / p99 [µs] | "
+        f"{c['bare_p50_us']:.1f} / {c['bare_p99_us']:.1f} |",
+        f"| servo tick (submit + step_once, {c['backend']} servo path) p50 / p99 [µs] | "
+        f"{c['servo_p50_us']:.1f} / {c['servo_p99_us']:.1f} |",
         f"| servo / bare (p50) | {c['ratio_p50']:.2f}× |",
+        f"| ... of which the ideal arm's read_state + write_command p50 [µs] | {c['arm_p50_us']:.1f} |",
     ]
-    for key, label in (("real_time", "idle"), ("real_time_busy", "busy neighbour")):
+    for key, label in (("real_time", "as run"), ("real_time_busy", "busy neighbour")):
         if key in results:
             r = results[key]
             lines += [
-                f"| {a.rate:g} Hz loop ({label}), {a.seconds:g} s: period error p99.9 [µs] | "
+                f"| {a.rate:g} Hz loop ({label}; {r['scheduling']}), {a.seconds:g} s: period error p99.9 [µs] | "
                 f"{r['period_error_p999_us']:.0f} |",
                 f"| ... deadline misses | {r['deadline_misses']} of {r['ticks']} ({r['miss_percent']:.3f} %) |",
+                f"| ... period max [µs] | {r['period_max_us']:.0f} |",
                 f"| ... compute p50 / p99.9 [µs] | {r['compute_p50_us']:.1f} / {r['compute_p999_us']:.1f} |",
             ]
     if "memory" in results:

@@ -62,6 +62,7 @@ from .compiled_box import (
     prev_size,
 )
 from .interface import RobotInterface, RobotState
+from .realtime import set_fifo, set_timer_slack
 from .session_log import DEFAULT_LOG_CAPACITY, SessionLog, fill_row, snap_width
 from .stats import DEFAULT_CAPACITY, RealTimeStats, TickStats
 from .status import STATUS_BY_CODE, ServoStatus
@@ -86,6 +87,9 @@ DEFAULT_SINGULAR_SIGMA = 0.02
 """σ_min of the task Jacobian under which the status is ``NEAR_SINGULAR`` [SI: m/rad rows]."""
 SIGMA_EVERY = 10
 """Ticks between σ_min evaluations for controllers that do not report their singular values."""
+DEFAULT_SPIN = 3e-4
+"""The real-time loop sleeps until this long before each deadline, then spins [s]: Linux wakes
+a sleeping thread within tens of µs once its timer slack is 1 µs (:mod:`~filtered_ik.servo.realtime`)."""
 MAX_SOURCES = 256
 """Command sources whose sequence numbers are remembered."""
 
@@ -176,7 +180,11 @@ class Servo:
         stats_capacity: Ticks kept for the timing percentiles.
         clock: Time source [s] for stamps and freshness (default ``time.monotonic``; a fake
             clock makes :meth:`step_once` runs deterministic).
-        spin: The real-time loop sleeps until this long before a deadline, then spins [s].
+        spin: The real-time loop sleeps until this long before a deadline, then spins [s]
+            (default :data:`DEFAULT_SPIN`).
+        priority: Run the loop thread under ``SCHED_FIFO`` at this priority (1–99; Linux, needs
+            ``CAP_SYS_NICE``); ``None`` (default): the normal policy. Refused, the loop runs
+            anyway and :attr:`scheduling` says why (:mod:`~filtered_ik.servo.realtime`).
         compiled: Run the servo's own per-tick work in compiled calls where numba is available
             (:mod:`~filtered_ik.servo.compiled_box`); ``False``: the numpy path (the same
             numbers, several times the cost). :attr:`backend` says which runs.
@@ -197,7 +205,8 @@ class Servo:
         log_every: int = 1,
         stats_capacity: int = DEFAULT_CAPACITY,
         clock: Callable[[], float] = time.monotonic,
-        spin: float = 5e-4,
+        spin: float | None = None,
+        priority: int | None = None,
         compiled: bool = True,
     ) -> None:
         if not isinstance(controller, Controller):
@@ -227,7 +236,17 @@ class Servo:
         self.max_lead_angle = positive(max_lead_angle, "max_lead_angle", "rad")
         self._cos_lead = 1.0 + 2.0 * math.cos(min(self.max_lead_angle, math.pi)) + 1e-12  # trace at the lead
         self.singular_sigma = non_negative(singular_sigma, "singular_sigma", "SI")
-        self.spin = non_negative(spin, "spin", "s")
+        self.spin = non_negative(DEFAULT_SPIN if spin is None else spin, "spin", "s")
+        if priority is not None and (
+            isinstance(priority, bool) or not isinstance(priority, int) or not 1 <= priority <= 99
+        ):
+            raise InvalidParameterError(
+                f"priority must be an integer 1..99 (SCHED_FIFO) or None, got {priority!r}"
+            )
+        self.priority = priority
+        self.scheduling = "normal"
+        """How the loop thread was scheduled: ``"normal"``, ``"SCHED_FIFO <priority>"``, or why
+        the requested priority was refused."""
         self._clock = clock
         n = self.robot.dof
         self._n = n
@@ -946,6 +965,7 @@ class Servo:
                     "max_lead_angle": self.max_lead_angle,
                     "acceleration": self.acceleration.tolist(),
                     "interface": _json_safe(_settings(self.interface)),
+                    "scheduling": self.scheduling,
                     "accepted": self._accepted,
                     "drops": vars(self.drops),
                     "fault": self._fault,
@@ -1051,6 +1071,12 @@ class Servo:
         clock_ns, sleep, stats = time.monotonic_ns, time.sleep, self._stats
         gc_enabled = gc.isenabled()
         switch = sys.getswitchinterval()
+        set_timer_slack()  # this thread's sleeps end within ~µs of their time
+        if self.priority is not None:
+            why = set_fifo(self.priority)
+            self.scheduling = why or f"SCHED_FIFO {self.priority}"
+            if why:
+                logger.warning("servo loop runs at normal priority: %s", why)
         gc.collect()
         gc.freeze()  # what exists now is never scanned again
         gc.disable()

@@ -78,6 +78,7 @@ class SessionLog:
             raise InvalidParameterError(f"log_every must be an integer >= 1, got {every!r}")
         self.capacity, self.every, self.n = capacity, every, n
         self.ring = np.zeros((capacity, log_width(n)))
+        self.ring.fill(0.0)  # touch every page now: no page fault (or huge-page zeroing) inside a tick
         o = 1 + 2 * n
         self.t = self.ring[:, 0]
         self.q = self.ring[:, 1 : 1 + n]

@@ -75,6 +75,8 @@ class TickStats:
         self.capacity = max(16, int(capacity))
         self._period = np.zeros(self.capacity, dtype=np.int64)
         self._compute = np.zeros(self.capacity, dtype=np.int64)
+        self._period.fill(0)  # touch every page now, not inside ticks
+        self._compute.fill(0)
         self.reset()
 
     def reset(self) -> None:
