@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -23,34 +24,24 @@ CLOCKS = ("real", "sim")
 """``real``: the real-time loop on the wall clock; ``sim``: lock-step as fast as possible."""
 
 
-def _positive(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(x) or x <= 0:
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return x
+def _number(accept: Callable[[float], bool], want: str) -> Callable[[str], float]:
+    """An argparse type: a number that ``accept`` takes; else "expected ``want``"."""
+
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not accept(x):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}")
+        return x
+
+    return parse
 
 
-def _fraction(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not 0.0 <= x < 1.0:
-        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1), got {text!r}")
-    return x
-
-
-def _non_negative(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(x) or x < 0:
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return x
+_positive = _number(lambda x: math.isfinite(x) and x > 0, "a finite number > 0")
+_fraction = _number(lambda x: 0.0 <= x < 1.0, "a probability in [0, 1)")
+_non_negative = _number(lambda x: math.isfinite(x) and x >= 0, "a finite number >= 0")
 
 
 def add_parser(sub: Any) -> None:

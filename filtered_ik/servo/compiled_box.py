@@ -34,10 +34,10 @@ from ..estimator.jit_cache import njit_cached
 P_DT, P_LEAD, P_LEAD_ANGLE, P_COS_LEAD, P_POSE, P_SKIP = range(6)
 P_SIZE = 6
 KIND_BASE, KIND_TOOL, KIND_POSE, KIND_CLAMP = 0, 1, 2, 3
-"""Command kinds of :func:`_pre_body`: a base-frame twist, a tool-frame twist, a pose; and
+"""Command kinds of :func:`cartesian_pre`: a base-frame twist, a tool-frame twist, a pose; and
 "clamp only" (the target was already moved, the tip pose is now known)."""
 PRE_CLAMPED, PRE_ANGLE, PRE_BAD_Q, PRE_NEED_TIP = 1, 2, 4, 8
-"""Bits of :func:`_pre_body`'s result: the position was clamped; the orientation lead must
+"""Bits of :func:`cartesian_pre`'s result: the position was clamped; the orientation lead must
 be checked (log₃) by the caller; q is not finite (nothing was done); the lead cannot be
 bounded from the previous tick: compute the tip pose and call again with :data:`KIND_CLAMP`."""
 SKIP_MARGIN, SKIP_MARGIN_ANGLE = 1e-9, 1e-6
@@ -45,7 +45,7 @@ SKIP_MARGIN, SKIP_MARGIN_ANGLE = 1e-9, 1e-6
 
 
 def prev_size(n: int) -> int:
-    """Values of the previous-tick record of :func:`_pre_body`: valid flag, tip position
+    """Values of the previous-tick record of :func:`cartesian_pre`: valid flag, tip position
     (3), tip rotation (9), q (n), reach r (n)."""
     return 13 + 2 * n
 
@@ -78,7 +78,7 @@ REVOLUTE = frozenset(
     ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ",
      "JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned")
 )  # fmt: skip
-"""Pinocchio joint kinds that turn about an axis (the bound of :func:`_pre_body` holds)."""
+"""Pinocchio joint kinds that turn about an axis (the bound of :func:`cartesian_pre` holds)."""
 
 
 def joint_reach(robot: Any) -> np.ndarray | None:
@@ -157,20 +157,12 @@ if jit.AVAILABLE:  # pragma: no cover - helpers are compiled before the kernels 
     _servo_box = njit_cached(_servo_box)
 
 
-def _pre_body(
-    q: np.ndarray,
-    H: np.ndarray,
-    cmd: np.ndarray,
-    kind: int,
-    target: np.ndarray,
-    ff: np.ndarray,
-    P: np.ndarray,
-    prev: np.ndarray,
-) -> int:
-    """Move ``target`` (12,: p then R row-major) by the command and write the feed-forward twist
-    (6,, world axes) to ``ff``; hold the target position within the lead of the tip ``H`` (4×4),
-    dropping the outward part of the feed-forward. ``cmd``: the twist (6,) or the pose (16,).
-    A non-finite measured ``q`` returns :data:`PRE_BAD_Q` at once.
+def cartesian_pre(q: np.ndarray, H: np.ndarray, cmd: np.ndarray, kind: int, W: np.ndarray) -> int:
+    """On the workspace W (:func:`layout`): move the target (12,: p then R row-major) by the
+    command and write the feed-forward twist (6,, world axes) to ff; hold the target position
+    within the lead of the tip ``H`` (4×4), dropping the outward part of the feed-forward.
+    ``cmd``: the twist (6,) or the pose (16,). A non-finite measured ``q`` returns
+    :data:`PRE_BAD_Q` at once.
 
     With ``P[P_SKIP]`` and a valid ``prev`` (the tip pose at the previous tick's q, from the
     controller's report; :func:`prev_size`) ``H`` is not read: the tip moved at most
@@ -179,6 +171,7 @@ def _pre_body(
     the previous tip it is inside the lead of this one and nothing is clamped — the same result
     as clamping against the tip. Otherwise :data:`PRE_NEED_TIP`."""
     n = q.shape[0]
+    P, target, ff, prev = W[:P_SIZE], W[P_SIZE : P_SIZE + 12], W[P_SIZE + 12 : P_SIZE + 18], W[P_SIZE + 18 :]
     for i in range(n):
         if not math.isfinite(q[i]):
             return PRE_BAD_Q
@@ -275,19 +268,17 @@ def _pre_body(
     return out
 
 
-def _post_body(
+def cartesian_post(
     q: np.ndarray,
     u_ctrl: np.ndarray,
-    u: np.ndarray,
-    B: np.ndarray,
     sv: np.ndarray,
+    W: np.ndarray,
+    S: np.ndarray,
+    slot: int,
     log: np.ndarray,
     row: int,
-    snap: np.ndarray,
     tp: np.ndarray,
     tR: np.ndarray,
-    target: np.ndarray,
-    prev: np.ndarray,
     t: float,
     error: float,
     rot_error: float,
@@ -295,15 +286,22 @@ def _post_body(
     report_pl: int,
     report_vl: int,
     clamped: int,
-    singular_sigma: float,
     seq: float,
 ) -> int:
-    """The controller's command into the box (written to ``u``, which holds the last command on
-    entry), σ_min of ``sv``, the status code, the log row ``row`` of ``log`` (skipped when < 0)
-    and the snapshot row ``snap`` (with ``seq``, the applied command's, NaN for none); the tip
-    pose (``tp``, ``tR``) and q go to ``prev`` for the next :func:`_pre_body`.
-    ``B`` (7, 2n): bound, a, d, xg, cap, [vmax, step], [c]."""
+    """On the workspace W (:func:`layout`): the controller's command ``u_ctrl`` into the box
+    (written to W's u, which holds the last command on entry), σ_min of ``sv``, the status
+    code, the log row ``row`` of ``log`` (skipped when < 0) and the snapshot row ``S[slot]``
+    (with ``seq``, the applied command's, NaN for none); the tip pose (``tp``, ``tR``) and q go
+    to W's prev for the next :func:`cartesian_pre`. W's B (7, 2n): bound, a, d, xg, cap,
+    [vmax, step], [c]."""
     n = q.shape[0]
+    prev0 = P_SIZE + 18
+    u0 = prev0 + 13 + 2 * n
+    b0 = u0 + n
+    target, prev, u = W[P_SIZE : P_SIZE + 12], W[prev0:u0], W[u0:b0]
+    B = W[b0 : b0 + 14 * n].reshape((7, 2 * n))
+    singular_sigma = W[b0 + 14 * n]
+    snap = S[slot]
     u_last = np.empty(n)
     for i in range(n):
         u_last[i] = u[i]
@@ -378,52 +376,8 @@ def _fill(
         r[o + k] = target[k]
 
 
-def cartesian_pre(q: np.ndarray, H: np.ndarray, cmd: np.ndarray, kind: int, W: np.ndarray) -> int:
-    """The target update and lead clamp of a tick (see :func:`_pre_body`) on the workspace W
-    (:func:`layout`)."""
-    n = q.shape[0]
-    L0 = P_SIZE
-    return _pre_body(q, H, cmd, kind, W[L0 : L0 + 12], W[L0 + 12 : L0 + 18], W[:L0], W[L0 + 18 : L0 + 31 + 2 * n])
-
-
-def cartesian_post(
-    q: np.ndarray,
-    u_ctrl: np.ndarray,
-    sv: np.ndarray,
-    W: np.ndarray,
-    S: np.ndarray,
-    slot: int,
-    log: np.ndarray,
-    row: int,
-    tp: np.ndarray,
-    tR: np.ndarray,
-    t: float,
-    error: float,
-    rot_error: float,
-    w: float,
-    report_pl: int,
-    report_vl: int,
-    clamped: int,
-    seq: float,
-) -> int:
-    """The box, σ_min, status, log and snapshot rows of a tick (see :func:`_post_body`) on the
-    workspace W (:func:`layout`); the snapshot row is ``S[slot]``."""
-    n = q.shape[0]
-    L0 = P_SIZE
-    prev0 = L0 + 18
-    u0 = prev0 + 13 + 2 * n
-    b0 = u0 + n
-    B = W[b0 : b0 + 14 * n].reshape((7, 2 * n))
-    return _post_body(
-        q, u_ctrl, W[u0 : u0 + n], B, sv, log, row, S[slot], tp, tR, W[L0 : L0 + 12], W[prev0:u0], t, error,
-        rot_error, w, report_pl, report_vl, clamped, W[b0 + 14 * n], seq,
-    )  # fmt: skip
-
-
 if jit.AVAILABLE:  # pragma: no cover
     _fill = njit_cached(_fill)
-    _pre_body = njit_cached(_pre_body)
-    _post_body = njit_cached(_post_body)
     _pre_kernel: Any = njit_cached(cartesian_pre)
     _post_kernel: Any = njit_cached(cartesian_post)
     _box_kernel: Any = _servo_box

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
@@ -60,7 +60,43 @@ class RobotInterface(Protocol):
         ...
 
 
-class KinematicRobot:
+_A = TypeVar("_A", bound="ArmInterface")
+Clock = Callable[[], float]
+"""A time source [s]."""
+
+
+class ArmInterface:
+    """What the bundled robot interfaces share: the arm, its period ``dt`` [s] and its checked
+    start configuration ``q0`` [rad or m] (default ``robot.default_q0``), ``close()``,
+    ``settings()`` for the log and the context manager. Subclasses add ``read_state`` and
+    ``write_command`` (an adapter for a real arm need not derive from it: the protocol is enough)."""
+
+    name = "interface"
+
+    def __init__(self, robot: Robot, dt: float, q0: np.ndarray | None = None) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidParameterError(
+                f"{type(self).__name__} needs a Robot (filtered_ik.load_robot), got {robot!r}"
+            )
+        self.robot = robot
+        self.dt = positive(dt, "dt", "s")
+        self.q0 = robot.check_configuration(robot.default_q0 if q0 is None else q0, what="q0").copy()
+
+    def close(self) -> None:
+        """Release the robot (idempotent)."""
+
+    def settings(self) -> dict[str, Any]:
+        """For the log's metadata."""
+        return {"interface": self.name}
+
+    def __enter__(self: _A) -> _A:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class KinematicRobot(ArmInterface):
     """The ideal arm q̇ = u.
 
     Lock-step (default, ``clock=None``): each :meth:`write_command` advances the arm by exactly
@@ -83,13 +119,10 @@ class KinematicRobot:
         dt: float,
         q0: np.ndarray | None = None,
         *,
-        clock: Callable[[], float] | None = None,
+        clock: Clock | None = None,
     ) -> None:
-        if not isinstance(robot, Robot):
-            raise InvalidParameterError(f"KinematicRobot needs a Robot (filtered_ik.load_robot), got {robot!r}")
-        self.robot = robot
-        self.dt = positive(dt, "dt", "s")
-        self._q = robot.check_configuration(robot.default_q0 if q0 is None else q0, what="q0").copy()
+        super().__init__(robot, dt, q0)
+        self._q = self.q0.copy()
         self._u = np.zeros(robot.dof)
         self._clock = clock
         self._t = 0.0 if clock is None else clock()
@@ -118,18 +151,8 @@ class KinematicRobot:
             self._advance_to(self._clock())
             self._u[:] = u
 
-    def close(self) -> None:
-        pass
-
-    def settings(self) -> dict[str, object]:
-        """For the log's metadata."""
-        return {"interface": self.name, "clock": "lock-step" if self._clock is None else "wall"}
-
-    def __enter__(self) -> KinematicRobot:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def settings(self) -> dict[str, Any]:
+        return {**super().settings(), "clock": "lock-step" if self._clock is None else "wall"}
 
 
 def monotonic() -> float:

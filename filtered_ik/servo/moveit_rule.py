@@ -1,16 +1,12 @@
 """MoveIt Servo's singularity rule, for comparison: scale the command down with the Jacobian's
 condition number and halt at a hard threshold.
 
-Restated from moveit_servo (MoveIt 2, ``moveit_ros/moveit_servo/src/utils/common.cpp``,
-``velocityScalingFactorForSingularity``; BSD-3): with κ = σ_max/σ_min of the 6×n Jacobian and
-u_min its last left singular vector (the least responsive task direction),
-
-* the sign of u_min is fixed by a probe: step the joints by J⁺ (u_min/100); if κ does not grow
-  there, u_min points away from the singularity and is flipped;
-* the command v moves *toward* the singularity when u_min·v > 0;
-* scale = 1 for κ ≤ ``lower``; 0 ("halt") for κ ≥ ``upper``; in between
-  1 − (κ − lower)/(upper' − lower), where upper' = ``upper`` toward the singularity and
-  lower + (upper − lower)·``leaving`` away from it (so leaving is slowed less).
+The rule itself is :func:`filtered_ik.controllers.servo_scaling.velocity_scaling_factor` (MoveIt
+2's ``velocityScalingFactorForSingularity``, restated there with its sources); this module gives
+it the servo comparison's short names and status words, and one reading of its own: without a
+probe (``jacobian_after=None``) the direction of the least responsive task direction is unknown,
+so any command along it is taken as moving *toward* the singularity (the cautious reading: the
+approaching scale applies, and the hard stop at ``upper``).
 
 MoveIt's defaults (also here): lower 17, upper 30, leaving 2. MoveIt multiplies its joint
 increment J⁺Δx by the scale; :func:`moveit_velocity_scale` returns it.
@@ -22,20 +18,32 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..controllers.servo_scaling import (
+    DECELERATE_APPROACHING,
+    DECELERATE_LEAVING,
+    HALT,
+    HARD_STOP_SINGULARITY_THRESHOLD,
+    LEAVING_SINGULARITY_THRESHOLD_MULTIPLIER,
+    LOWER_SINGULARITY_THRESHOLD,
+    NO_WARNING,
+    SINGULARITY_STEP_SCALE,
+    velocity_scaling_factor,
+)
 from ..errors import InvalidParameterError
 
-LOWER = 17.0
+LOWER = LOWER_SINGULARITY_THRESHOLD
 """``lower_singularity_threshold``: κ where the slow-down starts."""
-UPPER = 30.0
+UPPER = HARD_STOP_SINGULARITY_THRESHOLD
 """``hard_stop_singularity_threshold``: κ where the command halts."""
-LEAVING = 2.0
+LEAVING = LEAVING_SINGULARITY_THRESHOLD_MULTIPLIER
 """``leaving_singularity_threshold_multiplier``."""
-PROBE = 100.0
-"""The probe step is u_min / PROBE (MoveIt's ``scale = 100``)."""
+PROBE = 1.0 / SINGULARITY_STEP_SCALE
+"""The probe step is u_min / PROBE (MoveIt's ``singularity_step_scale`` 0.01)."""
 
 STATUSES = ("ok", "decelerate-approaching", "decelerate-leaving", "halt")
 """What the rule decided (MoveIt's NO_WARNING, DECELERATE_FOR_APPROACHING/LEAVING_SINGULARITY,
 HALT_FOR_SINGULARITY)."""
+_WORDS = dict(zip((NO_WARNING, DECELERATE_APPROACHING, DECELERATE_LEAVING, HALT), STATUSES, strict=True))
 
 
 def moveit_velocity_scale(
@@ -55,8 +63,7 @@ def moveit_velocity_scale(
         v: The commanded task velocity or increment (m,) (only its direction matters).
         lower, upper, leaving: MoveIt's thresholds (see the module docstring).
         jacobian_after: J at q + dq for a joint step dq — the probe that fixes the sign of the
-            least responsive direction. ``None``: the sign is taken as "toward the singularity"
-            when u_min·v ≠ 0 (the cautious reading: the hard stop at ``upper`` applies).
+            least responsive direction. ``None``: the cautious reading (module docstring).
     """
     J = np.asarray(J, dtype=float)
     v = np.asarray(v, dtype=float)
@@ -64,23 +71,20 @@ def moveit_velocity_scale(
         raise InvalidParameterError(f"need J (m×n, m ≤ n) and v (m,), got {J.shape} and {v.shape}")
     if not (0 < lower < upper) or leaving <= 0:
         raise InvalidParameterError(f"need 0 < lower < upper and leaving > 0, got {lower}, {upper}, {leaving}")
-    U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    if s[-1] <= 0.0:
-        return 0.0, "halt"
-    kappa = float(s[0] / s[-1])
-    toward_dir = U[:, -1].copy()
-    if jacobian_after is not None:
-        dq = Vt.T @ ((U.T @ (toward_dir / PROBE)) / s)  # J⁺ (u_min / 100)
-        s_next = np.linalg.svd(np.asarray(jacobian_after(dq), dtype=float), compute_uv=False)
-        kappa_next = float(s_next[0] / s_next[-1]) if s_next[-1] > 0 else np.inf
-        if kappa_next <= kappa:
-            toward_dir = -toward_dir
-        toward = float(toward_dir @ v) > 0.0
-    else:
-        toward = abs(float(toward_dir @ v)) > 0.0
-    top = upper if toward else lower + (upper - lower) * leaving
-    if kappa >= upper:
-        return 0.0, "halt"
-    if kappa > lower:
-        return 1.0 - (kappa - lower) / (top - lower), "decelerate-approaching" if toward else "decelerate-leaving"
-    return 1.0, "ok"
+
+    def rule(direction: np.ndarray) -> tuple[float, str]:
+        return velocity_scaling_factor(
+            J,
+            direction,
+            jacobian_after,
+            lower_threshold=lower,
+            hard_stop_threshold=upper,
+            leaving_multiplier=leaving,
+        )
+
+    scale, status = rule(v)
+    if jacobian_after is None:  # either sign of the least responsive direction: toward it if either is
+        flipped = rule(-v)
+        if flipped[1] == DECELERATE_APPROACHING:
+            scale, status = flipped
+    return scale, _WORDS[status]

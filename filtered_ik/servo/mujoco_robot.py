@@ -11,7 +11,6 @@ is lock-step (one period per command: deterministic, for tests).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -19,7 +18,7 @@ import numpy as np
 from ..errors import FilteredIKError, RobotInterfaceError
 from ..plant.mujoco import MujocoPlant
 from ..robot.model import Robot
-from .interface import RobotState
+from .interface import ArmInterface, Clock, RobotState
 from .plant_stepper import PlantStepper
 
 MAX_CATCH_UP = 100
@@ -32,7 +31,7 @@ def physics_substeps(dt: float) -> int:
     return max(1, round(dt / 1e-3))
 
 
-class MujocoRobot:
+class MujocoRobot(ArmInterface):
     """The MuJoCo plant behind the :class:`~filtered_ik.servo.interface.RobotInterface` protocol.
 
     Args:
@@ -52,15 +51,14 @@ class MujocoRobot:
         dt: float,
         q0: np.ndarray | None = None,
         *,
-        clock: Callable[[], float] | None = time.monotonic,
+        clock: Clock | None = time.monotonic,
         **plant_options: Any,
     ) -> None:
-        self.robot = robot
+        super().__init__(robot, dt, q0)
         plant_options.setdefault("substeps", physics_substeps(dt))
         self.plant = MujocoPlant(robot, dt, **plant_options)
         self.dt = self.plant.dt
-        q0a = robot.check_configuration(robot.default_q0 if q0 is None else q0, what="q0")
-        self._stepper = PlantStepper(self.plant, q0a)
+        self._stepper = PlantStepper(self.plant, self.q0)
         self._clock = clock
         self._u = np.zeros(robot.dof)
         self._t = 0.0  # simulated time [s]
@@ -104,12 +102,9 @@ class MujocoRobot:
         else:
             self._u = u.copy()
 
-    def close(self) -> None:
-        pass
-
     def settings(self) -> dict[str, Any]:
         return {
-            "interface": self.name,
+            **super().settings(),
             "clock": "lock-step" if self._clock is None else "wall",
             **self.plant.settings(),
         }

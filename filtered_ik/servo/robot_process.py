@@ -43,7 +43,7 @@ from ..errors import InvalidParameterError, ProtocolMessageError, RobotInterface
 from ..robot.model import Robot
 from ..validation import choice, non_negative, positive
 from . import protocol
-from .interface import RobotState
+from .interface import ArmInterface, RobotState
 
 PLANTS = ("kinematic", "mujoco")
 """Plants the robot process can run."""
@@ -53,7 +53,7 @@ MAX_CONFIG_BYTES = 64 * 1024
 """Largest settings line the child reads from stdin [bytes]."""
 
 
-class RobotProcess:
+class RobotProcess(ArmInterface):
     """A plant in a child process, as a :class:`~filtered_ik.servo.interface.RobotInterface`.
 
     Args:
@@ -94,10 +94,9 @@ class RobotProcess:
         latency: float = 0.0,
         seed: int = 0,
     ) -> None:
-        self.robot = robot
-        self.dt = positive(dt, "dt", "s")
+        super().__init__(robot, dt, q0)
         self.plant = choice(plant, PLANTS, "robot process plant")
-        q0a = robot.check_configuration(robot.default_q0 if q0 is None else q0, what="q0")
+        q0a = self.q0
         self.state_timeout = positive(state_timeout, "state_timeout", "s")
         if not 0.0 <= float(drop) < 1.0:
             raise InvalidParameterError(f"drop must be a probability in [0, 1), got {drop!r}")
@@ -306,13 +305,7 @@ class RobotProcess:
                     stream.close()
 
     def settings(self) -> dict[str, Any]:
-        return {"interface": self.name, **{k: v for k, v in self.config.items() if k != "q0"}}
-
-    def __enter__(self) -> RobotProcess:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+        return {**super().settings(), **{k: v for k, v in self.config.items() if k != "q0"}}
 
 
 def _kill(proc: subprocess.Popen[str]) -> None:

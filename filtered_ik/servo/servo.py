@@ -63,7 +63,7 @@ from .compiled_box import (
 )
 from .interface import RobotInterface, RobotState
 from .realtime import set_fifo, set_timer_slack
-from .session_log import DEFAULT_LOG_CAPACITY, SessionLog, fill_row, snap_width
+from .session_log import DEFAULT_LOG_CAPACITY, Measured, SessionLog, fill_row, snap_width
 from .stats import DEFAULT_CAPACITY, RealTimeStats, TickStats
 from .status import STATUS_BY_CODE, ServoStatus
 
@@ -573,9 +573,8 @@ class Servo:
         self._u[:] = u
         p_des = self._target_p if self._has_target else tip_p
         seq = cmd.seq if fresh and cmd is not None else None
-        self._finish(
-            t, status, q, u, tip_p, tip_R, p_des, error, rot_error, w, position_limited, velocity_limited, seq
-        )
+        measured = (error, rot_error, w, position_limited, velocity_limited)
+        self._finish(status, t, q, u, (tip_p, tip_R), p_des, measured, seq)
         return status
 
     def _cartesian_compiled(
@@ -674,29 +673,17 @@ class Servo:
         self._log.note_status(t, status)
 
     def _finish(
-        self,
-        t: float,
-        status: ServoStatus,
-        q: np.ndarray,
-        u: np.ndarray,
-        tip_p: np.ndarray,
-        tip_R: np.ndarray,
-        p_des: np.ndarray,
-        error: float,
-        rot_error: float,
-        w: float,
-        position_limited: bool,
-        velocity_limited: bool,
-        seq: int | None = None,
-    ) -> None:
+        self, status: ServoStatus, t: float, q: np.ndarray, u: np.ndarray, tip: tuple[np.ndarray, np.ndarray],
+        p_des: np.ndarray, measured: Measured, seq: int | None = None,
+    ) -> None:  # fmt: skip
+        """Count, log and publish a tick of the numpy path (the arguments: see :func:`fill_row`)."""
+        tip_p, tip_R = tip
         if status is not self._status or not self._log.status_runs:
             self._status_changed(t, status)
         self.status_counts[status] += 1
         k = self._snap_k + 1
         row = self._snaps[k & 3]
-        fill_row(
-            row, t, q, u, tip_p, tip_R, p_des, error, rot_error, w, position_limited, velocity_limited, status
-        )
+        fill_row(row, t, q, u, tip_p, tip_R, p_des, measured, status)
         row[self._col_target : self._col_target + 12] = self._target if self._has_target else 0.0
         row[self._col_sigma] = self._sigma
         row[self._col_has] = float(self._has_target)
@@ -731,7 +718,7 @@ class Servo:
         if tip_p is None or tip_R is None:
             tip_p, tip_R = self._forward(q)
         self._u[:] = u
-        self._finish(t, ServoStatus.FAULT, q, u, tip_p, tip_R, tip_p, 0.0, 0.0, 0.0, False, False)
+        self._finish(ServoStatus.FAULT, t, q, u, (tip_p, tip_R), tip_p, (0.0, 0.0, 0.0, False, False))
         return ServoStatus.FAULT
 
     def recover(self) -> bool:

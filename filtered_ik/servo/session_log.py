@@ -19,6 +19,11 @@ MAX_STATUS_RUNS = 10_000
 """Most status changes kept in the log's metadata."""
 
 
+Measured = tuple[float, float, float, bool, bool]
+"""What a tick's controller measured: position error [m], rotation error [rad], manipulability,
+a position limit and a velocity limit changed the command."""
+
+
 def log_width(n: int) -> int:
     """Values in a log row for n joints: t, q (n), u (n), p (3), p_des (3), error, rot_error,
     manipulability, position_limited, velocity_limited, status."""
@@ -40,15 +45,13 @@ def fill_row(
     tip_p: np.ndarray,
     tip_R: np.ndarray,
     p_des: np.ndarray,
-    error: float,
-    rot_error: float,
-    w: float,
-    position_limited: bool,
-    velocity_limited: bool,
+    measured: Measured,
     status: ServoStatus,
 ) -> None:
     """Write one tick into a row of :func:`snap_width` values (the first :func:`log_width` are
-    its log row); the caller writes the target, σ_min and the target flag."""
+    its log row); the caller writes the target, σ_min, the target flag and the seq.
+    ``measured``: (error [m], rot_error [rad], manipulability, position_limited, velocity_limited)."""
+    error, rot_error, w, position_limited, velocity_limited = measured
     n = q.shape[0]
     r[0] = t
     r[1 : 1 + n] = q
