@@ -239,6 +239,23 @@ def test_the_arm_stops_when_the_page_stops_sending(panda):
     s.close()
 
 
+def test_readout_carries_the_applied_seq_and_the_tick_counter(panda):
+    clock = FakeClock()
+    s = TeleopSession(panda, clock=clock)
+    assert s.readout().applied_seq is None and s.readout().ticks == 0
+    s.set_target(REACHABLE)
+    run(s, clock, 0.05, keep_alive=False)
+    r = s.readout()
+    ticks = round(0.05 / s.dt)
+    assert r.ticks == ticks == s.servo.ticks
+    assert r.applied_seq == s.servo.applied_seq is not None  # the set_target's command, still fresh
+    s.keep_alive()
+    clock.t += s.dt
+    s.servo.step_once()
+    assert s.readout().applied_seq == r.applied_seq + 1 and s.readout().ticks == ticks + 1
+    s.close()
+
+
 def test_a_held_twist_moves_the_tip_and_release_holds_it_where_it_got_to(panda):
     clock = FakeClock()
     s = TeleopSession(panda, clock=clock)

@@ -890,6 +890,20 @@ class Servo:
         """Why the servo is in ``FAULT`` (empty otherwise)."""
         return self._fault
 
+    @property
+    def ticks(self) -> int:
+        """Ticks run (the tick counter; cheap to poll, unlike :meth:`snapshot`)."""
+        return self._snap_k + 1
+
+    @property
+    def applied_seq(self) -> int | None:
+        """``seq`` of the command the last tick applied (``None``: none, or sent without one)."""
+        k = self._snap_k
+        if k < 0:
+            return None
+        seq = float(self._snaps[k & 3, self._col_seq])
+        return None if math.isnan(seq) else int(seq)
+
     def snapshot(self) -> ServoSnapshot:
         """The last tick's :class:`ServoSnapshot` (safe from any thread: the tick writes the
         next of four rows, so a copy taken while fewer than three ticks ran is whole)."""

@@ -67,6 +67,8 @@ class TeleopReadout:
         received, applied: Wall-clock times (``time.time()`` [s]) at which the last target
             was received from the page and first used by a servo tick.
         fault: Why the servo faulted (empty otherwise).
+        applied_seq: ``seq`` of the command the servo's last tick applied (``None``: none).
+        ticks: Servo ticks run (the tick counter).
     """
 
     status: str
@@ -86,6 +88,8 @@ class TeleopReadout:
     received: float
     applied: float
     fault: str = ""
+    applied_seq: int | None = None
+    ticks: int = 0
 
 
 def rotation_to_wxyz(R: np.ndarray) -> np.ndarray:
@@ -243,8 +247,9 @@ class TeleopSession:
             if R is not None:
                 self._target_R = R
             ok = self._submit_locked(received)
+            seq = self._seq
         if ok and self.servo.running:
-            applied = self._wait_for_tick(ticks)
+            applied = self._wait_for_tick(ticks, seq)
             with self._lock:
                 self._received, self._applied = received, applied
                 self._latencies.append(applied - received)
@@ -286,13 +291,17 @@ class TeleopSession:
         return self.clock() < self._twist_until
 
     def _ticks(self) -> int:
-        return sum(self.servo.status_counts.values())
+        return self.servo.ticks
 
-    def _wait_for_tick(self, before: int, periods: float = 20.0) -> float:
-        """Wall time once the servo has finished two ticks after ``before`` (the second one
-        surely read the new command; an upper bound by one period), or after ``periods``."""
+    def _wait_for_tick(self, before: int, seq: int, periods: float = 20.0) -> float:
+        """Wall time once a servo tick has applied command ``seq`` (or a newer one; two ticks
+        after ``before`` if another source's command is in the way), or after ``periods``."""
         end = time.monotonic() + periods * self.dt
-        while self._ticks() < before + 2 and time.monotonic() < end:
+        servo = self.servo
+        while time.monotonic() < end:
+            applied = servo.applied_seq
+            if (applied is not None and applied >= seq) or servo.ticks >= before + 2:
+                break
             time.sleep(min(1e-4, self.dt / 4))
         return time.time()
 
@@ -346,6 +355,8 @@ class TeleopSession:
             received=received,
             applied=applied,
             fault=snap.fault,
+            applied_seq=snap.applied_seq,
+            ticks=snap.ticks,
         )
 
     def _sigma_min(self, q: np.ndarray) -> float:
