@@ -3,7 +3,7 @@
 error and missed deadlines, and (optionally) the memory of a long session.
 
     python scripts/servo_bench.py --out DIR [--robot panda] [--seconds 5] [--rate 1000]
-                                  [--busy] [--priority N] [--hours 1]
+                                  [--busy] [--priority N|0] [--hours 1]
 
 1. **compute** — ``--ticks`` lock-step ticks of ``Servo.submit`` + ``Servo.step_once`` with a
    twist every tick (built before the timer: the sender's work, in its own thread in real use),
@@ -13,7 +13,9 @@ error and missed deadlines, and (optionally) the memory of a long session.
 2. **real time** — the servo's real-time loop at ``--rate`` on the wall-clock ideal arm for
    ``--seconds``, fed at 100 Hz from another thread: period p50/p99.9, period error p99.9, compute
    p99.9, deadline misses. ``--busy`` repeats it next to a busy neighbour process (one core spun);
-   ``--priority N`` runs the loop under SCHED_FIFO N (where permitted; the table says if not).
+   Each run twice: at the normal scheduling policy (``Servo``'s default), and with
+   ``Servo(priority=N)`` (SCHED_FIFO N, default 50, where permitted — the table says if not;
+   ``--priority 0`` skips it).
 3. **memory** (``--hours H``) — the same loop for H hours, resident memory sampled every 10 s
    (memory.csv); the growth after the first minute is reported.
 
@@ -179,7 +181,12 @@ def main() -> int:
     ap.add_argument("--ticks", type=int, default=5000, help="compute-benchmark ticks [5000]")
     ap.add_argument("--busy", action="store_true", help="repeat the real-time run next to a busy process")
     ap.add_argument("--hours", type=float, default=0.0, help="also run the memory session for this long [h]")
-    ap.add_argument("--priority", type=int, default=None, help="SCHED_FIFO priority of the loop (1-99) [off]")
+    ap.add_argument(
+        "--priority",
+        type=int,
+        default=50,
+        help="also run the loop under SCHED_FIFO at this priority (1-99; 0: no) [50]",
+    )
     ap.add_argument("--skip-timing", action="store_true", help="only the memory session (with --hours)")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
@@ -192,11 +199,16 @@ def main() -> int:
         print(f"{m['hours']:g} h session: RSS growth after the first minute {m['rss_growth_mib']:.2f} MiB")
         return 0
     results["compute"] = compute(robot, 1.0 / a.rate, a.ticks)
-    results["real_time"], servo = real_time(robot, a.rate, a.seconds, a.priority)
+    policies: list[tuple[str, int | None]] = [("", None)]
+    if a.priority:
+        policies.append(("_fifo", a.priority))
+    for suffix, priority in policies:
+        results["real_time" + suffix], servo = real_time(robot, a.rate, a.seconds, priority)
     if a.busy:
         neighbour = subprocess.Popen([sys.executable, "-c", "while True: pass"])
         try:
-            results["real_time_busy"], _ = real_time(robot, a.rate, a.seconds, a.priority)
+            for suffix, priority in policies:
+                results["real_time_busy" + suffix], _ = real_time(robot, a.rate, a.seconds, priority)
         finally:
             neighbour.kill()
             neighbour.wait()
@@ -216,7 +228,9 @@ def main() -> int:
         f"| servo / bare (p50) | {c['ratio_p50']:.2f}× |",
         f"| ... of which the ideal arm's read_state + write_command p50 [µs] | {c['arm_p50_us']:.1f} |",
     ]
-    for key, label in (("real_time", "as run"), ("real_time_busy", "busy neighbour")):
+    runs = [(k, "as run") for k in ("real_time", "real_time_fifo")]
+    runs += [(k, "busy neighbour") for k in ("real_time_busy", "real_time_busy_fifo")]
+    for key, label in runs:
         if key in results:
             r = results[key]
             lines += [
