@@ -46,14 +46,16 @@ def _stream(robot):
 
 @pytest.mark.parametrize(("controller", "task"), [("filtered", "pose"), ("filtered", "position"), ("dls", "pose")])
 def test_compiled_and_numpy_paths_send_the_same_commands(panda, controller, task):
-    runs, logs = [], []
+    runs, logs, counts = [], [], []
     for compiled in (True, False):
         servo, clock, _ = make_servo(panda, controller=controller, task=task, compiled=compiled)
         assert servo.backend == ("compiled" if compiled else "numpy")
         runs.append(drive(servo, clock, 700, _stream(panda)))
         logs.append(servo.log())
+        counts.append(servo.status_counts)
     fast, slow = runs
     assert fast.status == slow.status
+    assert counts[0] == counts[1] and sum(counts[0].values()) == 700
     assert ServoStatus.TARGET_CLAMPED in fast.status and ServoStatus.STOPPED in fast.status
     assert_close(fast.U, slow.U, rtol=1e-9, scale=float(np.abs(slow.U).max()))
     assert_close(fast.Q, slow.Q, rtol=1e-9, scale=float(np.abs(slow.Q).max()))

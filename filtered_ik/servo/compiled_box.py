@@ -40,6 +40,8 @@ PRE_CLAMPED, PRE_ANGLE, PRE_BAD_Q, PRE_NEED_TIP = 1, 2, 4, 8
 """Bits of :func:`cartesian_pre`'s result: the position was clamped; the orientation lead must
 be checked (log₃) by the caller; q is not finite (nothing was done); the lead cannot be
 bounded from the previous tick: compute the tip pose and call again with :data:`KIND_CLAMP`."""
+STATUS_CODES = 7
+"""Status codes counted in the workspace (:class:`~filtered_ik.servo.status.ServoStatus` values)."""
 SKIP_MARGIN, SKIP_MARGIN_ANGLE = 1e-9, 1e-6
 """How far inside the lead [m, rad] the bound must keep the target to skip the tip pose."""
 
@@ -61,17 +63,19 @@ class Layout(NamedTuple):
     u: int
     B: int
     sigma: int
+    counts: int
     size: int
 
 
 def layout(n: int) -> Layout:
     """W for n joints: P (:data:`P_SIZE`), target (12), ff (6), prev (:func:`prev_size`), the
-    last command u (n), the box constants B (7 × 2n), the NEAR_SINGULAR threshold (1)."""
+    last command u (n), the box constants B (7 × 2n), the NEAR_SINGULAR threshold (1), the
+    ticks spent in each status (:data:`STATUS_CODES`, by code)."""
     P, target, ff, prev = 0, P_SIZE, P_SIZE + 12, P_SIZE + 18
     u = prev + prev_size(n)
     B = u + n
     sigma = B + 14 * n
-    return Layout(P, target, ff, prev, u, B, sigma, sigma + 1)
+    return Layout(P, target, ff, prev, u, B, sigma, sigma + 1, sigma + 1 + STATUS_CODES)
 
 
 REVOLUTE = frozenset(
@@ -330,6 +334,7 @@ def cartesian_post(
     snap[2 * n + 34] = sigma
     snap[2 * n + 35] = 1.0
     snap[2 * n + 36] = seq
+    W[b0 + 14 * n + 1 + status] += 1.0
     if row >= 0:
         for k in range(2 * n + 13):
             log[row, k] = snap[k]

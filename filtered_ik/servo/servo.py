@@ -55,6 +55,7 @@ from .compiled_box import (
     PRE_BAD_Q,
     PRE_CLAMPED,
     PRE_NEED_TIP,
+    STATUS_CODES,
     Kernels,
     joint_reach,
     kernels,
@@ -309,8 +310,7 @@ class Servo:
         self._col_sigma, self._col_has, self._col_seq = w + 34, w + 35, w + 36
         self._stats = TickStats(self.rate, stats_capacity)
         self._log = SessionLog(n, log_capacity, log_every)
-        self.status_counts = dict.fromkeys(ServoStatus, 0)
-        """Ticks spent in each status (whole run)."""
+        self._counts = self._W[lay.counts : lay.counts + STATUS_CODES]  # ticks per status code
         # real-time thread
         self._thread: threading.Thread | None = None
         self._stop_event = threading.Event()
@@ -642,7 +642,6 @@ class Servo:
         self._sigma = self._snaps[k & 3, self._col_sigma]
         if status is not self._status or not log.status_runs:
             self._status_changed(t, status)
-        self.status_counts[status] += 1
         return status
 
     def _tip_pose(self, q: np.ndarray) -> np.ndarray:
@@ -680,7 +679,7 @@ class Servo:
         tip_p, tip_R = tip
         if status is not self._status or not self._log.status_runs:
             self._status_changed(t, status)
-        self.status_counts[status] += 1
+        self._counts[status.value] += 1.0
         k = self._snap_k + 1
         row = self._snaps[k & 3]
         fill_row(row, t, q, u, tip_p, tip_R, p_des, measured, status)
@@ -889,6 +888,11 @@ class Servo:
     def fault(self) -> str:
         """Why the servo is in ``FAULT`` (empty otherwise)."""
         return self._fault
+
+    @property
+    def status_counts(self) -> dict[ServoStatus, int]:
+        """Ticks spent in each status (whole run)."""
+        return {s: int(self._counts[s.value]) for s in ServoStatus}
 
     @property
     def ticks(self) -> int:
