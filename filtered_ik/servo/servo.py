@@ -640,7 +640,7 @@ class Servo:
             return self._faulted(t, f"robot interface raised {type(exc).__name__}: {exc}", None)
         self._snap_k = k
         self._sigma = self._snaps[k & 3, self._col_sigma]
-        if status is not self._status or not log.status_runs:
+        if status is not self._status or not log.runs:
             self._status_changed(t, status)
         return status
 
@@ -677,7 +677,7 @@ class Servo:
     ) -> None:  # fmt: skip
         """Count, log and publish a tick of the numpy path (the arguments: see :func:`fill_row`)."""
         tip_p, tip_R = tip
-        if status is not self._status or not self._log.status_runs:
+        if status is not self._status or not self._log.runs:
             self._status_changed(t, status)
         self._counts[status.value] += 1.0
         k = self._snap_k + 1
@@ -1087,7 +1087,7 @@ class Servo:
         gc.disable()
         sys.setswitchinterval(min(switch, 2e-4))  # other threads hand back the GIL within 0.2 ms
         next_gc = next_check = clock_ns()
-        checked_ticks = checked_misses = 0
+        checked_ticks = checked_misses = collections = 0
         deadline = clock_ns() + period
         try:
             while not self._stop_event.is_set():
@@ -1119,8 +1119,11 @@ class Servo:
                             )  # fmt: skip
                     checked_ticks, checked_misses = stats.ticks, stats.misses
                     next_check = now + 1_000_000_000
-                if now >= next_gc and deadline - clock_ns() > period // 2:  # young objects, outside a tick
-                    gc.collect(0)
+                if now >= next_gc and deadline - clock_ns() > period // 2:  # outside a tick
+                    # young objects every second; every minute also what was made since start()
+                    # (the frozen objects are not scanned: ~15 µs for a few thousand objects)
+                    collections += 1
+                    gc.collect(2 if collections % 60 == 0 else 1)
                     next_gc = now + 1_000_000_000
         except BaseException as exc:  # reported by stop()
             self._loop_error = exc

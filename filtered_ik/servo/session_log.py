@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import InvalidParameterError
 from ..sim.log import SimulationLog
-from .status import ServoStatus
+from .status import STATUS_BY_CODE, ServoStatus
 
 DEFAULT_LOG_CAPACITY = 120_000
 """Logged ticks kept (2 min at 1 kHz; about 25 MB for a 7-joint arm)."""
@@ -94,7 +94,11 @@ class SessionLog:
         self._flags = o + 9  # position_limited, velocity_limited, status
         self.rows = 0  # rows written in total
         self._tick = 0
-        self.status_runs: list[tuple[float, str]] = []  # (t, status) at every change
+        # (t, status code) at every change, the first MAX_STATUS_RUNS, preallocated
+        self._run_t = np.zeros(MAX_STATUS_RUNS)
+        self._run_code = np.full(MAX_STATUS_RUNS, -1, dtype=np.int8)
+        self.runs = 0
+        """Status changes kept (the first is the first tick's status)."""
 
     def next_row(self) -> int:
         """Count a tick; the ring row it is logged in, or -1 when it is not an ``every``-th one."""
@@ -108,9 +112,18 @@ class SessionLog:
 
     def note_status(self, t: float, status: ServoStatus) -> None:
         """Remember a status change at time t [s] (the first :data:`MAX_STATUS_RUNS`)."""
-        changed = not self.status_runs or self.status_runs[-1][1] != status.name
-        if changed and len(self.status_runs) < MAX_STATUS_RUNS:
-            self.status_runs.append((t, status.name))
+        k = self.runs
+        if k < MAX_STATUS_RUNS and (k == 0 or self._run_code[k - 1] != status.value):
+            self._run_t[k], self._run_code[k] = t, status.value
+            self.runs = k + 1
+
+    @property
+    def status_runs(self) -> list[tuple[float, str]]:
+        """(t [s], status name) at every status change kept."""
+        return [
+            (float(t), STATUS_BY_CODE[int(c)].name)
+            for t, c in zip(self._run_t[: self.runs], self._run_code[: self.runs], strict=True)
+        ]
 
     def record_row(self, row: np.ndarray, t: float, status: ServoStatus) -> None:
         """One tick whose log row (the first :func:`log_width` values of ``row``) is filled."""
