@@ -58,6 +58,8 @@ def test_the_robot_process_interface_with_loss(capsys):
         (["--interface", "process", "--clock", "sim"], "own clock"),
         (["--controller", "nope"], "unknown controller"),
         (["--drop", "1.5"], "--drop"),
+        (["--priority", "0"], "--priority"),
+        (["--priority", "2.5"], "--priority"),
         (["--npz", "/no/such/dir/x.npz"], "does not exist"),
     ],
 )

@@ -104,3 +104,35 @@ def kinova():
     import filtered_ik as fi
 
     return fi.load_robot("kinova")
+
+
+def test_a_failed_write_is_one_fault_tick_on_both_paths(panda):
+    """The interface raising inside write_command ends the tick in FAULT, logged once, on the
+    compiled path as on the numpy path."""
+    import filtered_ik as fi
+    from filtered_ik.errors import RobotInterfaceError
+    from filtered_ik.servo import KinematicRobot, Servo, servo_limits
+
+    class DropsOut(KinematicRobot):
+        writes = 0
+
+        def write_command(self, t, u):
+            self.writes += 1
+            if self.writes == 30:
+                raise RobotInterfaceError("link lost")
+            super().write_command(t, u)
+
+    results = []
+    for compiled in (True, False):
+        dt = 4e-3
+        ctrl = fi.FilteredInverseController(panda, dt, task="pose", limits=servo_limits(panda))
+        servo = Servo(ctrl, DropsOut(panda, dt), clock=lambda: 0.0, compiled=compiled)
+        statuses = []
+        for k in range(40):
+            servo.submit(Twist([0.02, 0, 0, 0, 0, 0], stamp=0.0, seq=k))
+            statuses.append(servo.step_once(0.0))
+        log = servo.log()
+        results.append((statuses, servo.status_counts, len(log.t), log.meta["servo"]["status_changes"]))
+    assert results[0] == results[1]
+    statuses, counts, rows, _ = results[0]
+    assert statuses[29] is ServoStatus.FAULT and rows == 40 and sum(counts.values()) == 40

@@ -78,6 +78,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--robot-timeout", type=_positive, default=0.1, help="process: the robot's own command watchdog [s] [0.1]"
     )
+    p.add_argument(
+        "--priority",
+        type=_number(lambda x: x == int(x) and 1 <= x <= 99, "an integer priority 1..99"),
+        help="run the real-time loop under SCHED_FIFO at this priority (Linux, needs CAP_SYS_NICE) [off]",
+    )
     p.add_argument("--npz", type=Path, help="write the session log as NPZ (for `filtered-ik view`)")
 
 
@@ -160,7 +165,7 @@ def report(servo: Servo) -> list[str]:
     """The run's summary lines."""
     log = servo.log()
     robot = servo.robot
-    lines = [servo.stats().line()]
+    lines = [servo.stats().line() + ("" if servo.scheduling == "normal" else f" [{servo.scheduling}]")]
     counts = {s.name: c for s, c in servo.status_counts.items() if c}
     lines.append("status ticks: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     d = servo.drops
@@ -204,6 +209,7 @@ def cmd_servo(args: argparse.Namespace) -> int:
             timeout=args.timeout,
             acceleration=args.acceleration,
             clock=fake if sim else time.monotonic,
+            priority=None if args.priority is None else int(args.priority),
         )
         duration = args.duration or stream.duration + args.timeout + servo.deceleration_time + 0.2
         print(

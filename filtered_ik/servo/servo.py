@@ -626,18 +626,22 @@ class Servo:
         log = self._log
         k = self._snap_k + 1
         seq = cmd.seq
+        row = log.next_row()
         code = kern.post(
-            q, report.u, sv, self._W, self._snaps, k & 3, log.ring, log.next_row(), tp, tR, t,
+            q, report.u, sv, self._W, self._snaps, k & 3, log.ring, row, tp, tR, t,
             report.position_error, report.rotation_error, report.manipulability, report.position_limited,
             report.velocity_limited, clamped, math.nan if seq is None else float(seq),
         )  # fmt: skip
         status = STATUS_BY_CODE[code]
         try:
             self.interface.write_command(now, self._u)
-        except RobotInterfaceError as exc:
-            return self._faulted(t, f"robot interface: {exc}", None)
-        except Exception as exc:
-            return self._faulted(t, f"robot interface raised {type(exc).__name__}: {exc}", None)
+        except Exception as exc:  # the tick becomes a FAULT tick, as on the numpy path
+            log.retract(row)
+            self._counts[code] -= 1.0
+            why = f"robot interface: {exc}" if isinstance(exc, RobotInterfaceError) else (
+                f"robot interface raised {type(exc).__name__}: {exc}"
+            )  # fmt: skip
+            return self._faulted(t, why, None)
         self._snap_k = k
         self._sigma = self._snaps[k & 3, self._col_sigma]
         if status is not self._status or not log.runs:

@@ -110,6 +110,13 @@ class SessionLog:
         self.rows += 1
         return i
 
+    def retract(self, row: int) -> None:
+        """Un-count the last :meth:`next_row` (``row``: what it returned); the next tick takes
+        its place."""
+        self._tick -= 1
+        if row >= 0:
+            self.rows -= 1
+
     def note_status(self, t: float, status: ServoStatus) -> None:
         """Remember a status change at time t [s] (the first :data:`MAX_STATUS_RUNS`)."""
         k = self.runs
