@@ -136,3 +136,25 @@ def test_a_failed_write_is_one_fault_tick_on_both_paths(panda):
     assert results[0] == results[1]
     statuses, counts, rows, _ = results[0]
     assert statuses[29] is ServoStatus.FAULT and rows == 40 and sum(counts.values()) == 40
+
+
+def test_compiled_servo_path_around_the_numpy_controller_path(panda):
+    """The controller on its numpy path (its report's arrays are copies, not views): the same
+    commands and statuses on both servo paths."""
+    from servo_helpers import FakeClock
+
+    import filtered_ik as fi
+    from filtered_ik.servo import KinematicRobot, Servo, servo_limits
+
+    dt = 4e-3
+    runs = []
+    for compiled in (True, False):
+        ctrl = fi.FilteredInverseController(panda, dt, task="pose", limits=servo_limits(panda), jit=False)
+        assert ctrl.backend == "numpy"
+        clock = FakeClock()
+        servo = Servo(ctrl, KinematicRobot(panda, dt), clock=clock, compiled=compiled)
+        runs.append(drive(servo, clock, 500, _stream(panda)))
+    fast, slow = runs
+    assert fast.status == slow.status
+    assert_close(fast.U, slow.U, rtol=1e-9, scale=float(np.abs(slow.U).max()))
+    assert_close(fast.P, slow.P, rtol=1e-9, scale=1.0)
