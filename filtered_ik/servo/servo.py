@@ -360,8 +360,10 @@ class Servo:
         self._pose_task = controller.m == 6
         self._P[4] = float(self._pose_task)
         # the tip pose from the controller's report: pose tasks (their report has the rotation)
-        self._P[P_SKIP] = float(self._pose_task and self._reach_known)
+        self._skip_tip = self._pose_task and self._reach_known
+        self._P[P_SKIP] = float(self._skip_tip)
         self._prev[0] = 0.0
+        self._prev_ok = False  # mirrors _prev[0] (a Python bool is cheaper to test)
         est = getattr(controller, "estimator", None)
         self._sigma_from = est if est is not None and hasattr(est, "singular_values") else None
 
@@ -466,13 +468,10 @@ class Servo:
             raise InvalidParameterError("the real-time loop is running: stop() it before step_once()")
         now = self._clock() if now is None else float(now)
         start = time.perf_counter_ns()
-        status = self._tick(now)
+        with self._tick_lock:
+            status = self._tick_locked(now)
         self._stats.record(round(now * 1e9), time.perf_counter_ns() - start)
         return status
-
-    def _tick(self, now: float) -> ServoStatus:
-        with self._tick_lock:
-            return self._tick_locked(now)
 
     def _tick_locked(self, now: float) -> ServoStatus:
         if self._t0 is None:
@@ -509,6 +508,7 @@ class Servo:
             if status is not None:
                 return status
         self._prev[0] = 0.0  # the next compiled tick starts from its own tip pose
+        self._prev_ok = False
         if q.shape != self._shape or not np.isfinite(q).all():
             return self._faulted(t, f"robot reported a bad configuration {q.tolist()}", None)
         if state.fault:
@@ -592,7 +592,7 @@ class Servo:
         else:
             kind, values = KIND_POSE, cmd.pose.ravel()  # type: ignore[union-attr]
         H = None
-        if kind == KIND_TOOL or self._prev[0] == 0.0 or not self._P[P_SKIP]:
+        if kind == KIND_TOOL or not (self._prev_ok and self._skip_tip):
             H = self._tip_pose(q)
         code = kern.pre(q, self._eye4 if H is None else H, values, kind, self._W)
         if code & PRE_BAD_Q:
@@ -638,11 +638,13 @@ class Servo:
         except Exception as exc:  # the tick becomes a FAULT tick, as on the numpy path
             log.retract(row)
             self._counts[code] -= 1.0
+            self._prev[0] = 0.0
             why = f"robot interface: {exc}" if isinstance(exc, RobotInterfaceError) else (
                 f"robot interface raised {type(exc).__name__}: {exc}"
             )  # fmt: skip
             return self._faulted(t, why, None)
         self._snap_k = k
+        self._prev_ok = True  # post recorded this tick's tip pose and q in _prev
         self._sigma = self._snaps[k & 3, self._col_sigma]
         if status is not self._status or not log.runs:
             self._status_changed(t, status)
@@ -1078,6 +1080,7 @@ class Servo:
         period = round(1e9 / self.rate)
         spin = round(self.spin * 1e9)
         clock_ns, sleep, stats = time.monotonic_ns, time.sleep, self._stats
+        tick, tick_lock = self._tick_locked, self._tick_lock
         gc_enabled = gc.isenabled()
         switch = sys.getswitchinterval()
         set_timer_slack()  # this thread's sleeps end within ~µs of their time
@@ -1102,7 +1105,8 @@ class Servo:
                     pass
                 start = clock_ns()
                 late = start - deadline
-                self._tick(start * 1e-9)
+                with tick_lock:
+                    tick(start * 1e-9)
                 stats.record(start, clock_ns() - start, late > period)
                 deadline += period
                 now = clock_ns()
