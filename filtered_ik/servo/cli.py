@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -23,34 +24,24 @@ CLOCKS = ("real", "sim")
 """``real``: the real-time loop on the wall clock; ``sim``: lock-step as fast as possible."""
 
 
-def _positive(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(x) or x <= 0:
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return x
+def _number(accept: Callable[[float], bool], want: str) -> Callable[[str], float]:
+    """An argparse type: a number that ``accept`` takes; else "expected ``want``"."""
+
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not accept(x):
+            raise argparse.ArgumentTypeError(f"expected {want}, got {text!r}")
+        return x
+
+    return parse
 
 
-def _fraction(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not 0.0 <= x < 1.0:
-        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1), got {text!r}")
-    return x
-
-
-def _non_negative(text: str) -> float:
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(x) or x < 0:
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return x
+_positive = _number(lambda x: math.isfinite(x) and x > 0, "a finite number > 0")
+_fraction = _number(lambda x: 0.0 <= x < 1.0, "a probability in [0, 1)")
+_non_negative = _number(lambda x: math.isfinite(x) and x >= 0, "a finite number >= 0")
 
 
 def add_parser(sub: Any) -> None:
@@ -86,6 +77,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--latency", type=_non_negative, default=0.0, help="process: injected latency each way [s] [0]")
     p.add_argument(
         "--robot-timeout", type=_positive, default=0.1, help="process: the robot's own command watchdog [s] [0.1]"
+    )
+    p.add_argument(
+        "--priority",
+        type=_number(lambda x: x == int(x) and 1 <= x <= 99, "an integer priority 1..99"),
+        help="run the real-time loop under SCHED_FIFO at this priority (Linux, needs CAP_SYS_NICE) [off]",
     )
     p.add_argument("--npz", type=Path, help="write the session log as NPZ (for `filtered-ik view`)")
 
@@ -169,7 +165,7 @@ def report(servo: Servo) -> list[str]:
     """The run's summary lines."""
     log = servo.log()
     robot = servo.robot
-    lines = [servo.stats().line()]
+    lines = [servo.stats().line() + ("" if servo.scheduling == "normal" else f" [{servo.scheduling}]")]
     counts = {s.name: c for s, c in servo.status_counts.items() if c}
     lines.append("status ticks: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     d = servo.drops
@@ -213,6 +209,7 @@ def cmd_servo(args: argparse.Namespace) -> int:
             timeout=args.timeout,
             acceleration=args.acceleration,
             clock=fake if sim else time.monotonic,
+            priority=None if args.priority is None else int(args.priority),
         )
         duration = args.duration or stream.duration + args.timeout + servo.deceleration_time + 0.2
         print(
