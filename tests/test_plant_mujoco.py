@@ -170,7 +170,9 @@ def test_stability_criterion_predicts_divergence(arm, interface, monkeypatch):
 
 
 def test_instability_mid_run_stops_with_the_log_so_far(arm, monkeypatch):
-    plant = MujocoPlant(arm, 1e-3)  # checks every 0.1 s = 100 ticks
+    # checks every 0.1 s = 100 ticks; the stops off: this is the stability check's test (the real-arm
+    # default's first tick toward the circle's start, 2 cm away, trips the torque-rate stop of this arm)
+    plant = MujocoPlant(arm, 1e-3, faults=False)
     monkeypatch.setattr(plant, "servo_stability", lambda margin=None: 0.1 if plant._k < 150 else 5.0)
     ctrl = FilteredInverseController(arm, 1e-3)
     with pytest.raises(SimulationError, match=r"unstable at t = 0\.199 s") as info:
