@@ -66,6 +66,32 @@ class Forwarded(Generic[_T]):
         raise AttributeError(f"{self.name} is read-only (it is {self.owner}.{self.name})")
 
 
+class KernelGain:
+    """A positive gain the compiled tick holds among its constants (``slot``: its index name in
+    :mod:`~filtered_ik.controllers.compiled`): checked on every assignment and written into the
+    constants too, so a gain set after building is the gain used on both code paths."""
+
+    def __init__(self, slot: str, what: str, unit: str, doc: str) -> None:
+        self.slot, self.what, self.unit = slot, what, unit
+        self.__doc__ = doc
+
+    def __set_name__(self, cls: type, name: str) -> None:
+        self.attr = "_" + name
+
+    @overload
+    def __get__(self, obj: None, cls: type | None = None) -> KernelGain: ...
+    @overload
+    def __get__(self, obj: object, cls: type | None = None) -> float: ...
+    def __get__(self, obj: object, cls: type | None = None) -> Any:
+        if obj is None:
+            return self
+        return getattr(obj, self.attr)
+
+    def __set__(self, obj: Controller, value: float) -> None:
+        setattr(obj, self.attr, positive(value, self.what, self.unit))
+        obj._set_kernel_constant(self.slot, getattr(obj, self.attr))
+
+
 class FixedOnceBuilt:
     """A constructor option that the controller's tick holds from its construction on (the
     compiled tick's constants, the estimator's law): set once in ``__init__``, refused after, so
@@ -226,15 +252,7 @@ class Controller(ABC):
         )
 
     # -- the common gains: set at any time, they take effect on both code paths ---------------
-    @property
-    def lam(self) -> float:
-        """Cartesian gain λ of Eq. (8) [1/s]."""
-        return self._lam
-
-    @lam.setter
-    def lam(self, value: float) -> None:
-        self._lam = positive(value, "lam (Cartesian gain λ)", "1/s")
-        self._set_kernel_constant("C_LAM", self._lam)
+    lam = KernelGain("C_LAM", "lam (Cartesian gain λ)", "1/s", "Cartesian gain λ of Eq. (8) [1/s].")
 
     @property
     def posture_gain(self) -> float:
@@ -582,17 +600,7 @@ class Controller(ABC):
         u_new, self.task_scale, self.limit_status = enforce(
             K, u, lo, hi, damping=self.limit_damping, known_outside=True
         )
-        if self.limit_status is LimitStatus.FREE:
-            self.limited_by = ()
-            return u, False, False
-        hit = [lim for k, lim in enumerate(self.limits) if code & limit_bit(k)]
-        self.limited_by = tuple(lim.name for lim in hit)
-        self._check_limited(u_new)
-        return (
-            u_new,
-            any(isinstance(lim, PositionLimit) for lim in hit),
-            any(isinstance(lim, VelocityLimit) for lim in hit),
-        )
+        return self._qp_outcome(u, u_new, [lim for k, lim in enumerate(self.limits) if code & limit_bit(k)])
 
     def _apply_limits(self, q: np.ndarray, u: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, bool, bool]:
         """The command inside the constraints of :attr:`limits` (boxes and G u ≤ h rows) that
@@ -616,6 +624,11 @@ class Controller(ABC):
         u_new, self.task_scale, self.limit_status = enforce(
             K, u, lo, hi, damping=self.limit_damping, G=G_all, h=h_all
         )
+        return self._qp_outcome(u, u_new, hit)
+
+    def _qp_outcome(self, u: np.ndarray, u_new: np.ndarray, hit: list[Limit]) -> tuple[np.ndarray, bool, bool]:
+        """The QP's outcome: ``u`` where it left it free, else ``u_new`` (checked finite), whether a
+        position and a velocity limit among ``hit`` met it; sets :attr:`limited_by`."""
         if self.limit_status is LimitStatus.FREE:
             self.limited_by = ()
             return u, False, False

@@ -9,9 +9,8 @@ import numpy as np
 
 from ..linalg import svd_thin
 from ..robot.model import Robot
-from ..validation import positive
 from . import compiled
-from .base import Controller
+from .base import Controller, KernelGain
 
 
 def damping(w: float, alpha0: float, w0: float) -> float:
@@ -56,25 +55,18 @@ class DLSController(Controller):
         self._alpha = np.zeros(1)  # α of the last tick, written by either path
         self._use_kernel(compiled.tick, self._alpha, self.alpha0, self.w0, 0.0, compiled.DLS)
 
-    @property
-    def alpha0(self) -> float:
-        """Damping scale α₀ of Eq. (11) [m²]; setting it takes effect on both code paths."""
-        return self._alpha0
-
-    @alpha0.setter
-    def alpha0(self, value: float) -> None:
-        self._alpha0 = positive(value, "alpha0 (α₀)", "m²")
-        self._set_kernel_constant("C_H", self._alpha0)
-
-    @property
-    def w0(self) -> float:
-        """Singular-neighbourhood bound w₀ of Eq. (11) [m³]; setting it takes effect on both paths."""
-        return self._w0
-
-    @w0.setter
-    def w0(self, value: float) -> None:
-        self._w0 = positive(value, "w0 (w₀)", "m³")
-        self._set_kernel_constant("C_LAW", self._w0)
+    alpha0 = KernelGain(
+        "C_H",
+        "alpha0 (α₀)",
+        "m²",
+        "Damping scale α₀ of Eq. (11) [m²]; setting it takes effect on both paths.",
+    )
+    w0 = KernelGain(
+        "C_LAW",
+        "w0 (w₀)",
+        "m³",
+        "Singular-neighbourhood bound w₀ of Eq. (11) [m³].",
+    )
 
     @property
     def damping(self) -> float:

@@ -8,9 +8,8 @@ import numpy as np
 
 from ..linalg import svd_thin
 from ..robot.model import Robot
-from ..validation import positive
 from . import compiled
-from .base import Controller
+from .base import Controller, KernelGain
 
 
 class PseudoInverseController(Controller):
@@ -35,15 +34,12 @@ class PseudoInverseController(Controller):
         self.rcond = rcond
         self._use_kernel(compiled.tick, np.zeros(1), 0.0, 0.0, self.rcond, compiled.PINV)
 
-    @property
-    def rcond(self) -> float:
-        """Relative cut-off for small singular values [1]; setting it takes effect on both paths."""
-        return self._rcond
-
-    @rcond.setter
-    def rcond(self, value: float) -> None:
-        self._rcond = positive(value, "rcond")
-        self._set_kernel_constant("C_MOD", self._rcond)
+    rcond = KernelGain(
+        "C_MOD",
+        "rcond",
+        "",
+        "Relative cut-off for small singular values [1].",
+    )
 
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         U, s, V = svd_thin(K)

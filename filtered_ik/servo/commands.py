@@ -61,8 +61,25 @@ def _seal(cmd: Twist | PoseTarget | JointJog, name: str, values: np.ndarray) -> 
     object.__setattr__(cmd, "finite", math.isfinite(cmd.stamp) and bool(np.isfinite(values).all()))
 
 
+@dataclass(frozen=True, kw_only=True)
+class Stamped:
+    """What every command carries beside its values (keyword-only).
+
+    Attributes:
+        stamp: Sender's ``time.monotonic()`` when the command was made [s].
+        seq: Increasing integer per ``source`` (``None``: no order check).
+        source: Who sent it; sequence numbers are checked per source.
+        finite: All its numbers are finite (set when built; the servo drops it otherwise).
+    """
+
+    stamp: float = field(default_factory=time.monotonic)
+    seq: int | None = None
+    source: str = ""
+    finite: bool = field(init=False, repr=False, compare=False)
+
+
 @dataclass(frozen=True)
-class Twist:
+class Twist(Stamped):
     """An end-effector twist: hold this velocity until the next command or the timeout.
 
     Attributes:
@@ -70,18 +87,11 @@ class Twist:
             and the tool's angular velocity.
         frame: ``"base"`` (components in the robot's base/world axes) or ``"tool"`` (in the
             tool frame's axes, rotated into the base at each tick).
-        stamp: Sender's ``time.monotonic()`` when the command was made [s].
-        seq: Increasing integer per ``source`` (``None``: no order check).
-        source: Who sent it; sequence numbers are checked per source.
-        finite: All its numbers are finite (set when built; the servo drops it otherwise).
+        stamp, seq, source, finite: As :class:`Stamped` (keyword-only).
     """
 
     v: np.ndarray
     frame: str = "base"
-    stamp: float = field(default_factory=time.monotonic)
-    seq: int | None = None
-    source: str = ""
-    finite: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.frame not in FRAMES:
@@ -90,20 +100,16 @@ class Twist:
 
 
 @dataclass(frozen=True)
-class PoseTarget:
+class PoseTarget(Stamped):
     """A tip pose to go to and hold (world frame).
 
     Attributes:
         pose: 4×4 homogeneous transform [m] (a ``pinocchio.SE3`` is converted); the rotation
             must be orthonormal with det 1 (checked when finite).
-        stamp, seq, source, finite: As :class:`Twist`.
+        stamp, seq, source, finite: As :class:`Stamped` (keyword-only).
     """
 
     pose: np.ndarray
-    stamp: float = field(default_factory=time.monotonic)
-    seq: int | None = None
-    source: str = ""
-    finite: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         value = self.pose
@@ -126,19 +132,15 @@ class PoseTarget:
 
 
 @dataclass(frozen=True)
-class JointJog:
+class JointJog(Stamped):
     """Joint velocities to hold: dq (n,) [rad/s or m/s], one per controlled joint.
 
     Attributes:
         dq: Joint-velocity command (n,) [rad/s or m/s] (length checked at submit).
-        stamp, seq, source, finite: As :class:`Twist`.
+        stamp, seq, source, finite: As :class:`Stamped` (keyword-only).
     """
 
     dq: np.ndarray
-    stamp: float = field(default_factory=time.monotonic)
-    seq: int | None = None
-    source: str = ""
-    finite: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         _seal(self, "dq", _vector(self.dq, None, "JointJog.dq [rad/s]"))

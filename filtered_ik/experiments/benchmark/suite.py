@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import tempfile
@@ -19,6 +18,7 @@ from .sweep import (
     code_commit,
     default_specs,
     parse_scheduler,
+    read_results,
     run_sweep,
     saved_results,
     spec_key,
@@ -148,15 +148,8 @@ OUTPUT_NAMES = ("table.csv", "table.parquet", "series.json", "run.json", "table.
 def write_report(out: str | Path) -> dict[str, Path]:
     """(Re)write ``out``/table.md and plots/ from the table.parquet, series.json and run.json
     that :func:`run_benchmark` wrote there."""
-    import pandas as pd
-
     out = Path(out)
-    try:
-        df = pd.read_parquet(out / "table.parquet")
-        info = json.loads((out / "run.json").read_text(encoding="utf-8"))
-        series = json.loads((out / "series.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise InvalidParameterError(f"'{out}' holds no complete benchmark results: {exc}") from None
+    df, series, info = read_results(out)
     paths = {"table": write_text(out / "table.md", report.table_markdown(df, info), "table.md", inside=out)}
     plots = report.plot_scenarios(series, out / "plots", inside=out)
     plots += report.plot_gamma_dt_map(df, out / "plots", inside=out)

@@ -684,10 +684,9 @@ def spec_key(spec: RunSpec) -> tuple[str, str, str, str, float, str]:
     return (spec.group, spec.method, spec.scenario, spec.variant, float(spec.dt), spec.params_text)
 
 
-def saved_results(folder: Path) -> tuple[dict[tuple[str, str, str, str, float, str], RunResult], dict[str, Any]]:
-    """The runs a suite wrote into ``folder`` (table.parquet, series.json), keyed as
-    :func:`spec_key`, and its run.json. A row is a pure function of its spec and the code, so
-    a saved row stands for a rerun of the same spec on the same code (run.json's ``commit``)."""
+def read_results(folder: Path, purpose: str = "") -> tuple[Any, dict[str, Any], dict[str, Any]]:
+    """The table (a pandas DataFrame), series and run.json a suite wrote into ``folder``, or one
+    :class:`InvalidParameterError` naming the folder (``purpose``: e.g. ``" to reuse"``)."""
     import pandas as pd
 
     try:
@@ -695,7 +694,15 @@ def saved_results(folder: Path) -> tuple[dict[tuple[str, str, str, str, float, s
         series = json.loads((folder / "series.json").read_text(encoding="utf-8"))
         info = json.loads((folder / "run.json").read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise InvalidParameterError(f"'{folder}' holds no complete benchmark results to reuse: {exc}") from None
+        raise InvalidParameterError(f"'{folder}' holds no complete benchmark results{purpose}: {exc}") from None
+    return df, series, info
+
+
+def saved_results(folder: Path) -> tuple[dict[tuple[str, str, str, str, float, str], RunResult], dict[str, Any]]:
+    """The runs a suite wrote into ``folder`` (table.parquet, series.json), keyed as
+    :func:`spec_key`, and its run.json. A row is a pure function of its spec and the code, so
+    a saved row stands for a rerun of the same spec on the same code (run.json's ``commit``)."""
+    df, series, info = read_results(folder, " to reuse")
     out = {}
     for row in df.to_dict("records"):
         key = (row["group"], row["method"], row["scenario"], row["variant"], float(row["dt"]), row["params"] or "")
