@@ -34,6 +34,7 @@ def _private(name: str) -> bool:
     return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(PACKAGE)))
 def test_no_private_names_of_other_modules(path):
     """``from x import _y`` and ``obj._y`` (obj not self/cls) are refused: a module's private
@@ -134,6 +135,7 @@ def _upward(graph: dict[str, set[str]]) -> list[str]:
     return sorted(bad)
 
 
+@pytest.mark.slow
 def test_imports_follow_the_layer_order():
     """No upward (or sideways) arrow between units, counting every import of every module."""
     bad = _upward(_import_graph())
@@ -149,6 +151,7 @@ def test_the_layer_check_sees_a_planted_upward_import(tmp_path):
     assert "filtered_ik.sim.log" in got and "filtered_ik.cli" in got
 
 
+@pytest.mark.slow
 def test_import_graph_is_acyclic():
     graph = _import_graph()
     state: dict[str, int] = {}
@@ -171,6 +174,7 @@ def test_import_graph_is_acyclic():
             visit(node)
 
 
+@pytest.mark.slow
 def test_the_checks_see_violations(tmp_path):
     """The private-name check is not vacuous: it flags a planted reach-in."""
     planted = "import x\nx._hidden = 1\nfrom y import _z\nself._ok = 2\n"

@@ -107,6 +107,7 @@ def test_dangling_and_looping_links_are_refused(tmp_path):
         write_atomic(tmp_path / "a", text("x"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("target", ["pipe", "file"])
 def test_dev_stdout_is_written_through_after_what_was_printed(tmp_path, target):
     code = (

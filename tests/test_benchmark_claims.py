@@ -44,6 +44,7 @@ SETTINGS = [
 ]  # fmt: skip
 
 
+@pytest.mark.slow
 def test_every_block_is_what_the_committed_tables_give():
     blocks = script.generated(DOCS)
     assert len(blocks) == len(script.BLOCKS)
@@ -54,6 +55,7 @@ def test_every_block_is_what_the_committed_tables_give():
         assert got == text, f"docs/{page}: {name} is stale: run python scripts/benchmark_claims.py"
 
 
+@pytest.mark.slow
 def test_the_readme_block_is_the_generated_one():
     readme = script.current(ROOT / "README.md", "readme-claims")
     assert readme is not None, "the README lost its readme-claims block (paste it from docs/benchmark.md)"

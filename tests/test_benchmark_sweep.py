@@ -61,6 +61,7 @@ def test_noise_is_common_to_all_methods():
     assert a.seed == b.seed and a.seed != RunSpec("dls", "ur5:wrist-pass", "noise", dt=2e-3).seed
 
 
+@pytest.mark.slow
 def test_default_specs_and_bad_choices(monkeypatch):
     monkeypatch.setattr(sweep, "CONNECT_TIMEOUT", "1s")
     specs = default_specs(["filtered", "dls"], ["zebra_zero:paper-2"])
@@ -148,6 +149,7 @@ def user_module(tmp_path, monkeypatch):
     return importlib.import_module("sweep_user_ext")
 
 
+@pytest.mark.slow
 def test_a_users_limit_is_logged_as_limits_on_and_may_be_given_as_its_class(user_module):
     """A user limit that binds was logged as limits "off" (the column read the position and
     velocity switches only); a Limit subclass in RunSpec.limits was an AttributeError."""

@@ -162,6 +162,7 @@ def test_out_of_workspace_run_reports_where_tracking_was_lost():
     assert "tracking lost" in r.stdout and "6.08" in r.stdout
 
 
+@pytest.mark.slow
 def test_robots_lists_bundled_arms():
     r = run_cli("robots")
     assert r.returncode == 0

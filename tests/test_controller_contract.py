@@ -57,6 +57,7 @@ def test_every_cli_option_is_a_constructor_option(name):
         assert option in keywords, f"registry option {option!r} is not a {name} constructor argument"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(REGISTRY))
 def test_tracks_a_reachable_target_and_refuses_bad_input(panda, name):
     ctrl = _build(name, panda, task="position")

@@ -42,6 +42,7 @@ def test_example_matches_its_formula(example_controller, panda):
     assert ctrl.config()["damping"] == 0.05
 
 
+@pytest.mark.slow
 def test_example_runs_from_the_cli_and_tracks(example_controller, panda, capsys):
     code = main(["run", "--robot", "panda", "--trajectory", "circle", "--duration", "3",
                  "--controller", example_controller.name])  # fmt: skip

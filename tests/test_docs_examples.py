@@ -21,6 +21,7 @@ def test_the_usage_pages_have_examples():
     assert {"quickstart.md", "physics.md"} <= pages
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("example", EXAMPLES, ids=lambda e: e.name)
 def test_docs_python_block_runs(example, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

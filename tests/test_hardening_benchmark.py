@@ -97,6 +97,7 @@ def test_disk_full_mid_benchmark_keeps_the_old_set(fail_at, tmp_path, monkeypatc
     assert {p.name: p.read_bytes() for p in out.iterdir()} == old  # no staging folder left either
 
 
+@pytest.mark.slow
 def test_benchmark_writes_the_whole_set(tmp_path, monkeypatch):
     out = tmp_path / "out"
     _old_set(out)
@@ -130,6 +131,7 @@ def _server(reply: bytes | None):
     return srv, f"tcp://127.0.0.1:{srv.getsockname()[1]}"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("reply", [None, b"\xff" * 64, b"HTTP/1.1 200 OK\r\n\r\n"], ids=["silent", "huge", "http"])
 def test_scheduler_that_does_not_speak_dask_is_refused_in_bounded_time(reply, monkeypatch):
     monkeypatch.setattr(sweep, "PROBE_FIRST_BYTES_S", 1.0)
@@ -149,6 +151,7 @@ def test_scheduler_probe_accepts_a_real_dask_scheduler():
         sweep.probe_scheduler(cluster.scheduler_address)
 
 
+@pytest.mark.slow
 def test_scheduler_refused_from_the_cli_within_bounded_time(monkeypatch, capsys):
     monkeypatch.setattr(sweep, "PROBE_FIRST_BYTES_S", 1.0)
     srv, address = _server(None)

@@ -33,6 +33,7 @@ NUMBER_TEXT = st.one_of(
 )
 
 
+@pytest.mark.slow
 @FUZZ
 @given(text=NUMBER_TEXT, option=st.sampled_from(["--dt", "--lam", "--gamma", "--radius", "--noise", "--duration"]))
 def test_number_options_are_strict_and_refuse_in_one_line(text, option):
@@ -50,6 +51,7 @@ def test_number_options_are_strict_and_refuse_in_one_line(text, option):
     assert text.strip().isascii() and "_" not in text and value == float(text)
 
 
+@pytest.mark.slow
 @FUZZ
 @given(text=NUMBER_TEXT)
 def test_integer_options_are_strict(text):
@@ -140,6 +142,7 @@ def test_plants_keep_the_control_period_rule():
         KinematicPlant(robot, 10.0)
 
 
+@pytest.mark.slow
 def test_a_huge_plant_run_is_refused_before_it_allocates():
     code = (
         "import resource, sys\n"

@@ -138,6 +138,7 @@ def test_view_of_a_log_with_fewer_columns_than_its_urdf(tmp_path, short_log, cap
     assert "columns" in one_line_error(capsys)
 
 
+@pytest.mark.slow
 def test_npz_budget_is_the_real_cost(tmp_path):
     """A layout-consistent log just over the budget (streamed into the zip: a 270 MB member
     that compresses to 0.3 MB) is refused from its headers: the 1 GB claim holds."""
@@ -213,6 +214,7 @@ def test_output_in_a_folder_that_refuses_files_is_checked_before_the_run(capsys)
     assert "refuses new files" in one_line_error(capsys) or "not writable" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_every_command_prints_with_an_ascii_stdout(tmp_path):
     env = dict(os.environ, PYTHONIOENCODING="ascii", LC_ALL="C", PYTHONPATH=str(Path(__file__).parents[1]))
     for argv in (["robots"], ["run", "--duration", "0.05"], ["run", "--help"]):
@@ -221,6 +223,7 @@ def test_every_command_prints_with_an_ascii_stdout(tmp_path):
         assert r.returncode == 0 and "Traceback" not in r.stderr, (argv, r.stderr[-500:])
 
 
+@pytest.mark.slow
 def test_bad_mplbackend_is_one_line(tmp_path):
     env = dict(os.environ, MPLBACKEND="nosuch", PYTHONPATH=str(Path(__file__).parents[1]))
     argv = [sys.executable, "-m", "filtered_ik", "run", "--duration", "0.01", "--plot", str(tmp_path / "x.png")]

@@ -274,6 +274,7 @@ def test_the_folder_is_checked_again_on_every_use(monkeypatch, tmp_path):
 _PWD_GONE = "import pwd\ndef _gone(uid): raise KeyError(uid)\npwd.getpwuid = _gone\n"
 
 
+@pytest.mark.slow
 def test_no_home_and_no_passwd_entry_does_not_crash_the_import(tmp_path):
     """docker --user / OpenShift: HOME unset and a uid without a passwd entry (Path.home raises)."""
     env = {k: v for k, v in os.environ.items() if k not in ("HOME", "XDG_CACHE_HOME", "NUMBA_CACHE_DIR")}
@@ -345,6 +346,7 @@ def test_a_user_chosen_root_that_resolves_to_another_users_folder_is_refused(mon
         assert jit_cache.cache_dir() is None
 
 
+@pytest.mark.slow
 @needs_root
 @settings(
     max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture]

@@ -213,6 +213,7 @@ def test_bad_limit_parameters(panda, make, error):
     assert issubclass(error, fi.FilteredIKError)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(3))
 def test_damped_enforcement_is_the_bounded_least_squares_solution(seed):
     from scipy.optimize import lsq_linear

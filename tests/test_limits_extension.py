@@ -124,6 +124,7 @@ def test_the_cli_takes_limit_specs(panda, tmp_path, capsys):
     assert "not both" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_the_benchmark_takes_limits_and_method_options():
     from filtered_ik.experiments.benchmark.sweep import default_specs, run_one
 

@@ -164,6 +164,7 @@ _FIFO_CHILD = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mesh", ["../../../outside/fifo.stl", "model://pkg/../../../outside/fifo.stl"])
 def test_assimp_never_opens_a_refused_path(tmp_path, mesh):
     """A FIFO at the refused path: opening it would block forever (no reader/writer)."""
@@ -197,6 +198,7 @@ _PREFIXES = st.sampled_from(
 )  # fmt: skip
 
 
+@pytest.mark.slow
 @settings(
     max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )

@@ -34,6 +34,7 @@ def leaky_derivative(theta, K, gamma, floor):
     return -gamma * (sl + sr + Mn @ theta + theta @ Mm)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", [(3, 3), (3, 7), (6, 7), (3, 2)])
 def test_leak_exact_step_matches_fine_rk4(shape):
     rng = np.random.default_rng(sum(shape))
@@ -71,6 +72,7 @@ def test_leak_fixed_point_is_the_inverse_above_the_floor_and_damped_below():
     assert np.abs(Vt[m:] @ est.theta).max() <= 1e-12 * np.abs(expected).max()
 
 
+@pytest.mark.slow
 def test_leak_keeps_theta_bounded_through_singularities():
     """Θ stays O(1/σ_f) on a K that passes through and sits at rank loss (P2–P4 with the leak;
     P1 is replaced: with K ≡ 0 the leak lets Θ decay to 0 instead of holding it)."""
@@ -107,6 +109,7 @@ def test_floor_gain_converges_modes_above_the_floor_within_a_tick(c):
         close(d, 1.0 / s, 1e-15)
 
 
+@pytest.mark.slow
 def test_feedforward_tracks_a_rotating_inverse():
     """K(t) = R(ωt) Σ, Σ constant: without the feed-forward Θ lags K⁺ by O(ω/(Γσ²)); with it the
     lag is O(ω² dt/(Γσ²)) (the first-order update errs by O((ωdt)²) per tick) and vanishes as
@@ -265,6 +268,7 @@ def _fold_run(est, steps=3000, dt=1e-3, lam=5.0, kappa=0.3, overshoot=0.05):
     return crossings, peak
 
 
+@pytest.mark.slow
 def test_fold_is_crossed_by_a_pseudoinverse_like_gain_and_not_with_the_floor():
     """§3 of docs/method.md: the Newton-like step crosses the fold when σ² < κλE dt (here
     0.3·5·0.05·1e-3 ⇒ σ < 8.7e-3) once Θ has reached 1/σ there: a gain fast enough for that

@@ -159,6 +159,7 @@ def test_paper_refuses_a_planted_link_for_every_name_before_running(tmp_path, vi
     assert _unchanged(victim)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["trajectory_2_dls.csv", "trajectory_3.png", "trajectory_1.html", "summary.md"])
 def test_paper_writers_refuse_a_link_planted_after_the_check(tmp_path, victim, monkeypatch, name):
     out = tmp_path / "out"
@@ -187,6 +188,7 @@ def test_move_into_never_follows_a_planted_link(tmp_path, victim):
     assert _unchanged(victim)
 
 
+@pytest.mark.slow
 def test_benchmark_refuses_a_link_planted_during_the_sweep(tmp_path, victim, tiny_results, monkeypatch):
     """The race: the folder is clean when checked; plots/ becomes a link while the sweep runs."""
     out = tmp_path / "out"
@@ -202,6 +204,7 @@ def test_benchmark_refuses_a_link_planted_during_the_sweep(tmp_path, victim, tin
     assert _unchanged(victim)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.exists("/usr/bin/chromium"), reason="chromium not installed")
 def test_a_screenshot_never_writes_through_a_planted_link(tmp_path, victim):
     from filtered_ik.viz.screenshot import screenshot

@@ -13,6 +13,8 @@ import pytest
 import filtered_ik as fi
 from filtered_ik.experiments.paper import run_case
 
+pytestmark = pytest.mark.slow  # each test runs whole trajectories (or serves a page): the full suite runs them
+
 
 @pytest.fixture(scope="module")
 def cases():

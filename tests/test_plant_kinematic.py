@@ -36,6 +36,7 @@ def test_kinematic_plant_is_bit_identical_to_simulate(zebra, cls, number):
     assert ref.summary().physics is None and log.summary().physics is not None
 
 
+@pytest.mark.slow
 def test_sensor_noise_has_the_stated_statistics_and_is_seeded(zebra):
     sigma, ticks = 1e-3, 20_000
     samples = []

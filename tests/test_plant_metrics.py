@@ -116,6 +116,7 @@ def test_flail_is_silent_on_normal_tracking(arm):
     assert ph.true_final_error < 0.02  # it came back onto the path
 
 
+@pytest.mark.slow
 def test_flail_fires_on_a_lift_that_cannot_hold_its_weight(tmp_path):
     from filtered_ik.controllers import FilteredInverseController
     from filtered_ik.trajectories.base import Line

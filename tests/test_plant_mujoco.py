@@ -188,6 +188,7 @@ def test_a_plant_needs_a_robot():
         MujocoPlant(str(DATA), 1e-3)
 
 
+@pytest.mark.slow
 def test_closed_loop_run_on_physics(arm, tmp_path):
     ctrl = FilteredInverseController(arm, 1e-3)
     traj = circle(arm.fk(Q1) - np.array([0.03, 0.0, 0.0]), 0.03, period=2.0)

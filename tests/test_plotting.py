@@ -23,6 +23,7 @@ def logs():
     ]
 
 
+@pytest.mark.slow
 def test_plot_returns_a_figure_with_three_log_panels(logs, tmp_path):
     fig = plot_logs(logs, title="II")
     ax_e, ax_w, ax_v = fig.axes[:3]
@@ -34,6 +35,7 @@ def test_plot_returns_a_figure_with_three_log_panels(logs, tmp_path):
     assert not list(tmp_path.iterdir())  # no path: nothing written
 
 
+@pytest.mark.slow
 def test_singular_intervals_are_shaded(logs):
     threshold = singular_threshold(logs)
     spans = [iv for lg in logs for iv in intervals(lg.t, lg.manipulability < threshold)]

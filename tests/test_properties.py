@@ -62,6 +62,7 @@ def sequences(draw):
     return seq, rng
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(sequences(), st.sampled_from(LAWS), st.floats(-6, 0), st.floats(0, 6), st.booleans())
 def test_exact_update_stays_finite(seq_rng, law, log_dt, log_gamma, matrix):
@@ -73,6 +74,7 @@ def test_exact_update_stays_finite(seq_rng, law, log_dt, log_gamma, matrix):
         assert np.all(np.isfinite(theta))
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(sequences(), st.sampled_from(LAWS), st.floats(-6, 0), st.floats(0, 6), st.booleans())
 def test_euler_steps_stably_or_refuses(seq_rng, law, log_dt, log_gamma, matrix):

@@ -45,6 +45,7 @@ def test_limits_argument_is_checked(panda):
         fi.DLSController(panda, limit_damping=-1.0)
 
 
+@pytest.mark.slow
 def test_panda_pose_stretch_is_bounded_and_smooth_by_default(panda):
     sc = singular(panda, "pose")
     with warnings.catch_warnings():
@@ -63,6 +64,7 @@ def test_panda_pose_stretch_is_bounded_and_smooth_by_default(panda):
     assert s.final_error < 1e-4
 
 
+@pytest.mark.slow
 def test_the_paper_gamma_on_a_real_arm_still_chatters_without_the_fix(panda):
     """The cause, pinned: at the paper's Γ the filter is the pseudoinverse beyond reach, and the
     discrete loop alternates even inside the velocity limits."""
@@ -72,6 +74,7 @@ def test_the_paper_gamma_on_a_real_arm_still_chatters_without_the_fix(panda):
     assert s.sign_flip_rate > 100.0
 
 
+@pytest.mark.slow
 def test_redundant_arm_on_a_lift_keeps_the_task_within_its_limits():
     """A saturated joint is compensated by the others (the per-joint clamp lost the task)."""
     from pathlib import Path

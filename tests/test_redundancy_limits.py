@@ -44,6 +44,7 @@ def test_posture_pull_over_time_keeps_the_tip(panda, cls):
     assert_close(no_pull.q[-1], q0, rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_position_limits_never_left(panda):
     q0 = panda.default_q0.copy()
     q0[0] = panda.upper[0] - 0.05  # joint 1 close to its upper limit (2.8973 rad)
@@ -79,6 +80,7 @@ def test_velocity_limits_keep_the_task_in_least_squares(panda):
     assert_close(lim, ref, rtol=1e-6)  # the solvers' tolerances
 
 
+@pytest.mark.slow
 def test_velocity_limits_through_the_singular_trajectory(panda):
     from filtered_ik.trajectories.scenarios import singular
 

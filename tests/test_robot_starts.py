@@ -111,6 +111,7 @@ def test_cli_prints_the_warning_as_one_line(capsys):
     assert len(err) == 1 and err[0].startswith("filtered-ik: warning: ur5: the start pose is at or near")
 
 
+@pytest.mark.slow
 def test_paper_runs_stay_inside_the_zebra_limits():
     zebra = fi.load_robot("zebra_zero")
     log = run_method(2, "filtered")  # trajectory II takes shoulder_pitch to 3.94 rad
@@ -146,6 +147,7 @@ def test_task_larger_than_the_arm_warns(tmp_path, zebra, panda):
         fi.FilteredInverseController(zebra, task="position")
 
 
+@pytest.mark.slow
 def test_dls_is_not_damped_forever_when_m_exceeds_n(tmp_path):
     arm = fi.load_robot(_planar_2r(tmp_path), q0=[0.3, 1.2])
     centre = arm.fk([0.3, 1.2]) + np.array([0.05, 0.0, 0.0])

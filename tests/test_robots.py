@@ -94,6 +94,7 @@ def test_continuous_joints_on_kinova():
     assert_close(k.fk(q), k.fk(k.default_q0), rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_tip_override_and_urdf_path_with_package_meshes(tmp_path):
     path = bundled_urdf_path(BUNDLED_ARMS["panda"])
     r = fi.load_robot(str(path), tip="panda_link8")

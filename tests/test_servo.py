@@ -34,6 +34,7 @@ def twist(v, frame="base"):
     return lambda k, t: Twist(np.asarray(v, dtype=float), frame, stamp=t, seq=k)
 
 
+@pytest.mark.slow
 def test_pose_target_is_reached_as_forward_kinematics_says(panda):
     servo, clock, _ = make_servo(panda)
     goal = panda.pose(panda.default_q0)
@@ -46,6 +47,7 @@ def test_pose_target_is_reached_as_forward_kinematics_says(panda):
     assert_within_limits(panda, run, DT, A)
 
 
+@pytest.mark.slow
 def test_base_twist_moves_the_tip_at_the_commanded_velocity(panda):
     servo, clock, _ = make_servo(panda)
     v = np.array([0.0, 0.05, -0.03, 0.0, 0.0, 0.0])
@@ -55,6 +57,7 @@ def test_base_twist_moves_the_tip_at_the_commanded_velocity(panda):
     np.testing.assert_allclose(measured, v[:3], rtol=0, atol=0.02 * np.linalg.norm(v[:3]))
 
 
+@pytest.mark.slow
 def test_tool_twist_moves_along_the_tool_axis(panda):
     servo, clock, _ = make_servo(panda)
     run = drive(servo, clock, 300, twist([0, 0, 0.04, 0, 0, 0], "tool"))
@@ -63,6 +66,7 @@ def test_tool_twist_moves_along_the_tool_axis(panda):
     np.testing.assert_allclose(measured, 0.04 * z_tool, rtol=0, atol=0.02 * 0.04)
 
 
+@pytest.mark.slow
 def test_angular_twist_turns_the_tool(panda):
     servo, clock, _ = make_servo(panda)
     w = np.array([0.0, 0.0, 0.3])
@@ -83,6 +87,7 @@ def test_joint_jog_is_the_command_after_the_acceleration_ramp(panda):
     assert_within_limits(panda, run, DT, A)
 
 
+@pytest.mark.slow
 def test_position_task_controller_follows_a_twist(panda):
     servo, clock, _ = make_servo(panda, controller="dls", task="position")
     v = np.array([0.03, 0.0, 0.03, 0.0, 0.0, 0.0])
@@ -91,6 +96,7 @@ def test_position_task_controller_follows_a_twist(panda):
     np.testing.assert_allclose(measured, v[:3], rtol=0, atol=0.02 * np.linalg.norm(v[:3]))
 
 
+@pytest.mark.slow
 def test_switching_command_kinds_never_jumps(panda):
     """twist → pose target → jog → tool twist → pose: |Δu| ≤ a_max·dt at every tick and the
     target starts where the arm is."""
@@ -116,6 +122,7 @@ def test_switching_command_kinds_never_jumps(panda):
     np.testing.assert_allclose(run.target[300][:3, 3], run.P[300], rtol=0, atol=0.2 * 0.1 * DT * 10)
 
 
+@pytest.mark.slow
 def test_target_never_leads_the_tip_by_more_than_max_lead(panda):
     servo, clock, _ = make_servo(panda, max_lead=0.03, max_lead_angle=0.2)
     run = drive(servo, clock, 400, twist([0.4, 0.3, 0.0, 1.0, 0.0, 0.0]))  # faster than the arm follows
@@ -129,6 +136,7 @@ def test_target_never_leads_the_tip_by_more_than_max_lead(panda):
     assert 0.19 < max(angles) <= 0.2 + 2.61 * DT  # held at the lead (the tip turns after its tick's clamp)
 
 
+@pytest.mark.slow
 def test_push_past_reach_then_reverse_comes_back_at_once(panda):
     """The Panda tool pushed 0.3 m past full reach for 2 s, then reversed: the tip moves back
     within a few ticks (no dead travel), joint speeds stay within the URDF limits."""
@@ -225,6 +233,7 @@ class FaultingRobot(KinematicRobot):
         return RobotState(s.t, s.q, s.dq, self.fault)
 
 
+@pytest.mark.slow
 def test_every_status_is_reached(panda):
     ctrl = fi.FilteredInverseController(panda, DT, task="pose", limits=servo_limits(panda))
     bot = FaultingRobot(panda, DT)
@@ -276,6 +285,7 @@ def test_an_adapter_exception_is_a_fault_not_a_crash(panda):
     assert "OSError" in servo.fault
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("arm", ["panda", "ur5", "kinova"])
 def test_push_out_stream_keeps_every_limit(arm):
     """The CLI's push-out stream (out past full reach, back, stop) on each arm: no limit
@@ -327,6 +337,7 @@ def test_stats_count_ticks_in_a_fixed_ring(panda):
     assert "ticks at 250 Hz" in s.line()
 
 
+@pytest.mark.slow
 def test_real_time_thread_takes_commands_from_another_thread(panda):
     """The loop runs, takes a command stream from a second thread and stops when it ends (no
     timing asserted: the machine may be loaded)."""
@@ -392,6 +403,7 @@ def test_watchdog_stops_a_jog_with_joints_at_rest(panda):
     assert_within_limits(panda, run, DT, A)
 
 
+@pytest.mark.slow
 def test_stop_brings_a_moving_arm_to_rest_before_the_loop_ends(panda):
     dt = 0.01
     ctrl = fi.DLSController(panda, dt, task="pose", limits=servo_limits(panda))
@@ -417,6 +429,7 @@ class _SlowRobot(KinematicRobot):
         super().write_command(t, u)
 
 
+@pytest.mark.slow
 def test_a_loop_that_cannot_hold_its_rate_says_so_in_one_line(panda, caplog):
     dt = 0.005
     ctrl = fi.DLSController(panda, dt, task="pose", limits=servo_limits(panda))

@@ -10,6 +10,7 @@ from filtered_ik.limits import AccelerationLimit, PositionLimit, VelocityLimit, 
 from filtered_ik.servo.braking import BrakingLimit
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dt", [1e-3, 4e-3, 1e-2])
 @pytest.mark.parametrize("speed", [0.05, 0.5, 2.0])
 def test_a_joint_pushed_at_its_bound_stops_there_within_the_acceleration(panda, dt, speed):
@@ -56,6 +57,7 @@ def kinova_robot():
     return fi.load_robot("kinova")
 
 
+@pytest.mark.slow
 def test_the_servos_one_pass_box_is_the_generic_intersection(panda):
     """The servo's one-pass box (usual limits; compiled, and its numpy fallback) and the generic
     combine_bounds path (an extra, redundant limit forces it) send the same commands for the

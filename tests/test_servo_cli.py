@@ -12,6 +12,7 @@ from filtered_ik.cli import main
 from filtered_ik.sim.io import load_npz
 
 
+@pytest.mark.slow
 def test_push_out_in_lock_step_prints_the_statistics_and_saves_a_replayable_log(tmp_path, capsys):
     out = tmp_path / "push.npz"
     code = main(["servo", "--robot", "ur5", "--clock", "sim", "--rate", "250", "--speed", "0.4",
@@ -29,6 +30,7 @@ def test_push_out_in_lock_step_prints_the_statistics_and_saves_a_replayable_log(
     assert html.stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_a_stream_file_runs_on_the_real_clock(tmp_path, capsys):
     stream = tmp_path / "s.json"
     stream.write_text(

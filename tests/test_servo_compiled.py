@@ -44,6 +44,7 @@ def _stream(robot):
     return command
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("controller", "task"), [("filtered", "pose"), ("filtered", "position"), ("dls", "pose")])
 def test_compiled_and_numpy_paths_send_the_same_commands(panda, controller, task):
     runs, logs, counts = [], [], []
@@ -138,6 +139,7 @@ def test_a_failed_write_is_one_fault_tick_on_both_paths(panda):
     assert statuses[29] is ServoStatus.FAULT and rows == 40 and sum(counts.values()) == 40
 
 
+@pytest.mark.slow
 def test_compiled_servo_path_around_the_numpy_controller_path(panda):
     """The controller on its numpy path (its report's arrays are copies, not views): the same
     commands and statuses on both servo paths."""

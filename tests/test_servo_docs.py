@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "servo.md"
 
 
@@ -18,6 +20,7 @@ def test_the_page_has_the_quick_start_and_the_adapter():
     assert "class FakeArmAdapter" in found[1]
 
 
+@pytest.mark.slow
 def test_quick_start_runs(capsys):
     exec(compile(blocks()[0], str(PAGE), "exec"), {})
     assert "STOPPED" in capsys.readouterr().out

@@ -107,6 +107,7 @@ def test_bind_host_is_loopback_unless_remote_is_allowed():
         check_bind_host("", False)
 
 
+@pytest.mark.slow
 def test_page_gate_closes_unchecked_websockets_before_any_message(panda):
     pytest.importorskip("viser")
     import viser
@@ -138,6 +139,7 @@ def test_page_gate_closes_unchecked_websockets_before_any_message(panda):
 
 
 # -- the arm drawing ---------------------------------------------------------------------------
+@pytest.mark.slow
 def test_drawn_links_are_where_pinocchio_puts_them(panda):
     pytest.importorskip("viser")
     import viser
@@ -214,6 +216,7 @@ def test_session_follows_goes_beyond_reach_within_limits_and_comes_straight_back
     s.close()
 
 
+@pytest.mark.slow
 def test_session_drives_the_mujoco_plant(panda):
     pytest.importorskip("mujoco")
     from filtered_ik.servo.mujoco_robot import MujocoRobot

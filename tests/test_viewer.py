@@ -187,6 +187,7 @@ def test_view_of_a_log_whose_urdf_embeds_a_foreign_file_exits_2(tmp_path, capsys
     assert not (tmp_path / "x.html").exists()
 
 
+@pytest.mark.slow
 def test_check_npz_refuses_bombs_and_lying_headers(paper2_logs, tmp_path):
     good = save_npz(paper2_logs[0], tmp_path / "good.npz")
     assert 0 < check_npz(good) < 10_000_000

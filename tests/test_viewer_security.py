@@ -16,6 +16,8 @@ import filtered_ik as fi
 from filtered_ik.viz.live import live_scene
 from filtered_ik.viz.meshcat_bridge import OVERLAY_COMMAND, host_allowed
 
+pytestmark = pytest.mark.slow  # each test runs whole trajectories (or serves a page): the full suite runs them
+
 
 @pytest.fixture(scope="module")
 def server():

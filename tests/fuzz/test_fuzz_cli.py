@@ -78,6 +78,7 @@ def _check(argv: list[str], code: int, out: str, err: str) -> None:
         assert len(errors) == 1 and errors[0].startswith("filtered-ik"), (argv, err)
 
 
+@pytest.mark.slow
 @fuzz(quick=6, long=200)
 @given(data=st.data(), command=st.sampled_from(["run", "compare"]))
 def test_generated_run_and_compare_argv(tmp_path, capsys, data, command):
@@ -124,6 +125,7 @@ def stub_sweep():
     return lambda *a, **k: results
 
 
+@pytest.mark.slow
 @fuzz(quick=5, long=150)
 @given(
     data=st.data(),

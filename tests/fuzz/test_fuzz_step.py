@@ -169,6 +169,7 @@ def _refused_and_untouched(table, case):
     assert a.step(*nxt).tobytes() == b.step(*nxt).tobytes(), f"{name} refused but the state moved"
 
 
+@pytest.mark.slow
 @fuzz(quick=16, long=800)
 @given(cases(REFUSED))
 def test_malformed_input_is_refused_with_one_specific_error_and_no_state_change(case):
