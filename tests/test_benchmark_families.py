@@ -121,3 +121,39 @@ def test_tie_band_and_wins_ties_losses():
     assert dls.endswith("| 1 / 1 / 1 |") and "| 10 % |" in dls
     # pinv: 1.02 vs 1 (tie), stopped = +inf vs 2 (loss), 5 vs 1 (loss); its p90 is +inf
     assert pinv.endswith("| 0 / 1 / 2 |") and "| inf |" in pinv
+
+
+def _families_script():
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    sys.path.insert(0, str(root / "scripts"))
+    spec = importlib.util.spec_from_file_location(
+        "benchmark_families_script", root / "scripts" / "benchmark_families.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_merge_keeps_only_missing_methods_of_the_same_paths_and_refuses_other_paths(tmp_path):
+    """--merge reads a table someone else made (threat model: data only): it adds the methods this
+    run lacks, on the same paths, says so, and refuses a table of other paths."""
+    pd = pytest.importorskip("pandas")
+    script = _families_script()
+    rows = lambda methods, seeds: pd.DataFrame(  # noqa: E731
+        [
+            {"group": "family", "method": m, "scenario": "ur5:wrist-pass", "path_seed": s}
+            for m in methods
+            for s in seeds
+        ]
+    )
+    previous = tmp_path / "table.csv"
+    rows(["filtered", "dls"], [0, 1]).to_csv(previous, index=False)
+    merged, sentence = script.merge_rows(rows(["filtered"], [0, 1]), previous, reseeded=True)
+    assert sorted(set(merged["method"])) == ["dls", "filtered"] and len(merged) == 4
+    assert "dls" in sentence and "--merge" in sentence
+    with pytest.raises(SystemExit, match="other paths"):
+        script.merge_rows(rows(["filtered"], [0, 2]), previous, reseeded=True)

@@ -180,3 +180,12 @@ def test_benchmark_cli_a_users_refused_gain_is_one_line_and_exit_2(user_module, 
     argv = ["benchmark", "--out", str(tmp_path / "b"), "--methods", "sweep_user_ext.Picky:mu=-1"]
     assert cli([*argv, "--scenarios", "zebra_zero:approach", "--variants", "clean", "--no-map"]) == 2
     assert "mu must be > 0" in one_line_error(capsys)
+
+
+def test_code_commit_is_a_hash_or_unknown_never_an_error(monkeypatch):
+    """run.json's commit: git's short hash (+dirty) in a checkout; 'unknown' when git is missing."""
+    import re
+
+    assert re.fullmatch(r"[0-9a-f]{12}(\+dirty)?|unknown", sweep.code_commit())
+    monkeypatch.setenv("PATH", "/nonexistent")
+    assert sweep.code_commit() == "unknown"
