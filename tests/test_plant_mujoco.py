@@ -247,3 +247,26 @@ def test_missing_mujoco_says_how_to_install(arm, monkeypatch):
     monkeypatch.setattr(plant_module, "mujoco", None)
     with pytest.raises(PlantError, match=r"filtered-ik\[mujoco\]"):
         MujocoPlant(arm, 1e-3)
+
+
+def test_a_run_stopped_at_its_first_tick_still_has_a_summary():
+    """The UR5 wrist sweep starts 24.6 mm from the tip: the first command is a velocity step and
+    the torque-rate stop ends the run at its first tick. The one-sample log's summary raised an
+    IndexError (the period was read from t[1] even when the meta had dt)."""
+    from filtered_ik.trajectories.scenarios import singular
+
+    ur5 = load_robot("ur5")
+    sc = singular(ur5, "pose")
+    with pytest.raises(SimulationError, match="torque rate") as info:
+        simulate(
+            ur5,
+            FilteredInverseController(ur5, 1e-3, task="pose"),
+            sc.trajectory,
+            sc.q0,
+            1.0,
+            plant=MujocoPlant(ur5, 1e-3),
+        )
+    part = info.value.log
+    assert len(part) == 1
+    s = part.summary()
+    assert s.physics is not None and s.physics.chatter == 0.0

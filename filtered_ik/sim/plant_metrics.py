@@ -93,6 +93,15 @@ def flail_mask(
     return mask
 
 
+def _period(log: RunRecord) -> float:
+    """The log's control period [s]: its meta's ``dt``, else its first time step (a one-sample
+    log, e.g. a run stopped at its first tick, has only the meta's)."""
+    dt = log.meta.get("dt")
+    if dt is None:
+        dt = log.t[1] - log.t[0] if len(log.t) > 1 else 1.0
+    return float(dt)
+
+
 @dataclass(frozen=True)
 class PlantMetrics:
     """Summary of a plant run (see the module docstring for the definitions).
@@ -167,7 +176,7 @@ class PlantMetrics:
             saturated_share=float(tr.saturated.mean()),
             flail_time=float(log.t[first]) if first >= 0 else None,
             flail_share=float(flail_after.sum() / max(int(after.sum()), 1)),
-            chatter=float(chatter(log.dq, float(log.meta.get("dt", log.t[1] - log.t[0]))).max()),
+            chatter=float(chatter(log.dq, _period(log)).max()),
             settle_time=settle,
         )
 
