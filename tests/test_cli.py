@@ -5,6 +5,7 @@ import math
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -357,7 +358,13 @@ def test_ctrl_c_during_paper_is_one_line_and_130(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(4.0)  # workers started and simulating (300 000 steps each)
+    # wait for the pool's workers (a fixed 4 s sleep sent the signal while the workers were still
+    # being forked on a loaded machine), then let them simulate (300 000 steps each)
+    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline and children.exists() and not children.read_text().split():
+        time.sleep(0.1)
+    time.sleep(2.0)
     proc.send_signal(signal.SIGINT)
     _out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err

@@ -66,30 +66,21 @@ class Forwarded(Generic[_T]):
         raise AttributeError(f"{self.name} is read-only (it is {self.owner}.{self.name})")
 
 
-class KernelGain:
-    """A positive gain the compiled tick holds among its constants (``slot``: its index name in
-    :mod:`~filtered_ik.controllers.compiled`): checked on every assignment and written into the
-    constants too, so a gain set after building is the gain used on both code paths."""
+def kernel_gain(name: str, slot: str, what: str, unit: str, doc: str) -> Any:
+    """A property for a positive gain the compiled tick holds among its constants (``slot``: its
+    index name in :mod:`~filtered_ik.controllers.compiled`): checked on every assignment and
+    written into the constants too, so a gain set after building is the gain used on both code
+    paths. Stored as ``_<name>``."""
+    attr = "_" + name
 
-    def __init__(self, slot: str, what: str, unit: str, doc: str) -> None:
-        self.slot, self.what, self.unit = slot, what, unit
-        self.__doc__ = doc
+    def get(self: Controller) -> float:
+        return float(getattr(self, attr))
 
-    def __set_name__(self, cls: type, name: str) -> None:
-        self.attr = "_" + name
+    def put(self: Controller, value: float) -> None:
+        setattr(self, attr, positive(value, what, unit))
+        self._set_kernel_constant(slot, getattr(self, attr))
 
-    @overload
-    def __get__(self, obj: None, cls: type | None = None) -> KernelGain: ...
-    @overload
-    def __get__(self, obj: object, cls: type | None = None) -> float: ...
-    def __get__(self, obj: object, cls: type | None = None) -> Any:
-        if obj is None:
-            return self
-        return getattr(obj, self.attr)
-
-    def __set__(self, obj: Controller, value: float) -> None:
-        setattr(obj, self.attr, positive(value, self.what, self.unit))
-        obj._set_kernel_constant(self.slot, getattr(obj, self.attr))
+    return property(get, put, doc=doc)
 
 
 class FixedOnceBuilt:
@@ -252,7 +243,7 @@ class Controller(ABC):
         )
 
     # -- the common gains: set at any time, they take effect on both code paths ---------------
-    lam = KernelGain("C_LAM", "lam (Cartesian gain λ)", "1/s", "Cartesian gain λ of Eq. (8) [1/s].")
+    lam = kernel_gain("lam", "C_LAM", "lam (Cartesian gain λ)", "1/s", "Cartesian gain λ of Eq. (8) [1/s].")
 
     @property
     def posture_gain(self) -> float:

@@ -10,7 +10,7 @@ import numpy as np
 from ..linalg import svd_thin
 from ..robot.model import Robot
 from . import compiled
-from .base import Controller, KernelGain
+from .base import Controller, kernel_gain
 
 
 def damping(w: float, alpha0: float, w0: float) -> float:
@@ -55,13 +55,15 @@ class DLSController(Controller):
         self._alpha = np.zeros(1)  # α of the last tick, written by either path
         self._use_kernel(compiled.tick, self._alpha, self.alpha0, self.w0, 0.0, compiled.DLS)
 
-    alpha0 = KernelGain(
+    alpha0 = kernel_gain(
+        "alpha0",
         "C_H",
         "alpha0 (α₀)",
         "m²",
         "Damping scale α₀ of Eq. (11) [m²]; setting it takes effect on both paths.",
     )
-    w0 = KernelGain(
+    w0 = kernel_gain(
+        "w0",
         "C_LAW",
         "w0 (w₀)",
         "m³",

@@ -9,7 +9,7 @@ import numpy as np
 from ..linalg import svd_thin
 from ..robot.model import Robot
 from . import compiled
-from .base import Controller, KernelGain
+from .base import Controller, kernel_gain
 
 
 class PseudoInverseController(Controller):
@@ -34,7 +34,8 @@ class PseudoInverseController(Controller):
         self.rcond = rcond
         self._use_kernel(compiled.tick, np.zeros(1), 0.0, 0.0, self.rcond, compiled.PINV)
 
-    rcond = KernelGain(
+    rcond = kernel_gain(
+        "rcond",
         "C_MOD",
         "rcond",
         "",
