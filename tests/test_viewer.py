@@ -310,7 +310,8 @@ def _alive(pid):
 def test_server_dies_with_its_parent(sig):
     script = textwrap.dedent(
         """
-        import time
+        import signal, time
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)  # the parent may inherit SIG_IGN (nohup)
         from filtered_ik.viz.server import MeshcatServer
         s = MeshcatServer("127.0.0.1"); s.start()
         print(s.proc.pid, s.web_url, flush=True)
