@@ -546,6 +546,8 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> tuple[Any,
             "chosen automatically (the URDF's only leaf link; --tip to choose another)"
         )
     _check_outputs_against_robot(args, robot)
+    if args.duration is not None:  # a run that cannot fit is refused before the controllers compile
+        _check_run_memory(args, robot)
     parsed = [parse_run_spec(s) for s in specs]
     controllers = [_controller(n, robot, args, o) for n, o in parsed]
     labels = [run_label(n, o) for n, o in parsed]
@@ -644,6 +646,20 @@ def _compile_notice() -> None:
     from .estimator.jit_cache import compile_notice
 
     compile_notice()
+
+
+def _check_run_memory(args: argparse.Namespace, robot: Any) -> None:
+    """Refuse a run whose log and plant trace would not fit in memory (as ``simulate`` does),
+    before the controllers are built: building one may compile kernels for minutes."""
+    from .plant import KinematicPlant
+    from .sim.runner import check_run_memory
+
+    plant = _plant(args, robot, args.dt)
+    check_run_memory(
+        plant if plant is not None else KinematicPlant(robot, args.dt, record=False),
+        args.duration,
+        log_every=args.log_every,
+    )
 
 
 def _plant(args: argparse.Namespace, robot: Any, dt: float) -> Any:

@@ -143,19 +143,25 @@ def test_plants_keep_the_control_period_rule():
 
 
 @pytest.mark.slow
-def test_a_huge_plant_run_is_refused_before_it_allocates():
+def test_a_huge_plant_run_is_refused_before_it_allocates(tmp_path):
+    # a cold kernel cache (its own XDG_CACHE_HOME): the refusal must come before the controllers
+    # are built, which would compile for minutes and grow the process by ~1 GB on some machines
     code = (
         "import resource, sys\n"
         "from filtered_ik.cli import main\n"
+        "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
         "rc = main(['run', '--duration', '30000', '--plant', 'kinematic', '--noise', '0.001'])\n"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+        "print(before, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
         "sys.exit(rc)\n"
     )
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(PYTHONPATH=str(ROOT), XDG_CACHE_HOME=str(tmp_path / "cache"))
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     errors = [ln for ln in r.stderr.splitlines() if "error:" in ln]
     assert r.returncode == 2 and len(errors) == 1 and "needs" in errors[0] and "Traceback" not in r.stderr
-    assert int(r.stdout.split()[-1]) < 1_000_000  # KiB: under 1 GB (it was 3 GB)
+    assert "compiling" not in r.stderr  # refused before any kernel compiled
+    before, after = (int(x) for x in r.stdout.split()[-2:])
+    assert after < 2 * before  # KiB: the run's arrays (5.55 GB) were never allocated
 
 
 def test_an_impossible_target_warns_first_and_fails_the_run(capsys):

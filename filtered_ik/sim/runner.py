@@ -133,12 +133,7 @@ def _run(
     _check_plant(plant, controller)
     if plant.records and every != 1:
         raise InvalidParameterError("log_every must be 1 on a plant that records its trace (it keeps every tick)")
-    rows = _logged_rows(steps, every)
-    _check_log_memory(rows, robot.dof, max_log_bytes)
-    # the plant's trace too (and the targets a recording plant's errors need), before anything
-    # is allocated
-    targets_bytes = steps * 8 * (3 + 9) if plant.records else 0
-    plant.check_run(steps, rows * log_bytes_per_row(robot.dof) + targets_bytes)
+    rows = _check_memory(plant, steps, every, max_log_bytes)
     pose = controller.task_space.uses_rotation
     if pose and not trajectory.has_orientation:
         trajectory = WithOrientation(trajectory, robot.pose(q0a).rotation.copy())
@@ -336,6 +331,27 @@ def log_bytes_per_row(dof: int) -> int:
     """Memory of one logged tick [bytes]: t, q, dq, p, p_des, error, rot_error, w (float64)
     and the two limit flags."""
     return 8 * (1 + 2 * dof + 3 + 3 + 3) + 2
+
+
+def check_run_memory(
+    plant: Plant, duration: float, *, log_every: int = 1, max_log_bytes: int | None = None
+) -> None:
+    """Refuse (:class:`~filtered_ik.errors.ResourceLimitError`) a run of ``duration`` [s] on
+    ``plant`` whose log, trace and targets would not fit in memory — the check :func:`simulate`
+    makes before it allocates, callable before the (compiling) controllers are built."""
+    steps = _step_count(positive(duration, "duration", "s"), plant.dt)
+    _check_memory(plant, steps, _positive_int(log_every, "log_every"), max_log_bytes)
+
+
+def _check_memory(plant: Plant, steps: int, every: int, max_log_bytes: int | None) -> int:
+    """The log's rows, after refusing a log, trace and targets that do not fit in memory."""
+    rows = _logged_rows(steps, every)
+    dof = plant.robot.dof
+    _check_log_memory(rows, dof, max_log_bytes)
+    # the plant's trace too (and the targets a recording plant's errors need)
+    targets_bytes = steps * 8 * (3 + 9) if plant.records else 0
+    plant.check_run(steps, rows * log_bytes_per_row(dof) + targets_bytes)
+    return rows
 
 
 def _check_log_memory(rows: int, dof: int, max_log_bytes: int | None) -> None:
