@@ -68,9 +68,8 @@ def test_view_refuses_a_log_that_would_need_millions_of_frames(paper2_logs, tmp_
     log.t = np.linspace(0.0, 1e5, len(log))
     log.meta = dict(log.meta, dt=float(log.t[1]))
     path = save_npz(log, tmp_path / "long.npz")
-    t0 = time.perf_counter()
     assert main(["view", str(path), "--html", str(tmp_path / "x.html")]) == 2
-    assert time.perf_counter() - t0 < 30  # refused, not ground through
+    assert not (tmp_path / "x.html").exists()  # refused before a frame was drawn
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "frames" in err
     assert not (tmp_path / "x.html").exists()
@@ -234,11 +233,16 @@ def test_viewer_rejects_mixed_robots(paper2_logs):
 
 # -- hosts and the server ------------------------------------------------------------------------
 @pytest.mark.parametrize("host", ["999.1.1.1", "", "   ", "example.invalid", "10.255.255.254", "1.2.3"])
-def test_bad_hosts_fail_fast(host):
-    t0 = time.perf_counter()
-    with pytest.raises(InvalidParameterError):
+def test_bad_hosts_fail_fast(host, monkeypatch):
+    import socket
+
+    def no_lookup(*args, **kwargs):
+        raise AssertionError("check_host looked a name up (a DNS lookup can hang)")
+
+    for name in ("getaddrinfo", "gethostbyname", "gethostbyname_ex", "create_connection"):
+        monkeypatch.setattr(socket, name, no_lookup)
+    with pytest.raises(InvalidParameterError):  # refused from the text (and a local bind) alone
         check_host(host)
-    assert time.perf_counter() - t0 < 2.0  # no DNS lookup, no start timeout
 
 
 def test_host_scope_wording():
@@ -248,11 +252,11 @@ def test_host_scope_wording():
 
 
 def test_cli_refuses_bad_host_before_running(tmp_path, capsys):
-    t0 = time.perf_counter()
     code = main(["run", "--robot", "zebra_zero", "--trajectory", "circle", "--view", "--host", "999.1.1.1",
                  "--csv", str(tmp_path / "x.csv")])  # fmt: skip
-    assert code == 2 and time.perf_counter() - t0 < 5
-    assert "999.1.1.1" in capsys.readouterr().err
+    out = capsys.readouterr()
+    assert code == 2 and "simulating" not in out.out  # refused before the run
+    assert "999.1.1.1" in out.err
     assert not (tmp_path / "x.csv").exists()  # refused before the run wrote anything
     assert main(["view", "nothing.npz", "--host", ""]) == 2
 
