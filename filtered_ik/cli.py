@@ -549,6 +549,7 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> tuple[Any,
     if args.duration is not None:  # a run that cannot fit is refused before the controllers compile
         _check_run_memory(args, robot)
     parsed = [parse_run_spec(s) for s in specs]
+    _compile_notice()  # armed before the controllers are built: building one compiles
     controllers = [_controller(n, robot, args, o) for n, o in parsed]
     labels = [run_label(n, o) for n, o in parsed]
     for i, lab in enumerate(labels):  # same controller, same gains twice: still tell them apart
@@ -583,7 +584,6 @@ def _simulate_runs(args: argparse.Namespace, specs: Sequence[str]) -> tuple[Any,
                 FilteredIKWarning,
                 stacklevel=2,
             )
-    _compile_notice()
     for ctrl, label in zip(controllers, labels, strict=True):
         plant = _plant(args, robot, ctrl.dt)  # built first: the message below means the run starts
         if duration is not None:
@@ -642,7 +642,7 @@ def _unreachable_failure(robot: Any, log: Any) -> int:
 
 
 def _compile_notice() -> None:
-    """One line on stderr when the first step will compile the kernels (a cold cache)."""
+    """One line on stderr when numba starts compiling a kernel (a cold cache), once."""
     from .estimator.jit_cache import compile_notice
 
     compile_notice()
@@ -959,11 +959,50 @@ def _one_line_warning(
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``filtered-ik`` console script."""
-    _tolerant_streams()
-    parser = build_parser()
-    raw = list(sys.argv[1:] if argv is None else argv)
+    """Entry point of the ``filtered-ik`` console script [exit status]. A Ctrl-C ends it with
+    status 130 even where Python swallowed the interrupt (raised inside a finalizer, it is only
+    printed as "Exception ignored")."""
+    with _InterruptWatch() as watch:
+        status = _main(argv)
+    if watch.interrupted and status != EXIT_INTERRUPT:
+        print("filtered-ik: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPT
+    return status
+
+
+class _InterruptWatch:
+    """Notes every SIGINT while it is active (then raises KeyboardInterrupt as Python's own
+    handler does). Active only in the main thread over Python's default handler; restored on exit."""
+
+    def __init__(self) -> None:
+        self.interrupted = False
+        self._previous: Any = None
+
+    def _on_sigint(self, signum: int, frame: Any) -> None:
+        self.interrupted = True
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> _InterruptWatch:
+        import signal
+        import threading
+
+        main_thread = threading.current_thread() is threading.main_thread()
+        if main_thread and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._previous = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import signal
+
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     try:
+        _tolerant_streams()
+        parser = build_parser()
+        raw = list(sys.argv[1:] if argv is None else argv)
         try:
             args = parser.parse_args(join_negative_values(raw, value_options(parser)))
         except SystemExit as exc:  # --help, --version, or a refused argument (its line is printed)

@@ -186,3 +186,29 @@ def test_the_checks_see_violations(tmp_path):
     ]
     assert len(flagged) == 1 and imports == ["_z"]
     assert len(_import_graph()) == len(MODULES)
+
+
+def test_the_package_namespace_is_lazy_and_complete():
+    """``import filtered_ik`` loads none of the heavy dependencies (the CLI's start stays short
+    and interruptible); every public name resolves, to the object its module defines."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, filtered_ik as fi\n"
+        "heavy = [m for m in ('numpy', 'pinocchio', 'numba', 'matplotlib') if m in sys.modules]\n"
+        "print(heavy)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert r.stdout.strip() == "[]"
+    import importlib
+
+    import filtered_ik as fi
+
+    homes = vars(fi)["_HOMES"]
+    assert set(fi.__all__) == {*homes, "__version__"}
+    for name, home in homes.items():
+        assert getattr(fi, name) is getattr(importlib.import_module(home, "filtered_ik"), name)
+    assert fi.servo.__name__ == "filtered_ik.servo"  # subpackages too
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        _ = fi.nope

@@ -407,3 +407,30 @@ def test_a_user_controller_refusing_a_value_is_one_line(tmp_path, monkeypatch, c
     line = one_line_error(capsys)
     assert "judge_ctrl.Picky" in line and "mu must be > 0" in line
     assert cli([*argv, "--controller", "judge_ctrl.Picky:mu=0.01"]) == 0
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the swallowed interrupt
+def test_an_interrupt_python_swallowed_still_ends_with_130(monkeypatch, capsys):
+    """A Ctrl-C raised inside a finalizer is only printed by Python ("Exception ignored") and the
+    run goes on; the command must still end as interrupted, not with status 0."""
+    import gc
+    import os
+    import signal
+
+    from filtered_ik import cli as cli_module
+
+    class Finalized:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)  # delivered while Python runs this finalizer
+            for _ in range(1000):  # the handler runs between these bytecodes, in the finalizer
+                pass
+
+    def robots_with_a_swallowed_interrupt(args):
+        Finalized()
+        gc.collect()
+        return 0
+
+    monkeypatch.setitem(cli_module.COMMANDS, "robots", robots_with_a_swallowed_interrupt)
+    assert cli_module.main(["robots"]) == 130
+    assert capsys.readouterr().err.strip().splitlines()[-1] == "filtered-ik: interrupted"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored

@@ -22,14 +22,18 @@ def _relative(a, b):
 
 
 def _stretched(robot, far, lo, hi):
-    """q in [lo, hi] with the tip pulled toward ``far`` (beyond reach) by damped Newton steps:
-    without joint limits the arm ends at (or very near) its full-stretch singularity."""
+    """q in [lo, hi] with the tip pulled toward ``far`` (beyond reach) by gradient steps on the
+    distance (Jacobian transpose, step 0.5/‖J‖²), which descend monotonically: without joint
+    limits the arm ends near its full-stretch singularity (σ_min < 1e-3 σ_max). (Damped Newton steps did not: they
+    stalled at σ_min ≈ 0.2 on some machines' rounding.)"""
     data = robot.create_data()
     q = robot.default_q0.copy()
-    for _ in range(200):
+    for _ in range(1000):
         J = robot.frame_jacobian(data, q)[:3]
-        e = far - robot.fk(q)
-        q = np.clip(q + J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(3), 0.2 * e), lo, hi)
+        s = np.linalg.svd(J, compute_uv=False)
+        if s[-1] < 1e-3 * s[0]:  # near the fold, well below the floor, not at round-off
+            break
+        q = np.clip(q + 0.5 / max(s[0] ** 2, 1e-12) * (J.T @ (far - robot.fk(q))), lo, hi)
     return q
 
 

@@ -161,7 +161,7 @@ def test_a_huge_plant_run_is_refused_before_it_allocates(tmp_path):
     assert r.returncode == 2 and len(errors) == 1 and "needs" in errors[0] and "Traceback" not in r.stderr
     assert "compiling" not in r.stderr  # refused before any kernel compiled
     before, after = (int(x) for x in r.stdout.split()[-2:])
-    assert after < 2 * before  # KiB: the run's arrays (5.55 GB) were never allocated
+    assert after - before < 600_000  # KiB: imports only; the run (5.55 GB) and the compiler (~1 GB) never ran
 
 
 def test_an_impossible_target_warns_first_and_fails_the_run(capsys):
@@ -198,22 +198,31 @@ def test_an_automatic_tip_prints_the_dof_and_joints(tmp_path, capsys):
     assert "3 DoF (j1, j2, j3), tip 'tool' chosen automatically" in capsys.readouterr().out
 
 
-def test_compile_notice_when_the_cache_is_cold(tmp_path, monkeypatch):
+def test_compile_notice_is_printed_when_a_kernel_compiles_and_only_then(monkeypatch):
+    import numba
+
     from filtered_ik.estimator import jit_cache
 
-    monkeypatch.setattr(jit_cache, "_DIR", tmp_path)
-    monkeypatch.setattr(jit_cache, "_NOTICE_SHOWN", False)
+    monkeypatch.setattr(jit_cache, "_NOTICE_ARMED", False)
     out = io.StringIO()
-    assert jit_cache.compile_notice(out) and "compiling kernels once" in out.getvalue()
-    assert not jit_cache.compile_notice(io.StringIO())  # once per process
-    package = Path(jit_cache.__file__).resolve().parent.parent
-    import hashlib
+    assert jit_cache.compile_notice(out) and out.getvalue() == ""  # armed: nothing compiled yet
+    assert not jit_cache.compile_notice(io.StringIO())  # armed once per process
+    first = numba.njit(lambda x: x + 1)
+    assert first(1) == 2 and out.getvalue().count("compiling kernels once") == 1
+    assert numba.njit(lambda x: x * 3)(2) == 6 and out.getvalue().count("compiling kernels once") == 1
+    monkeypatch.setenv("FILTERED_IK_JIT", "0")
+    monkeypatch.setattr(jit_cache, "_NOTICE_ARMED", False)
+    assert not jit_cache.compile_notice(io.StringIO())  # the compiled path is off: nothing to say
 
-    for name in ("estimator", "controllers", "limits"):
-        sub = tmp_path / f"{name}_{hashlib.sha1(str(package / name).encode()).hexdigest()}"
-        sub.mkdir()
-        (sub / "k.nbi").write_bytes(b"")
-    assert jit_cache.cold_kernel_dirs() == []
+
+def test_a_warm_cache_prints_no_compile_notice():
+    """The notice said "compiling" on every `paper` run once a folder's kernels were partly cached."""
+    code = "from filtered_ik.cli import main; import sys; sys.exit(main(['run', '--duration', '0.01']))"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    for _ in range(2):  # the first may compile (a cold cache); the second loads what it wrote
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+        assert r.returncode == 0, r.stderr
+    assert "compiling" not in r.stderr
 
 
 def test_summary_window_is_after_the_settle_time_not_at_it():

@@ -252,40 +252,33 @@ def clear_disk_cache() -> None:
 
 #: Rough first-compile time of all kernels on a laptop core [s] (for the notice only).
 COMPILE_ESTIMATE_S = 120
-_NOTICE_SHOWN = False
-
-
-def cold_kernel_dirs(sources: tuple[str, ...] = ("estimator", "controllers", "limits")) -> list[str]:
-    """The package folders whose kernels have no cache entry (numba ``.nbi`` index) in this
-    environment's cache: their first call compiles (numba keys its cache subfolder by the
-    source folder: ``<name>_<sha1 of its path>``). All of them when nothing is cached."""
-    package = Path(__file__).resolve().parent.parent
-    if _DIR is None:
-        return list(sources)
-    cold = []
-    for name in sources:
-        folder = package / name
-        sub = _DIR / f"{name}_{hashlib.sha1(str(folder).encode()).hexdigest()}"
-        if not any(sub.glob("*.nbi")):
-            cold.append(name)
-    return cold
+_NOTICE_ARMED = False
 
 
 def compile_notice(stream: Any = None) -> bool:
-    """Print one line (once per process) when kernels are about to be compiled because the
-    cache has no entry for them: the first run otherwise sits silent for minutes. Returns
-    whether the notice was printed."""
-    global _NOTICE_SHOWN
-    if _NOTICE_SHOWN or os.environ.get("FILTERED_IK_JIT", "1") == "0":
+    """Arm a one-line notice on ``stream`` (default stderr), printed once per process at the
+    moment numba starts compiling a kernel — only on a cache miss, so a warm cache prints
+    nothing and a cold one says so before the minutes of compiling, not after. Returns whether
+    this call armed it (False: already armed, or the compiled path is off)."""
+    global _NOTICE_ARMED
+    if _NOTICE_ARMED or os.environ.get("FILTERED_IK_JIT", "1") == "0":
         return False
-    cold = cold_kernel_dirs()
-    if not cold:
-        return False
-    _NOTICE_SHOWN = True
+    from numba.core import event
+
     where = f"cached in {_DIR}" if _DIR is not None else "no writable cache folder: every run compiles"
-    print(
-        f"filtered-ik: compiling kernels once for this environment (~{COMPILE_ESTIMATE_S // 60} min; {where})…",
-        file=stream if stream is not None else sys.stderr,
-        flush=True,
-    )
+    line = f"filtered-ik: compiling kernels once for this environment (~{COMPILE_ESTIMATE_S // 60} min; {where})…"
+
+    class _FirstCompile(event.Listener):
+        shown = False
+
+        def on_start(self, _event: Any) -> None:
+            if not self.shown:
+                self.shown = True
+                print(line, file=stream if stream is not None else sys.stderr, flush=True)
+
+        def on_end(self, _event: Any) -> None:
+            pass
+
+    event.register("numba:compile", _FirstCompile())
+    _NOTICE_ARMED = True
     return True
