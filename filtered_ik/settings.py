@@ -36,6 +36,8 @@ class Profile:
         length: ℓ [m] of the task weighting W (a length, ``"reach"`` or ``None`` for W = I).
         leak: The leak (σ_f² I − K̃ᵀK̃)₊ in Θ's flow (needs ``sigma_floor``).
         demand: β of the demand floor [1] (needs ``leak``), or ``None``.
+        mode_speed: ω of the demand floor's mode-speed bound [rad/s] (needs ``demand``), or
+            ``None`` (off on both profiles; docs/method.md §8).
         limit_demand: β_q of the demand-scaled limits-QP damping [1], or ``None``.
         dls_alpha0: DLS damping scale α₀ of Eq. (11) [m²].
         dls_w0: DLS singular-neighbourhood bound w₀ of Eq. (11) [m³].
@@ -55,6 +57,7 @@ class Profile:
     length: float | str | None = None
     leak: bool = False
     demand: float | None = None
+    mode_speed: float | None = None
     limit_demand: float | None = None
 
     def filter_gain(self, dt: float) -> float:

@@ -134,3 +134,50 @@ def test_the_real_arm_default_runs_compiled_and_the_numpy_only_options_refuse_it
     assert FilteredInverseController(robot, step_bound=0.5).backend == "numpy"  # jit=None picks numpy
     with pytest.raises(InvalidParameterError, match="numpy path only"):
         FilteredInverseController(robot, row_space=True, jit=True)
+
+
+@pytest.mark.parametrize("shape", [(3, 7), (6, 7), (6, 3)])
+def test_estimator_mode_speed_kernel_matches_numpy(shape):
+    """The mode-speed bound ω (docs/method.md §8) on the compiled kernel: random K with σ
+    from 1 down to 1e-5 and demands large enough that the bound lifts floors above σ_f on
+    some modes and not on others; Θ and the command agree with numpy to 1e-9 relative."""
+    m, n = shape
+    rng = np.random.default_rng(m * 10 + n + 1)
+    gamma = 2.5 / (1e-3 * 0.03**2)
+    kw = dict(floor=0.03, demand=4.0, mode_speed=0.5)
+    fast = FilteredInverse(m, n, gamma, jit=True, **kw)
+    slow = FilteredInverse(m, n, gamma, jit=False, **kw)
+    r = min(m, n)
+    lifted = 0
+    for _ in range(40):
+        U, _, Vt = np.linalg.svd(rng.normal(size=shape))
+        s = np.sort(10 ** rng.uniform(-5, 0, size=r))[::-1]
+        K = U[:, :r] @ np.diag(s) @ Vt[:r]
+        v = rng.normal(size=m) * 10 ** rng.uniform(-2, 0)
+        ua, ub = fast.update_and_command(K, 1e-3, v), slow.update_and_command(K, 1e-3, v)
+        assert _relative(ua, ub) <= 1e-9
+        assert _relative(fast.theta, slow.theta) <= 1e-9
+        lifted += int((np.abs(U[:, :r].T @ v) / 0.5 > 0.03).sum())
+    assert lifted > 0  # the bound lifted some floor above σ_f
+
+
+@pytest.mark.parametrize("task", ["position", "pose"])
+@pytest.mark.parametrize("arm", ["panda", "ur5"])
+def test_compiled_mode_speed_gives_the_numpy_command(arm, task):
+    """The controller's fused tick with ``mode_speed`` = 0.3 rad/s from the generated states
+    (limits off): commands and Θ agree with the numpy reference to 1e-9 relative."""
+    robot = load_robot(arm)
+    kw = {"limits": [], "mode_speed": 0.3}
+    fast = FilteredInverseController(robot, 1e-3, task=task, **kw)
+    slow = FilteredInverseController(robot, 1e-3, task=task, jit=False, **kw)
+    assert fast.backend == "compiled" and fast.config()["mode_speed"] == 0.3
+    v = np.zeros(fast.m)
+    for name, q0, target in _states(robot, task, False):
+        q = q0.copy()
+        for c in (fast, slow):
+            c.reset(q)
+        for _ in range(60):
+            ua, ub = fast.step(q, target, v), slow.step(q, target, v)
+            assert _relative(ua, ub) <= 1e-9, name
+            assert _relative(fast.theta, slow.theta) <= 1e-9, name
+            q = q + 1e-3 * ub

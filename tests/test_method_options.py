@@ -269,6 +269,36 @@ def _fold_run(est, steps=3000, dt=1e-3, lam=5.0, kappa=0.3, overshoot=0.05):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("jit", [False, True])
+def test_mode_speed_bounds_every_modes_command_at_the_fixed_point(jit):
+    """ω (docs/method.md §8): at Θ's fixed point no mode's command exceeds ω; a mode whose
+    1/σ command is slower than ω keeps it (gain 1/σ), a faster one gets δσ³/f⁴ with f = δ/ω
+    (its floor lifted above σ_f), and without ω that mode moves at δ/σ."""
+    rng = np.random.default_rng(5)
+    U, _, Vt = np.linalg.svd(rng.normal(size=(3, 6)))
+    s = np.array([0.9, 0.2, 0.01])
+    K = U @ np.diag(s) @ Vt[:3]
+    delta = np.array([0.5, 3.0, 0.05])  # |u_iᵀ v| [1/s]
+    v = U @ delta
+    dt, floor, omega = 1e-3, 0.03, 2.0
+    gamma = 2.5 / (dt * floor**2)
+
+    def modal_speeds(**kw):
+        est = FilteredInverse(3, 6, gamma, floor=floor, demand=4.0, jit=jit, **kw)
+        for _ in range(300):
+            u = est.update_and_command(K, dt, v)
+        return np.abs(Vt[:3] @ u)
+
+    bounded, free = modal_speeds(mode_speed=omega), modal_speeds()
+    assert (bounded <= omega * (1 + 1e-9)).all()
+    close(bounded[0], delta[0] / s[0], 1e-9)  # slower than ω: exact inverse
+    f = delta[1] / omega  # lifted floor, above σ_f
+    close(bounded[1], delta[1] * s[1] ** 3 / f**4, 1e-6)
+    close(free[1], delta[1] / s[1], 1e-9)  # without ω: 15 rad/s
+    with pytest.raises(InvalidParameterError, match="demand"):
+        FilteredInverse(3, 6, gamma, floor=floor, mode_speed=omega, jit=False)
+
+
 def test_fold_is_crossed_by_a_pseudoinverse_like_gain_and_not_with_the_floor():
     """§3 of docs/method.md: the Newton-like step crosses the fold when σ² < κλE dt (here
     0.3·5·0.05·1e-3 ⇒ σ < 8.7e-3) once Θ has reached 1/σ there: a gain fast enough for that

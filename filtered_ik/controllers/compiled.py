@@ -49,14 +49,16 @@ from ..validation import ROTATION_TOLERANCE
 OK, BAD_INPUT, NON_FINITE = 0, 1, 2
 C_LAM, C_K0, C_H, C_LAW, C_USE_Z, C_MOD, C_M, C_KIND, C_REST = 0, 1, 2, 3, 4, 5, 6, 7, 8
 FILTERED, DLS, PINV = 0.0, 1.0, 2.0  # const[C_KIND]: which inverse the tick runs
-F_FLOOR2, F_BETA_DT, F_WSCALE, F_W = 0, 1, 2, 3  # the floor law's constants, after the wrap flags
+F_FLOOR2, F_BETA_DT, F_WSCALE, F_INV_SPEED, F_W = 0, 1, 2, 3, 4  # the floor law's constants, after the wrap flags
 
 
-def floor_constants(floor: float, beta_dt: float, w_scale: float, weights: np.ndarray) -> np.ndarray:
+def floor_constants(
+    floor: float, beta_dt: float, w_scale: float, weights: np.ndarray, inv_speed: float = 0.0
+) -> np.ndarray:
     """The filtered tick's floor-law constants, appended to ``const`` after the wrap flags:
     [σ_f² of the leak (0: none), β dt of the demand floor (0: none), ℓ³ (w of K from the σ̃
-    of K̃), the row weights W (m)]."""
-    return np.concatenate(([floor * floor, beta_dt, w_scale], weights))
+    of K̃), 1/ω of the mode-speed bound [s/rad] (0: none), the row weights W (m)]."""
+    return np.concatenate(([floor * floor, beta_dt, w_scale, inv_speed], weights))
 
 
 def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray, kind: float = FILTERED, extra: int = 0) -> bool:
@@ -334,7 +336,7 @@ def _filtered_command(
     U, B, s2 = _factor(K, out, m)
     if weighted and const[at + F_FLOOR2] > 0.0:
         floor2 = const[at + F_FLOOR2]
-        f2 = est_kernels.mode_floors(U, B, s2, floor2, const[at + F_BETA_DT], v, False)
+        f2 = est_kernels.mode_floors(U, B, s2, floor2, const[at + F_BETA_DT], v, False, const[at + F_INV_SPEED])
         est_kernels.floor_step(U, B, s2, f2, theta, const[C_H], int(const[C_LAW]), floor2, new)
     else:
         est_kernels.exact_step(U, B, s2, theta, const[C_H], int(const[C_LAW]), new)

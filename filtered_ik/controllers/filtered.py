@@ -85,6 +85,12 @@ class FilteredInverseController(Controller):
         demand: β of the demand floor [1]: mode i's floor² is min(σ_f², β |ũ_iᵀṽ| dt), so a
             mode asked little (a reachable singular pose) is not damped (needs ``leak``);
             ``None``: the profile's with the leak (4 on real arms); 0: off.
+        mode_speed: ω [rad/s], the mode-speed bound of the demand floor: mode i's floor is
+            raised to at least |ũ_iᵀṽ|/ω (above σ_f too), so at Θ's fixed point no mode of the
+            task command moves faster than ω — the gain is min(1/σ̃_i, ω/|ũ_iᵀṽ|) above the
+            floor and σ̃³/f⁴ below (docs/method.md §8; needs ``demand``). ``None``: the
+            profile's (none on real arms: measured, it trades the accuracy the default keeps
+            for the peak speed); 0: off.
         limit_demand: β_q [1]: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²]
             on the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the
             free joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
@@ -115,6 +121,7 @@ class FilteredInverseController(Controller):
         row_space: bool = False,
         leak: bool | None = None,
         demand: float | None = None,
+        mode_speed: float | None = None,
         limit_demand: float | None = None,
         **kwargs: Any,
     ) -> None:
@@ -144,6 +151,11 @@ class FilteredInverseController(Controller):
         if demand is None:
             demand = profile.demand if leak else None
         demand = None if demand is None else non_negative(demand, "demand (β)", "1") or None
+        if mode_speed is None:
+            mode_speed = profile.mode_speed if demand else None
+        mode_speed = None if mode_speed is None else non_negative(mode_speed, "mode_speed (ω)", "rad/s") or None
+        if mode_speed is not None and demand is None:
+            raise InvalidParameterError("mode_speed (ω) bounds the demand floor's speed: it needs demand (β) > 0")
         if limit_demand is None:
             limit_demand = profile.limit_demand
         if length is None and on:
@@ -173,6 +185,7 @@ class FilteredInverseController(Controller):
         self.row_space = bool(row_space)
         self.leak = bool(leak)
         self.demand = demand
+        self.mode_speed = mode_speed
         self.estimator = FilteredInverse(
             self.m,
             self.n,
@@ -187,6 +200,7 @@ class FilteredInverseController(Controller):
             row_space=row_space,
             floor=(self.sigma_floor or 0.0) if leak else 0.0,
             demand=demand,
+            mode_speed=mode_speed,
         )
         fused = self.estimator.fused_state()
         if fused is not None and self.m <= self.n:  # the whole tick as one compiled call
@@ -196,7 +210,8 @@ class FilteredInverseController(Controller):
             if self._w is not None or floor > 0.0:  # the floor law's constants (weights, leak, demand)
                 w = np.ones(self.m) if self._w is None else self._w
                 scale = 1.0 if self.length is None else self.length**3
-                extra = compiled.floor_constants(floor, demand * self.dt, scale, w)
+                inv_speed = 0.0 if self.mode_speed is None else 1.0 / self.mode_speed
+                extra = compiled.floor_constants(floor, demand * self.dt, scale, w, inv_speed)
             state = theta.reshape(-1)  # Θ's own buffer, flattened: the kernel's state
             kind = compiled.FILTERED
             if self._use_kernel(compiled.tick, state, h, law_code, float(self.modified), kind, extra):
@@ -218,6 +233,7 @@ class FilteredInverseController(Controller):
     length = FixedOnceBuilt()
     leak = FixedOnceBuilt()
     demand = FixedOnceBuilt()
+    mode_speed = FixedOnceBuilt()
     jit = FixedOnceBuilt()
     feedforward = FixedOnceBuilt()
     step_bound = FixedOnceBuilt()

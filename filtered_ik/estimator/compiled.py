@@ -259,12 +259,21 @@ def jacobi_svd(K: np.ndarray, m: int, Q: np.ndarray, W: np.ndarray, s2: np.ndarr
 
 
 def mode_floors(
-    U: np.ndarray, W: np.ndarray, s2: np.ndarray, floor2: float, beta_dt: float, v: np.ndarray, tall: bool
+    U: np.ndarray,
+    W: np.ndarray,
+    s2: np.ndarray,
+    floor2: float,
+    beta_dt: float,
+    v: np.ndarray,
+    tall: bool,
+    inv_speed: float = 0.0,
 ) -> np.ndarray:
     """Each mode's floor² f_j² = min(σ_f², β |u_jᵀ v| dt) of the demand floor (docs/method.md
     §5), u_j the left singular vectors of K: the columns of U (K wide, factorised as
     K Kᵀ = U diag(s2) Uᵀ) or W_j/σ_j (``tall``: the factorisation is of Kᵀ, W = K U); σ_f²
-    for every mode where ``beta_dt`` = β dt is 0 (no demand)."""
+    for every mode where ``beta_dt`` = β dt is 0 (no demand). With ``inv_speed`` = 1/ω > 0
+    [s/rad] (the mode-speed bound, docs/method.md §8) f_j² is raised to at least
+    (|u_jᵀ v| / ω)², above σ_f² too: no mode's command exceeds ω [rad/s]."""
     a = s2.shape[0]
     f2 = np.empty(a)
     for j in range(a):
@@ -281,6 +290,9 @@ def mode_floors(
             for i in range(U.shape[0]):
                 acc += U[i, j] * v[i]
         f2[j] = min(floor2, beta_dt * abs(acc))
+        if inv_speed > 0.0:
+            bound = abs(acc) * inv_speed
+            f2[j] = max(f2[j], bound * bound)
     return f2
 
 
@@ -333,12 +345,20 @@ def floor_step(
 
 
 def _floor_update(
-    K: np.ndarray, theta: np.ndarray, h: float, law: int, floor2: float, beta_dt: float, v: np.ndarray
+    K: np.ndarray,
+    theta: np.ndarray,
+    h: float,
+    law: int,
+    floor2: float,
+    beta_dt: float,
+    v: np.ndarray,
+    inv_speed: float = 0.0,
 ) -> np.ndarray:
     """:func:`floor_step` on ``theta`` in place for any K (m×n), factorised by
     :func:`jacobi_svd` (of Kᵀ when m > n: Θᵀ then estimates (Kᵀ)⁺, the leaky composite law maps
     onto itself, right and left swap); ``beta_dt`` = β dt of the demand floor (0: none),
-    ``v`` the task velocity it reads. Returns the singular values of K, descending."""
+    ``v`` the task velocity it reads, ``inv_speed`` = 1/ω of the mode-speed bound [s/rad] (0:
+    none; :func:`mode_floors`). Returns the singular values of K, descending."""
     m, n = K.shape
     tall = m > n
     A = np.ascontiguousarray(K.T) if tall else K
@@ -347,7 +367,7 @@ def _floor_update(
     W = np.empty((b, a))
     s2 = np.empty(a)
     jacobi_svd(A, a, Q, W, s2)
-    f2 = mode_floors(Q, W, s2, floor2, beta_dt, v, tall)
+    f2 = mode_floors(Q, W, s2, floor2, beta_dt, v, tall, inv_speed)
     th = np.ascontiguousarray(theta.T) if tall else theta
     new = np.empty_like(th)
     floor_step(Q, W, s2, f2, th, h, (2 if law == 1 else (1 if law == 2 else 0)) if tall else law, floor2, new)
@@ -369,10 +389,12 @@ def _floor_update_and_command(
     z: np.ndarray,
     use_z: bool,
     modified: bool,
+    inv_speed: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_floor_update` (the demand floor reading ``v``), then u = Θ Θᵀ Kᵀ v (47) or Θ v,
-    plus (I − Θ K) z (9) when ``use_z``. Returns (u, singular values of K)."""
-    s = _floor_update(K, theta, h, law, floor2, beta_dt, v)
+    """:func:`_floor_update` (the demand floor reading ``v``, the mode-speed bound 1/ω =
+    ``inv_speed``), then u = Θ Θᵀ Kᵀ v (47) or Θ v, plus (I − Θ K) z (9) when ``use_z``.
+    Returns (u, singular values of K)."""
+    s = _floor_update(K, theta, h, law, floor2, beta_dt, v, inv_speed)
     u = np.empty(theta.shape[0])
     null_space_command(theta, K, task_vector(theta, K, v, modified), z, use_z, u)
     return u, s
@@ -564,7 +586,7 @@ def warm_up(m: int, n: int, floor: bool = False) -> bool:
             for modified in (True, False):
                 if floor:
                     floor_update_and_command(
-                        K, np.zeros((n, m)), 1.0, 0, 1.0, 1.0, np.zeros(m), np.zeros(n), False, modified
+                        K, np.zeros((n, m)), 1.0, 0, 1.0, 1.0, np.zeros(m), np.zeros(n), False, modified, 0.0
                     )
                 else:
                     update_and_command(K, np.zeros((n, m)), 1.0, 0, np.zeros(m), np.zeros(n), False, modified)

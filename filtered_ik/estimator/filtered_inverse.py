@@ -43,6 +43,10 @@ numpy only:
   :meth:`update_and_command` (v the task velocity): the per-tick crossing condition of a
   Newton-like step across a fold is σ² < κ |u_iᵀ v| dt (κ the fold's curvature), so a floor
   β δ with β > κ never lets it cross, and a mode that is asked little is not damped;
+* ``mode_speed`` ω [rad/s per unit of K's columns] — the mode-speed bound of the demand floor:
+  mode i's floor² is raised to at least (|u_iᵀ v| / ω)², above σ_f² too, so at the fixed point
+  no mode's command v_iᵀu exceeds ω (gain min(1/σ_i, ω/|u_iᵀv|) above the floor, σ_i³/f_i⁴
+  below; docs/method.md §8; needs ``demand``);
 * ``row_space`` — the command is split along K's row space and null space: its row-space part
   is Θ's (Θ_M v + (I − ΘK) z projected on it, then bounded by ``step_bound``), its null-space
   part the exact (I − V_r V_rᵀ) z. Without it, Θ's null-space rows (which a rotating K fills
@@ -109,6 +113,7 @@ class FilteredInverse:
         row_space: bool = False,
         floor: float = 0.0,
         demand: float | None = None,
+        mode_speed: float | None = None,
     ) -> None:
         if not (isinstance(m, (int, np.integer)) and isinstance(n, (int, np.integer)) and m >= 1 and n >= 1):
             raise ShapeError(f"K must be at least 1×1, got m={m!r}, n={n!r}")
@@ -138,6 +143,12 @@ class FilteredInverse:
         self.demand = None if demand is None else positive(demand, "demand (β of the demand floor)", "units of K")
         if self.demand is not None and self.floor == 0.0:
             raise InvalidParameterError("demand (β) lowers the leak's floor: it needs floor (σ_f) > 0")
+        self.mode_speed = (
+            None if mode_speed is None else positive(mode_speed, "mode_speed (ω of the demand floor)", "rad/s")
+        )
+        if self.mode_speed is not None and self.demand is None:
+            raise InvalidParameterError("mode_speed (ω) bounds the demand floor's speed: it needs demand (β)")
+        self._inv_speed = 0.0 if self.mode_speed is None else 1.0 / self.mode_speed  # [s/rad], 0: none
         self._demand_v: np.ndarray | None = None
         self.options = self.feedforward or self.step_bound is not None or self.row_space or self.floor > 0.0
         """True when a study option is on (the leak and the demand floor have compiled kernels;
@@ -308,7 +319,7 @@ class FilteredInverse:
                 if self.floor > 0.0:
                     u, s = self._fused(
                         K, self._theta, self._h(dt), self._law_code, self.floor**2,
-                        (self.demand or 0.0) * dt, v, zz, z is not None, modified,
+                        (self.demand or 0.0) * dt, v, zz, z is not None, modified, self._inv_speed,
                     )  # fmt: skip
                 else:
                     u, s = self._fused(K, self._theta, self._h(dt), self._law_code, v, zz, z is not None, modified)
@@ -400,7 +411,10 @@ class FilteredInverse:
             v = self._demand_v
             if self.demand is not None and v is not None:
                 # demand floor: mode i's floor² is min(σ_f², β |u_iᵀ v| dt) (never above σ_f)
-                fi = np.minimum(f2, self.demand * np.abs(U[:, :r].T @ v) * dt)
+                d = np.abs(U[:, :r].T @ v)
+                fi = np.minimum(f2, self.demand * d * dt)
+                if self.mode_speed is not None:  # and no mode faster than ω: f_i ≥ |u_iᵀ v| / ω
+                    fi = np.maximum(fi, (d / self.mode_speed) ** 2)
                 sn[:r] = np.maximum(s * s, fi)
                 sm[:r] = sn[:r]
         x = self._x
