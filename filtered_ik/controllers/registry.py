@@ -68,6 +68,7 @@ REGISTRY: dict[str, ControllerSpec] = {
                 "length",
                 "leak",
                 "demand",
+                "mode_speed",
                 "limit_demand",
             ),
         ),
