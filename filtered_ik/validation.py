@@ -335,3 +335,61 @@ def plain_data(value: object) -> object:
     if isinstance(value, np.ndarray):
         return value.tolist()
     raise TypeError(type(value).__name__)
+
+
+class FrozenArray(np.ndarray):
+    """A read-only array of a validated setting (a limit's bounds, a gain matrix) whose write
+    error says how to change the setting: ``lim.limit[0] = nan`` and ``lim.limit *= 2`` raise
+    :class:`InvalidParameterError` with the advice given to :func:`frozen` (build a new object:
+    its constructor checks the new value) instead of writing past the check.
+
+    Arithmetic on it gives plain arrays, copies (``arr.copy()``) are writable plain-numpy
+    behaviour, and the read-only flag survives pickling and ``copy.deepcopy``. Writes that go
+    through numpy functions rather than the array (``np.copyto(arr, x)``) are refused by
+    numpy's own read-only check (a ``ValueError``, without the advice)."""
+
+    _advice: str = "this array is read-only"
+
+    def __array_finalize__(self, obj: object) -> None:
+        self._advice = getattr(obj, "_advice", FrozenArray._advice)
+
+    def _refuse(self) -> InvalidParameterError:
+        return InvalidParameterError(self._advice)
+
+    def __setitem__(self, key: object, value: object) -> None:
+        if not self.flags.writeable:
+            raise self._refuse()
+        super().__setitem__(key, value)  # type: ignore[call-overload]
+
+    def __array_ufunc__(self, ufunc: np.ufunc, method: str, *inputs: object, **kwargs: object) -> object:
+        out = kwargs.get("out")
+        if out is not None:
+            outs = out if isinstance(out, tuple) else (out,)
+            for o in outs:
+                if isinstance(o, FrozenArray) and not o.flags.writeable:
+                    raise o._refuse()
+            kwargs["out"] = tuple(o.view(np.ndarray) if isinstance(o, np.ndarray) else o for o in outs)
+        plain = tuple(i.view(np.ndarray) if isinstance(i, FrozenArray) else i for i in inputs)
+        return getattr(ufunc, method)(*plain, **kwargs)
+
+    def __reduce__(self) -> tuple[object, tuple[np.ndarray, str]]:
+        return frozen, (np.array(self), self._advice)
+
+    def __copy__(self) -> FrozenArray:
+        return self
+
+    def __deepcopy__(self, memo: object) -> FrozenArray:
+        return self
+
+
+def frozen(value: np.ndarray, advice: str) -> FrozenArray:
+    """A read-only copy of ``value`` (:class:`FrozenArray`), whose write error is ``advice``
+    (say how to change the setting, e.g. "build a new VelocityLimit(robot, ...)"). The copy
+    is taken so that the caller's array stays theirs and a later change to it cannot reach the
+    validated value; its read-only flag cannot be set back (the data is a read-only view)."""
+    base = np.array(value, dtype=float, copy=True)
+    base.setflags(write=False)
+    out = base.view(FrozenArray)
+    out._advice = advice
+    out.setflags(write=False)
+    return out

@@ -65,7 +65,7 @@ import numpy as np
 
 from ..errors import InvalidParameterError, ShapeError, UnstableStepError
 from ..linalg import add_null_space, singular_values, svd_full
-from ..validation import as_finite_matrix, as_real_array, choice, non_negative, positive
+from ..validation import as_finite_matrix, as_real_array, choice, frozen, non_negative, positive
 from . import compiled as kernels
 
 LAWS: tuple[str, ...] = ("composite", "right", "left")
@@ -187,7 +187,7 @@ class FilteredInverse:
         g = as_real_array(gamma, "gamma (Γ)")  # True, "1e5", complex: refused, not converted
         if g.ndim == 0:
             self.gamma_scalar: float | None = positive(float(g), "gamma (Γ)")
-            self.gamma = self.gamma_scalar
+            self.gamma: float | np.ndarray = self.gamma_scalar
             self._gsqrt = None
             return
         if g.shape != (self.n, self.n):
@@ -209,7 +209,12 @@ class FilteredInverse:
                 f"matrix gamma (Γ) must be positive definite; its smallest eigenvalue is {w.min():.3g}"
             )
         self.gamma_scalar = None
-        self.gamma = g.copy()
+        # read-only: Γ's checks (finite, symmetric, SPD) and its square root hold only for this value
+        self.gamma = frozen(
+            g,
+            "the matrix gamma (Γ) is read-only (it was checked symmetric positive definite and its square root "
+            "is kept); build a new estimator or controller with gamma=... to change it",
+        )
         self._gsqrt = (Q * np.sqrt(w)) @ Q.T
 
     # -- state -------------------------------------------------------------------------------

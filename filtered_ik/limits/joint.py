@@ -8,14 +8,16 @@ import numpy as np
 
 from ..errors import InvalidParameterError, ShapeError
 from ..robot.model import Robot
-from ..validation import non_negative
+from ..validation import frozen, non_negative
 from .base import Limit
 
 
 class _FixedOnceBuilt:
     """A built-in limit is fixed once built: the compiled box (:mod:`filtered_ik.limits.compiled`)
     copies its values when a controller is made, so a later ``lim.gain = …`` would change the
-    command only on the numpy path. Setting an attribute after ``__init__`` is refused."""
+    command only on the numpy path. Setting an attribute after ``__init__`` is refused, and its
+    arrays are read-only (:func:`_frozen`): ``lim.limit[:] = nan`` would pass the constructor's
+    checks by (NaN, negative or crossed bounds used silently)."""
 
     _built = False
 
@@ -29,6 +31,16 @@ class _FixedOnceBuilt:
 
     def _done(self) -> None:
         object.__setattr__(self, "_built", True)
+
+    def _frozen(self, value: np.ndarray, what: str) -> np.ndarray:
+        """A read-only copy of the validated ``value`` (:func:`~filtered_ik.validation.frozen`)
+        whose write error says how to change it."""
+        name = type(self).__name__
+        return frozen(
+            value,
+            f"{name}.{what} is read-only (its constructor checked it, the controllers' compiled box holds it); "
+            f"build a new {name}(robot, ...) and controller to change the limit",
+        )
 
 
 def _per_joint(value: float | np.ndarray, n: int, what: str, unit: str) -> np.ndarray:
@@ -67,10 +79,15 @@ class PositionLimit(_FixedOnceBuilt, Limit):
         margin = non_negative(margin, "margin", "rad or m")
         if not 0.0 < gain <= 1.0:
             raise InvalidParameterError(f"gain must be in (0, 1] (fraction of the distance per tick), got {gain}")
-        self.lower = robot.lower + margin
-        self.upper = robot.upper - margin
-        if np.any(self.lower > self.upper):
-            raise InvalidParameterError(f"margin {margin} is more than half the range of a joint of {robot.name}")
+        lower = robot.lower + margin
+        upper = robot.upper - margin
+        if np.isnan(lower).any() or np.isnan(upper).any() or np.any(lower > upper):
+            raise InvalidParameterError(
+                f"margin {margin} is more than half the range of a joint of {robot.name} "
+                "(or its URDF bounds are NaN); give a margin below half the smallest range"
+            )
+        self.lower = self._frozen(lower, "lower")
+        self.upper = self._frozen(upper, "upper")
         self.gain = float(gain)
         self.margin_value = margin
         self._done()
@@ -100,13 +117,19 @@ class VelocityLimit(_FixedOnceBuilt, Limit):
         if not 0.0 < scale <= 1.0:
             raise InvalidParameterError(f"scale must be in (0, 1], got {scale}")
         base = robot.velocity_limit if limit is None else _per_joint(limit, robot.dof, "velocity limit", "rad/s")
-        self.limit = scale * np.asarray(base, dtype=float)
-        self._lo = -self.limit
+        limit = scale * np.asarray(base, dtype=float)
+        if limit.shape != (robot.dof,) or np.isnan(limit).any() or (limit < 0).any():
+            raise InvalidParameterError(
+                f"velocity limits must be ≥ 0 [rad/s or m/s] on each of the {robot.dof} joints "
+                f"(inf where a joint has none), got {limit.tolist()!r:.80}"
+            )
+        self.limit = self._frozen(limit, "limit")
+        self._lo = self._frozen(-limit, "limit")
         self.scale = float(scale)
         self._done()
 
     def bounds(self, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        return self._lo, self.limit
+        return np.array(self._lo), np.array(self.limit)  # plain writable copies (e.g. for DAQP)
 
     def __repr__(self) -> str:
         return f"VelocityLimit(scale={self.scale:g})"
@@ -128,7 +151,8 @@ class AccelerationLimit(_FixedOnceBuilt, Limit):
     name: ClassVar[str] = "acceleration"
 
     def __init__(self, robot: Robot, acceleration: float | np.ndarray) -> None:
-        self.acceleration = _per_joint(acceleration, robot.dof, "acceleration", "rad/s²")
+        a_max = _per_joint(acceleration, robot.dof, "acceleration", "rad/s²")
+        self.acceleration = self._frozen(a_max, "acceleration")
         self._done()
 
     def bounds(self, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
