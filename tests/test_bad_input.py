@@ -375,8 +375,8 @@ NEW_CASES = {
     "run-memory": (
         lambda t: fi.simulate(*_sim_args(), q0=Q0, duration=10.0, max_log_bytes=10_000),
         E.ResourceLimitError,
-        r"needs 1.30 MB \(10001 rows × 3 joints\), over max_log_bytes = 10000: log one tick in 131 "
-        r"\(log_every=131",
+        r"needs 1.31 MB \(10001 rows × 3 joints\), over max_log_bytes = 10000: log one tick in 132 "
+        r"\(log_every=132",
     ),
     "run-steps-overflow": (
         lambda t: fi.simulate(*_sim_args(), q0=Q0, duration=1e308),

@@ -67,12 +67,13 @@ def test_every_controller_enforces_a_user_limit(panda, name):
     assert any("TotalSpeed" in text for text in ctrl.config()["limits"])
 
 
-def test_a_non_velocity_limit_is_not_logged_as_velocity(panda):
+def test_a_non_velocity_limit_is_logged_as_other_not_as_velocity(panda):
     ctrl = REGISTRY["dls"].cls(panda, task="position", limits=[TotalSpeed(panda.dof, 0.01)])
     q = panda.default_q0.copy()
     ctrl.reset(q)
     r = ctrl.tick(q, panda.fk(q) + np.array([0.1, 0, 0]), None, np.zeros(3))
     assert not r.velocity_limited and not r.position_limited
+    assert r.other_limited  # it changed the command: the tick says so
     assert ctrl.limited_by == ("total-speed",)
 
 

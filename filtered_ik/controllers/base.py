@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from ..errors import ConcurrentUseError, InvalidParameterError, NonFiniteError, ShapeError
 from ..limits import (
+    LOGGED_AS,
     Limit,
     LimitStatus,
     PositionLimit,
@@ -116,8 +117,13 @@ class StepReport(NamedTuple):
         rotation_error: Angle of log₃(R_d Rᵀ) [rad] (0 for position tasks).
         manipulability: w = sqrt(det(K Kᵀ)) = Π σ_i of the task Jacobian (Eq. 11).
         rotation: Tip orientation (3, 3) at the tick's q for pose tasks, else ``None``.
-        position_limited: A joint position limit changed the command.
-        velocity_limited: The joint velocity limits changed the command.
+        position_limited: A position-type limit changed the command
+            (:attr:`Limit.logged_as <filtered_ik.limits.Limit.logged_as>` ``"position"``:
+            :class:`~filtered_ik.limits.PositionLimit` and a user's position-type kind).
+        velocity_limited: A velocity-type limit changed the command (``"velocity"``:
+            :class:`~filtered_ik.limits.VelocityLimit`, ...).
+        other_limited: Any other limit changed the command (``"other"``: an
+            :class:`~filtered_ik.limits.AccelerationLimit`, a user's kind by default).
 
     Immutable (a named tuple: cheaper to build than a frozen dataclass, which matters at one
     report per tick).
@@ -131,6 +137,7 @@ class StepReport(NamedTuple):
     rotation: np.ndarray | None = None
     position_limited: bool = False
     velocity_limited: bool = False
+    other_limited: bool = False
 
 
 class Controller(ABC):
@@ -380,10 +387,11 @@ class Controller(ABC):
         buf = self._buf
         u = buf.u.copy()
         perr, rerr, w = buf.norms.tolist()
-        pl = vl = False
+        pl = vl = ol = False
         if self._any_limits:
-            u, pl, vl = self._limited(q, u, J)
-        self.report = report = StepReport(u, H[:3, 3], perr, rerr, w, H[:3, :3] if self.m == 6 else None, pl, vl)
+            u, pl, vl, ol = self._limited(q, u, J)
+        R = H[:3, :3] if self.m == 6 else None
+        self.report = report = StepReport(u, H[:3, 3], perr, rerr, w, R, pl, vl, ol)
         return report
 
     # -- public API ------------------------------------------------------------------------------
@@ -516,10 +524,10 @@ class Controller(ABC):
         if not np.isfinite(u).all():  # refused: the controller stays exactly as it was
             self._restore_state(saved)
             raise self._non_finite(q)
-        pl = vl = False
+        pl = vl = ol = False
         if self._any_limits:
-            u, pl, vl = self._limited(q, u, J)
-        self.report = report = StepReport(u, p, perr, rerr, w, R, pl, vl)
+            u, pl, vl, ol = self._limited(q, u, J)
+        self.report = report = StepReport(u, p, perr, rerr, w, R, pl, vl, ol)
         return report
 
     # -- what the last tick measured (read from :attr:`report`) --------------------------------
@@ -564,7 +572,7 @@ class Controller(ABC):
         project the posture term onto the null space of K, and the manipulability w of K."""
 
     # -- limits ----------------------------------------------------------------------------------
-    def _limited(self, q: np.ndarray, u: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, bool, bool]:
+    def _limited(self, q: np.ndarray, u: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, bool, bool, bool]:
         """The command within :attr:`limits` (:meth:`_apply_limits`; the task rows of the frame
         Jacobian ``J`` are only taken when a limit is hit), then remember it for limits that
         need the previous command (acceleration limits); the same on the compiled and the
@@ -573,19 +581,19 @@ class Controller(ABC):
         if box is not None:
             code, lo, hi = box(q, self._u_prev, self.dt, u)
             if code:
-                u, pl, vl = self._enforce(self.task_space.rows(J), u, lo, hi, code)
+                u, pl, vl, ol = self._enforce(self.task_space.rows(J), u, lo, hi, code)
             else:
                 self.limit_status, self.task_scale, self.limited_by = LimitStatus.FREE, 1.0, ()
-                pl = vl = False
+                pl = vl = ol = False
         else:
-            u, pl, vl = self._apply_limits(q, u, self.task_space.rows(J))
+            u, pl, vl, ol = self._apply_limits(q, u, self.task_space.rows(J))
         if self._keep_u_prev:
             np.copyto(self._u_prev, u)  # a copy: u may be a buffer the next tick reuses
-        return u, pl, vl
+        return u, pl, vl, ol
 
     def _enforce(
         self, K: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray, code: int
-    ) -> tuple[np.ndarray, bool, bool]:
+    ) -> tuple[np.ndarray, bool, bool, bool]:
         """The task-keeping QP for a command ``u`` outside the box [lo, hi] (``code``: which
         limits' own boxes it left, from the compiled box)."""
         u_new, self.task_scale, self.limit_status = enforce(
@@ -593,12 +601,12 @@ class Controller(ABC):
         )
         return self._qp_outcome(u, u_new, [lim for k, lim in enumerate(self.limits) if code & limit_bit(k)])
 
-    def _apply_limits(self, q: np.ndarray, u: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, bool, bool]:
+    def _apply_limits(self, q: np.ndarray, u: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, bool, bool, bool]:
         """The command inside the constraints of :attr:`limits` (boxes and G u ≤ h rows) that
         keeps the task K u where it can (:func:`~filtered_ik.limits.enforce`), for limit kinds
-        without a compiled box; returns (u, a position limit was hit, a velocity limit was
-        hit) and sets :attr:`limited_by` (the names of the limits whose own constraint the
-        unconstrained command left)."""
+        without a compiled box; returns (u, and whether a position-, a velocity- and another
+        kind of limit was hit, :attr:`Limit.logged_as`) and sets :attr:`limited_by` (the names
+        of the limits whose own constraint the unconstrained command left)."""
         lo, hi = combine_bounds(self.limits, q, self._u_prev, self.dt)
         rows = combine_constraints(self.limits, q, self._u_prev, self.dt)
         hit: list[Limit] = []
@@ -617,19 +625,20 @@ class Controller(ABC):
         )
         return self._qp_outcome(u, u_new, hit)
 
-    def _qp_outcome(self, u: np.ndarray, u_new: np.ndarray, hit: list[Limit]) -> tuple[np.ndarray, bool, bool]:
-        """The QP's outcome: ``u`` where it left it free, else ``u_new`` (checked finite), whether a
-        position and a velocity limit among ``hit`` met it; sets :attr:`limited_by`."""
+    def _qp_outcome(
+        self, u: np.ndarray, u_new: np.ndarray, hit: list[Limit]
+    ) -> tuple[np.ndarray, bool, bool, bool]:
+        """The QP's outcome: ``u`` where it left it free, else ``u_new`` (checked finite), and
+        whether a limit of each flag (:attr:`Limit.logged_as`: position, velocity, other) among
+        ``hit`` met it; sets :attr:`limited_by`. The same on the compiled box's path and the
+        numpy path (both pass the limits whose own box the command left)."""
         if self.limit_status is LimitStatus.FREE:
             self.limited_by = ()
-            return u, False, False
+            return u, False, False, False
         self.limited_by = tuple(lim.name for lim in hit)
         self._check_limited(u_new)
-        return (
-            u_new,
-            any(isinstance(lim, PositionLimit) for lim in hit),
-            any(isinstance(lim, VelocityLimit) for lim in hit),
-        )
+        kinds = {lim.logged_as for lim in hit}
+        return u_new, "position" in kinds, "velocity" in kinds, "other" in kinds
 
     def _check_limited(self, u: np.ndarray) -> None:
         """Refuse a limited command that is not finite (only ticks the limits changed pay for it)."""
@@ -669,6 +678,12 @@ def _resolve_limits(
                 f"limits must be filtered_ik.limits.Limit objects (PositionLimit, VelocityLimit, "
                 f"AccelerationLimit, ...), got {bad[0]!r}"
             )
+        for lim in out:
+            if getattr(lim, "logged_as", None) not in LOGGED_AS:
+                raise InvalidParameterError(
+                    f"limit {lim.name!r} ({type(lim).__name__}): logged_as must be one of {', '.join(LOGGED_AS)} "
+                    f"(the log flag a tick it changes sets), got {getattr(lim, 'logged_as', None)!r:.60}"
+                )
         return out
     for what, flag in (("position_limits", position), ("velocity_limits", velocity)):
         if flag is not None and not isinstance(flag, (bool, np.bool_)):

@@ -267,11 +267,11 @@ class FilteredInverseController(Controller):
 
     def _enforce(
         self, K: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray, code: int
-    ) -> tuple[np.ndarray, bool, bool]:
+    ) -> tuple[np.ndarray, bool, bool, bool]:
         with self._demand_damping(K, u):
             return super()._enforce(K, u, lo, hi, code)
 
-    def _apply_limits(self, q: np.ndarray, u: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, bool, bool]:
+    def _apply_limits(self, q: np.ndarray, u: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, bool, bool, bool]:
         with self._demand_damping(K, u):
             return super()._apply_limits(q, u, K)
 

@@ -8,11 +8,12 @@
 * :mod:`filtered_ik.limits.compiled` — the box of the built-in kinds and the damped QP, compiled.
 """
 
-from .base import Limit, combine_bounds, combine_constraints, limit_box
+from .base import LOGGED_AS, Limit, combine_bounds, combine_constraints, limit_box
 from .enforcement import LimitStatus, enforce
 from .joint import AccelerationLimit, PositionLimit, VelocityLimit
 
 __all__ = [
+    "LOGGED_AS",
     "AccelerationLimit",
     "Limit",
     "LimitStatus",

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
 
@@ -32,6 +32,12 @@ class Limit(ABC):
     """
 
     name: ClassVar[str] = "limit"
+    logged_as: ClassVar[Literal["position", "velocity", "other"]] = "other"
+    """Which flag of the log a tick this limit changed sets (:class:`~filtered_ik.controllers.base.StepReport`,
+    the log's ``position_limited`` / ``velocity_limited`` / ``other_limited`` columns):
+    ``"position"`` for a limit that keeps the joint positions in bounds, ``"velocity"`` for one
+    that bounds the joint speeds, ``"other"`` (the default) for any other kind (acceleration,
+    a sum of speeds, the tip's speed, ...). One of :data:`LOGGED_AS`."""
 
     @abstractmethod
     def bounds(self, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -51,6 +57,10 @@ class Limit(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
+
+
+LOGGED_AS = ("position", "velocity", "other")
+"""The values of :attr:`Limit.logged_as`: the log's three limit flags."""
 
 
 def limit_box(limit: Limit, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
 
@@ -74,6 +74,7 @@ class PositionLimit(_FixedOnceBuilt, Limit):
     """
 
     name: ClassVar[str] = "position"
+    logged_as: ClassVar[Literal["position", "velocity", "other"]] = "position"
 
     def __init__(self, robot: Robot, *, margin: float = 0.0, gain: float = 0.5) -> None:
         margin = non_negative(margin, "margin", "rad or m")
@@ -112,6 +113,7 @@ class VelocityLimit(_FixedOnceBuilt, Limit):
     """
 
     name: ClassVar[str] = "velocity"
+    logged_as: ClassVar[Literal["position", "velocity", "other"]] = "velocity"
 
     def __init__(self, robot: Robot, *, scale: float = 1.0, limit: float | np.ndarray | None = None) -> None:
         if not 0.0 < scale <= 1.0:

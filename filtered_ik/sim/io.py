@@ -23,7 +23,9 @@ _DERIVED_FIELDS = ("acceleration", "position_margin", "velocity_margin")
 
 def csv_columns(log: SimulationLog) -> list[str]:
     """Column names: ``t, q1…qn, dq1…dqn, error, manipulability, p_x…, pd_x…`` then
-    ``rot_error`` (pose tasks), the limit flags, the joint accelerations ``ddq1…ddqn``
+    ``rot_error`` (pose tasks), the limit flags ``position_limited``, ``velocity_limited`` and,
+    when the run enforced another kind of limit (:func:`has_other_limits`), ``other_limited``,
+    the joint accelerations ``ddq1…ddqn``
     (Δu/dt [rad/s²]) and the limit margins ``position_margin`` [rad or m], ``velocity_margin``
     [rad/s] (see :mod:`filtered_ik.sim.metrics`)."""
     n = log.dof
@@ -46,11 +48,20 @@ def csv_columns(log: SimulationLog) -> list[str]:
         *cols,
         "position_limited",
         "velocity_limited",
+        *(["other_limited"] if has_other_limits(log) else []),
         *[f"ddq{i + 1}" for i in range(n)],
         "position_margin",
         "velocity_margin",
         *_physics_columns(log),
     ]
+
+
+def has_other_limits(log: SimulationLog) -> bool:
+    """Whether the log gets an ``other_limited`` CSV column: its run enforced a limit that is
+    neither position- nor velocity-type (``meta["other_limits"]``, set by
+    :func:`~filtered_ik.sim.simulate`) or such a limit changed a command. Runs without one
+    (the paper's) keep the columns they always had."""
+    return bool(log.meta.get("other_limits")) or bool(log.other_limited.any())
 
 
 def _physics_columns(log: SimulationLog) -> list[str]:
@@ -80,6 +91,8 @@ def log_table(log: SimulationLog) -> np.ndarray:
     if log.meta.get("task") == "pose":
         parts.append(log.rot_error[:, None])
     parts += [log.position_limited[:, None].astype(float), log.velocity_limited[:, None].astype(float)]
+    if has_other_limits(log):
+        parts.append(log.other_limited[:, None].astype(float))
     parts += [log.acceleration, log.position_margin[:, None], log.velocity_margin[:, None]]
     tr = log.physics
     if tr is not None:
@@ -102,7 +115,7 @@ def save_csv(log: SimulationLog, path: str | Path, *, inside: str | Path | None 
     fmt = ["%.6f", *["%.10g"] * (2 * n), "%.10g", "%.10g", *["%.10g"] * 6]
     if "rot_error" in cols:
         fmt.append("%.10g")
-    fmt += ["%d", "%d", *["%.10g"] * (n + 2)]
+    fmt += ["%d"] * (3 if "other_limited" in cols else 2) + ["%.10g"] * (n + 2)
     fmt += ["%d" if c == "saturated" else "%.10g" for c in _physics_columns(log)]
 
     def writer(tmp: Path) -> None:
@@ -204,7 +217,7 @@ def _member_headers(p: Path, max_bytes: int) -> dict[str, tuple[tuple[int, ...],
 
 
 def _check_layout(p: Path, shapes: dict[str, tuple[tuple[int, ...], np.dtype]]) -> None:
-    missing = [k for k in (*LOG_ARRAYS, "meta") if k not in shapes]
+    missing = [k for k in (*LOG_ARRAYS, "meta") if k not in shapes and k not in _OPTIONAL_ARRAYS]
     if missing:
         raise _not_a_log(p, f"missing {', '.join(missing)}")
     total = sum(int(np.prod(sh, dtype=float)) * dt.itemsize for sh, dt in shapes.values())
@@ -220,13 +233,19 @@ def _check_layout(p: Path, shapes: dict[str, tuple[tuple[int, ...], np.dtype]]) 
         "p": (n_rows, 3),
         "p_des": (n_rows, 3),
     }
-    for k in ("t", "error", "rot_error", "manipulability", "position_limited", "velocity_limited"):
-        want[k] = (n_rows,)
+    flags = ("position_limited", "velocity_limited", "other_limited")
+    for k in ("t", "error", "rot_error", "manipulability", *flags):
+        if k in shapes:
+            want[k] = (n_rows,)
     for k, shape in want.items():
         if shapes[k][0] != shape:
             raise _not_a_log(p, f"{k} has shape {shapes[k][0]}, expected {shape} (N = {n_rows} rows of t)")
         if shapes[k][1].kind not in "fib":
             raise _not_a_log(p, f"{k} holds {shapes[k][1]}, not numbers")
+
+
+_OPTIONAL_ARRAYS = ("other_limited",)
+"""Arrays a log written by an older filtered-ik lacks (loaded as all False)."""
 
 
 def _check_meta(p: Path, meta: object, n: int) -> dict[str, Any]:
@@ -261,7 +280,7 @@ def load_npz(path: str | Path) -> SimulationLog:
     _check_layout(p, shapes)
     try:
         with np.load(p, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in LOG_ARRAYS}
+            arrays = {k: data[k] for k in LOG_ARRAYS if k in data.files}  # other_limited: newer logs
             meta = json.loads(str(data["meta"]))
             physics = _load_physics(data, meta)
     except (OSError, ValueError, KeyError, EOFError, RecursionError) as exc:

@@ -35,6 +35,7 @@ class SimulationLog(RunRecord):
         self.rot_error[k] = report.rotation_error
         self.position_limited[k] = report.position_limited
         self.velocity_limited[k] = report.velocity_limited
+        self.other_limited[k] = report.other_limited
 
     def truncated(self, steps: int) -> SimulationLog:
         """The first ``steps`` rows (used for partial runs)."""
@@ -71,4 +72,7 @@ LOG_ARRAYS = (
     "manipulability",
     "position_limited",
     "velocity_limited",
+    "other_limited",
 )
+"""``other_limited`` is last and optional on load: logs written before it existed have none
+(read as all False, :func:`~filtered_ik.sim.io.load_npz`)."""

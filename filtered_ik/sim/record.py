@@ -31,13 +31,16 @@ class RunRecord:
         error: Position tracking error ‖p_d − p‖ (N,) [m].
         rot_error: Orientation error angle (N,) [rad] (zeros for position tasks).
         manipulability: w = sqrt(det(J Jᵀ)) of the task Jacobian (N,) [m³ for position].
-        position_limited: A joint position limit changed the command (N,).
-        velocity_limited: The joint velocity limits scaled the command (N,).
+        position_limited: A position-type limit changed the command (N,)
+            (:attr:`Limit.logged_as <filtered_ik.limits.Limit.logged_as>`).
+        velocity_limited: A velocity-type limit changed the command (N,).
         meta: Robot, controller, task, trajectory, dt, gains, joint names.
         partial: True when the run stopped early (see ``stop_reason``).
         stop_reason: Why a partial run stopped (empty when complete).
         physics: What the plant recorded (true q, q̇, torque, its own tip pose) when the run was
             on a :class:`~filtered_ik.plant.base.Plant`; None on the built-in q̇ = u loop.
+        other_limited: Another kind of limit (acceleration, a user's kind) changed the command
+            (N,); all False when not given (records made before this flag existed).
     """
 
     t: np.ndarray
@@ -56,6 +59,11 @@ class RunRecord:
     physics: PlantTrace | None = None
     step_s: np.ndarray | None = None
     """Controller time of each tick (N,) [s] when the run was timed (``simulate(timing=True)``)."""
+    other_limited: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    def __post_init__(self) -> None:
+        if self.other_limited.shape != self.t.shape[:1] and self.other_limited.size == 0:
+            self.other_limited = np.zeros(self.t.shape[:1], dtype=bool)  # a record without the flag
 
     def __len__(self) -> int:
         return int(self.t.shape[0])

@@ -156,6 +156,7 @@ def _run(
             "upper": robot.upper.tolist(),
             "velocity_limit": robot.velocity_limit.tolist(),
             "config": controller.config(),
+            **_other_limits(controller),
             **({"plant": plant.settings()} if given_plant else {}),
             **(meta or {}),
         }
@@ -329,8 +330,8 @@ def _logged_rows(steps: int, every: int) -> int:
 
 def log_bytes_per_row(dof: int) -> int:
     """Memory of one logged tick [bytes]: t, q, dq, p, p_des, error, rot_error, w (float64)
-    and the two limit flags."""
-    return 8 * (1 + 2 * dof + 3 + 3 + 3) + 2
+    and the three limit flags."""
+    return 8 * (1 + 2 * dof + 3 + 3 + 3) + 3
 
 
 def check_run_memory(
@@ -384,6 +385,14 @@ def _json_safe_meta(meta: dict[str, Any]) -> dict[str, Any]:
         ) from None
 
 
+def _other_limits(controller: Controller) -> dict[str, Any]:
+    """``{"other_limits": [names]}`` when the controller enforces limits that are neither
+    position- nor velocity-type (:attr:`~filtered_ik.limits.Limit.logged_as` ``"other"``: their
+    ticks go to the log's ``other_limited`` column, written to CSV only then), else ``{}``."""
+    names = [lim.name for lim in controller.limits if lim.logged_as == "other"]
+    return {"other_limits": names} if names else {}
+
+
 def _allocate_log(rows: int, n: int) -> SimulationLog:
     return SimulationLog(
         t=np.empty(rows),
@@ -396,6 +405,7 @@ def _allocate_log(rows: int, n: int) -> SimulationLog:
         manipulability=np.empty(rows),
         position_limited=np.zeros(rows, dtype=bool),
         velocity_limited=np.zeros(rows, dtype=bool),
+        other_limited=np.zeros(rows, dtype=bool),
     )
 
 

@@ -36,7 +36,8 @@ class Summary:
         steps: Number of steps logged.
         final_rot_error: Orientation error at the last step [rad] (0 for position tasks).
         peak_rot_error: max orientation error after the settle time [rad].
-        position_limited_steps / velocity_limited_steps: Logged steps where a limit was active.
+        position_limited_steps / velocity_limited_steps: Logged steps where a position- / a
+            velocity-type limit changed the command.
         settle_time: The transient left out [s] (0 when the run is not longer than it).
         duration: Time of the last logged step [s].
         pose: Whether the orientation was tracked (pose task).
@@ -51,6 +52,8 @@ class Summary:
         min_position_margin: Smallest distance to a joint position limit over the run [rad or m]
             (negative: a limit was left; inf for unlimited joints).
         min_velocity_margin: Smallest v_max − |u| over the run [rad/s] (negative: over a limit).
+        other_limited_steps: Logged steps where another kind of limit (acceleration, a user's
+            kind: :attr:`~filtered_ik.limits.Limit.logged_as` ``"other"``) changed the command.
     """
 
     final_error: float
@@ -76,6 +79,7 @@ class Summary:
     mean_command_change: float = math.nan
     min_position_margin: float = math.nan
     min_velocity_margin: float = math.nan
+    other_limited_steps: int = 0
 
     @staticmethod
     def of(
@@ -121,6 +125,7 @@ class Summary:
             mean_command_change=metrics.mean_command_change(log.dq),
             min_position_margin=float(log.position_margin.min()),
             min_velocity_margin=float(log.velocity_margin.min()),
+            other_limited_steps=int(log.other_limited.sum()),
         )
 
     def lines(self) -> list[str]:
@@ -148,11 +153,12 @@ class Summary:
         if self.pose:
             out.append(row("final rot. error", f"{self.final_rot_error:.3e} rad"))
             out.append(row(f"peak rot. error ({window})", f"{self.peak_rot_error:.3e} rad"))
-        if self.position_limited_steps or self.velocity_limited_steps:
+        if self.position_limited_steps or self.velocity_limited_steps or self.other_limited_steps:
+            other = f", other {self.other_limited_steps}" if self.other_limited_steps else ""
             out.append(
                 row(
                     "limited steps",
-                    f"position {self.position_limited_steps}, velocity {self.velocity_limited_steps}",
+                    f"position {self.position_limited_steps}, velocity {self.velocity_limited_steps}{other}",
                 )
             )
         crit = f"‖e‖ > {self.lost_threshold:g} m" + (
