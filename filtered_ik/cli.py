@@ -432,6 +432,15 @@ def build_parser() -> argparse.ArgumentParser:
     suite.add_argument("--no-map", action="store_true", help="skip the Γ × dt map runs")
     suite.add_argument("--jobs", type=_count(1, 256), default=1, help="local worker processes [1]")
     suite.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786): run the sweep there")
+    suite.add_argument(
+        "--reuse",
+        metavar="DIR",
+        help="keep the rows of the same runs from this earlier --out folder instead of running them again "
+        "(checked as data first: a folder that is not a complete, well-formed result set is refused)",
+    )
+    suite.add_argument(
+        "--rerun", type=_names, default=[], help="with --reuse: methods to run again all the same, e.g. filtered"
+    )
     from .servo.cli import add_parser as add_servo_parser
 
     add_servo_parser(sub)  # filtered-ik servo (filtered_ik/servo/cli.py)
@@ -898,6 +907,8 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         variants=args.variants,
         with_map=not args.no_map,
         limits=tuple(args.limit or ()),
+        reuse=args.reuse,
+        rerun=tuple(args.rerun or ()),
     )
     print(f"wrote {paths['table']} and {len(paths)} files under {args.out}")
     return 0

@@ -19,11 +19,14 @@ for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(var, "1")
 
 import argparse  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
+from filtered_ik.errors import FilteredIKError, InvalidParameterError  # noqa: E402
 from filtered_ik.experiments.benchmark import report, scenarios, sweep  # noqa: E402
+from filtered_ik.experiments.benchmark.saved import read_family_table, read_run_info  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,15 +37,16 @@ FAMILY_SEEDS = sweep.FAMILY_RESEEDS + 1
 def merge_rows(df: Any, previous: Path, reseeded: bool) -> tuple[Any, str]:
     """``df`` plus the rows of ``previous`` (a table.csv of the same family paths) for the methods
     ``df`` lacks (and its re-seeds when this run made none), and the sentence that says so.
-    Refuses a table of other paths."""
+    Refuses a file that is not a family results table (checked as data,
+    :func:`~filtered_ik.experiments.benchmark.saved.read_family_table`) and a table of other paths."""
     import pandas as pd
 
-    old = pd.read_csv(previous, keep_default_na=False, na_values=[""])
+    old = read_family_table(previous)
     key = ["scenario", "path_seed"]
     new_paths = set(map(tuple, df[key].drop_duplicates().to_numpy().tolist()))
     old_paths = set(map(tuple, old[key].drop_duplicates().to_numpy().tolist()))
     if new_paths != old_paths:
-        raise SystemExit(f"benchmark_families: {previous} holds other paths than this run; not merged")
+        raise InvalidParameterError(f"{previous} holds other paths than this run; not merged")
     have = set(df.loc[df["group"] == "family", "method"])
     keep = old[(old["group"] == "family") & ~old["method"].isin(have)]
     if not reseeded:
@@ -62,9 +66,11 @@ def _commit(path: Path) -> str:
 
     run = path.parent / "run.json"
     try:
-        return str(json.loads(run.read_text()).get("commit", "unknown"))
-    except (OSError, ValueError):
+        info = json.loads(run.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError):
         return "unknown"
+    commit = info.get("commit") if isinstance(info, dict) else None
+    return commit[:40] if isinstance(commit, str) else "unknown"
 
 
 def save(out: Path, df: Any, info: dict[str, Any]) -> None:
@@ -76,7 +82,18 @@ def save(out: Path, df: Any, info: dict[str, Any]) -> None:
     (out / "run.json").write_text(json.dumps(info, indent=2), encoding="utf-8")
 
 
-def main() -> None:
+def main() -> int:
+    """Run (or re-render) the family sweep [exit status]: a refused input (a bad ``--merge`` or
+    saved table, a bad family name) is one line on stderr and exit 2."""
+    try:
+        _main()
+    except FilteredIKError as exc:
+        print(f"benchmark_families: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
         "--out", type=Path, default=Path("results/benchmark_families"), help="[results/benchmark_families]"
@@ -106,16 +123,10 @@ def main() -> None:
     for fam in families:
         scenarios.family(fam, a.paths, a.first_seed)  # bad names fail before the sweep
     if a.report_only:
-        import json
-
-        import pandas as pd
-
-        df = pd.read_csv(a.out / "table.csv", keep_default_na=False, na_values=[""])
-        info = json.loads((a.out / "run.json").read_text())
-        elapsed, merged = info["elapsed_s"], info.get("merged", "")
+        df = read_family_table(a.out / "table.csv")
+        info = read_run_info(a.out / "run.json")
+        elapsed, merged = info["elapsed_s"], str(info.get("merged", ""))
     else:
-        import json
-
         commit = sweep.code_commit()  # the code that runs: HEAD now, not when the results are written
         start = time.perf_counter()
         tasks = [m for fam in families for m in scenarios.family(fam, a.paths, a.first_seed)]
@@ -126,9 +137,13 @@ def main() -> None:
         info = sweep.machine() | {"runs": len(df), "elapsed_s": elapsed}
         info |= {"paths": a.paths, "first_seed": a.first_seed, "commit": commit}
     if a.merge is not None:
-        if not a.merge.exists():  # keep this run's rows; merge later with --report-only --merge
-            save(a.out, df, info | {"merged": ""})
-            raise SystemExit(f"benchmark_families: {a.merge} does not exist; this run's rows are in {a.out}")
+        if not a.merge.exists() and not a.merge.is_symlink():  # keep this run's rows; merge later
+            if not a.report_only:
+                save(a.out, df, info | {"merged": ""})
+            raise InvalidParameterError(
+                f"--merge {a.merge} does not exist; this run's rows are in {a.out} "
+                "(merge them later with --report-only --merge FILE)"
+            )
         df, note = merge_rows(df, a.merge, bool((df["group"] == "reseed").any()))
         merged = note or merged
     if not a.report_only or a.merge is not None:
@@ -162,4 +177,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

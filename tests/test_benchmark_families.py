@@ -142,10 +142,15 @@ def test_merge_keeps_only_missing_methods_of_the_same_paths_and_refuses_other_pa
     """--merge reads a table someone else made (threat model: data only): it adds the methods this
     run lacks, on the same paths, says so, and refuses a table of other paths."""
     pd = pytest.importorskip("pandas")
+    from filtered_ik.errors import InvalidParameterError
+    from filtered_ik.experiments.benchmark.saved import RESULT_COLUMNS, TEXT_COLUMNS
+
     script = _families_script()
+    # a complete row (the merged file is checked as a results table: every column, typed)
+    base = {c: ("x" if c in TEXT_COLUMNS else 1.0) for c in RESULT_COLUMNS} | {"dt": 1e-3, "completed": 1.0}
     rows = lambda methods, seeds: pd.DataFrame(  # noqa: E731
         [
-            {"group": "family", "method": m, "scenario": "ur5:wrist-pass", "path_seed": s}
+            base | {"group": "family", "method": m, "scenario": "ur5:wrist-pass", "path_seed": s}
             for m in methods
             for s in seeds
         ]
@@ -155,5 +160,5 @@ def test_merge_keeps_only_missing_methods_of_the_same_paths_and_refuses_other_pa
     merged, sentence = script.merge_rows(rows(["filtered"], [0, 1]), previous, reseeded=True)
     assert sorted(set(merged["method"])) == ["dls", "filtered"] and len(merged) == 4
     assert "dls" in sentence and "--merge" in sentence
-    with pytest.raises(SystemExit, match="other paths"):
+    with pytest.raises(InvalidParameterError, match="other paths"):
         script.merge_rows(rows(["filtered"], [0, 2]), previous, reseeded=True)

@@ -64,7 +64,11 @@ def _fake_results() -> list[RunResult]:
         "plant": "ideal", "params": "", "gamma": float("nan"), "seed": 1, "status": "ok",
         "rms_error_m": 1e-3, "max_error_m": 2e-3, "peak_joint_speed": 1.0, "chatter_hz": 0.0,
         "position_violation_s": 0.0, "velocity_violation_s": 0.0, "recovery_s": 0.1, "us_per_step": 10.0,
+        "limits": "off", "stops": "off", "completed": 1.0, "fault": "", "fault_joint": "",
+        "fault_time_s": float("nan"), "saturated_share": float("nan"), "rms_rot_error_rad": 0.0,
+        "peak_command_speed": 1.0, "peak_speed_ratio": 0.5, "peak_joint_accel": 10.0, "run_s": 0.5,
     }  # fmt: skip
+    # a complete row: the report reads the set back checked as data (saved.check_table)
     return [RunResult(row, {"t": [0.0, 1.0], "error": [1e-3, 1e-3], "joint_speed": [0.1, 0.2]})]
 
 

@@ -61,6 +61,16 @@ def run_benchmark(
         raise InvalidParameterError("the chosen methods and scenarios give no runs")
     if isinstance(scheduler, str):
         parse_scheduler(scheduler)
+    if rerun and reuse is None:
+        raise InvalidParameterError(
+            "rerun (--rerun) names methods to run again among reused rows: give reuse (--reuse DIR)"
+        )
+    unknown = sorted(set(rerun) - {s.method for s in specs}) if rerun else []
+    if unknown:
+        raise InvalidParameterError(
+            f"rerun (--rerun) names {', '.join(unknown)}, not a method of this benchmark "
+            f"({', '.join(sorted({s.method for s in specs}))})"
+        )
     extra: dict[str, Any] = {"commit": code_commit()}  # the code that runs: HEAD now, not when writing
     start = time.perf_counter()
     if reuse is None:

@@ -685,17 +685,12 @@ def spec_key(spec: RunSpec) -> tuple[str, str, str, str, float, str]:
 
 
 def read_results(folder: Path, purpose: str = "") -> tuple[Any, dict[str, Any], dict[str, Any]]:
-    """The table (a pandas DataFrame), series and run.json a suite wrote into ``folder``, or one
-    :class:`InvalidParameterError` naming the folder (``purpose``: e.g. ``" to reuse"``)."""
-    import pandas as pd
+    """The table (a pandas DataFrame), series and run.json a suite wrote into ``folder``, checked
+    as data (:func:`~filtered_ik.experiments.benchmark.saved.read_results`), or one
+    :class:`InvalidParameterError` naming the folder and the file (``purpose``: e.g. ``" to reuse"``)."""
+    from .saved import read_results as read_checked
 
-    try:
-        df = pd.read_parquet(folder / "table.parquet")
-        series = json.loads((folder / "series.json").read_text(encoding="utf-8"))
-        info = json.loads((folder / "run.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise InvalidParameterError(f"'{folder}' holds no complete benchmark results{purpose}: {exc}") from None
-    return df, series, info
+    return read_checked(folder, purpose)
 
 
 def saved_results(folder: Path) -> tuple[dict[tuple[str, str, str, str, float, str], RunResult], dict[str, Any]]:
