@@ -46,43 +46,50 @@ def _controller(robot: fi.Robot, dt: float) -> fi.Controller:
     return fi.FilteredInverseController(robot, dt, task="pose", limits=servo_limits(robot))
 
 
-def compute(robot: fi.Robot, dt: float, ticks: int) -> dict[str, float]:
-    """Per-tick time [µs] of a bare controller tick and of a servo tick (lock-step, a twist each tick)."""
+def compute(robot: fi.Robot, dt: float, ticks: int, block: int = 250) -> dict[str, Any]:
+    """Per-tick time [µs] of a bare controller tick and of a servo tick (lock-step, a twist each
+    tick), interleaved: blocks of ``block`` bare ticks and ``block`` servo ticks in turn, so that
+    both see the same machine load; the ratio of the medians over all ticks and the median of
+    the blocks' ratios."""
     v = np.array([0.02, 0.01, 0.0, 0.0, 0.0, 0.1])
     ctrl = _controller(robot, dt)
     ctrl.reset()
     q = robot.default_q0.copy()
     pose = robot.pose(q)
     p, R = pose.translation.copy(), pose.rotation.copy()
-    bare = np.empty(ticks)
-    for k in range(ticks):  # a moving target as the servo's twist would make it
-        t0 = time.perf_counter_ns()
-        r = ctrl.tick(q, p, R, v)
-        bare[k] = time.perf_counter_ns() - t0
-        q += dt * r.u
-        p = p + dt * v[:3]
     clock = [0.0]
     servo = Servo(_controller(robot, dt), KinematicRobot(robot, dt), clock=lambda: clock[0])
     servo.warm_up()
-    full = np.empty(ticks)
     commands = [Twist(v, stamp=k * dt) for k in range(ticks)]
-    for k in range(ticks):
-        clock[0] = k * dt
-        cmd = commands[k]
-        t0 = time.perf_counter_ns()
-        servo.submit(cmd)
-        servo.step_once(clock[0])
-        full[k] = time.perf_counter_ns() - t0
-    assert servo.status_counts[fi.servo.ServoStatus.FAULT] == 0
     arm = KinematicRobot(robot, dt)  # the ideal arm's own share of a servo tick
     u = np.zeros(robot.dof)
-    plant = np.empty(ticks)
-    for k in range(ticks):
-        t0 = time.perf_counter_ns()
-        arm.read_state()
-        arm.write_command(k * dt, u)
-        plant[k] = time.perf_counter_ns() - t0
-    warm = slice(min(100, ticks // 10), None)  # skip the first ticks (caches)
+    bare, full, plant = np.empty(ticks), np.empty(ticks), np.empty(ticks)
+    ratios = []
+    perf = time.perf_counter_ns
+    for b0 in range(0, ticks, block):
+        b1 = min(ticks, b0 + block)
+        for k in range(b0, b1):  # a moving target as the servo's twist would make it
+            t0 = perf()
+            r = ctrl.tick(q, p, R, v)
+            bare[k] = perf() - t0
+            q += dt * r.u
+            p = p + dt * v[:3]
+        for k in range(b0, b1):
+            clock[0] = k * dt
+            cmd = commands[k]
+            t0 = perf()
+            servo.submit(cmd)
+            servo.step_once(clock[0])
+            full[k] = perf() - t0
+        for k in range(b0, b1):
+            t0 = perf()
+            arm.read_state()
+            arm.write_command(k * dt, u)
+            plant[k] = perf() - t0
+        if b0 >= block:  # the first block warms the caches
+            ratios.append(float(np.median(full[b0:b1]) / np.median(bare[b0:b1])))
+    assert servo.status_counts[fi.servo.ServoStatus.FAULT] == 0
+    warm = slice(min(block, ticks // 10), None)
     b, f, a = bare[warm] * 1e-3, full[warm] * 1e-3, plant[warm] * 1e-3
     return {
         "bare_p50_us": float(np.median(b)),
@@ -90,8 +97,11 @@ def compute(robot: fi.Robot, dt: float, ticks: int) -> dict[str, float]:
         "servo_p50_us": float(np.median(f)),
         "servo_p99_us": float(np.percentile(f, 99)),
         "ratio_p50": float(np.median(f) / np.median(b)),
+        "ratio_blocks_median": float(np.median(ratios)) if ratios else float("nan"),
+        "blocks": len(ratios),
         "arm_p50_us": float(np.median(a)),
         "backend": servo.backend,
+        "fused": servo.fused,
         "controller_path": servo.controller.backend,
     }
 
@@ -223,9 +233,10 @@ def main() -> int:
         "|---|---|",
         f"| bare controller tick (public tick(), {c['controller_path']} path) p50 / p99 [µs] | "
         f"{c['bare_p50_us']:.1f} / {c['bare_p99_us']:.1f} |",
-        f"| servo tick (submit + step_once, {c['backend']} servo path) p50 / p99 [µs] | "
+        f"| servo tick (submit + step_once, {c['backend']} servo path, fused: {c['fused']}) p50 / p99 [µs] | "
         f"{c['servo_p50_us']:.1f} / {c['servo_p99_us']:.1f} |",
-        f"| servo / bare (p50) | {c['ratio_p50']:.2f}× |",
+        f"| servo / bare (p50; median of {c['blocks']} interleaved blocks' ratios) | "
+        f"{c['ratio_p50']:.2f}× ({c['ratio_blocks_median']:.2f}×) |",
         f"| ... of which the ideal arm's read_state + write_command p50 [µs] | {c['arm_p50_us']:.1f} |",
     ]
     runs = [(k, "as run") for k in ("real_time", "real_time_fifo")]

@@ -29,7 +29,7 @@ from ..limits import (
     combine_constraints,
     enforce,
 )
-from ..limits.compiled import fused_box, limit_bit
+from ..limits.compiled import FusedBox, fused_box, limit_bit
 from ..linalg import add_null_space
 from ..robot.model import Robot
 from ..settings import profile_for
@@ -133,6 +133,40 @@ class StepReport(NamedTuple):
     velocity_limited: bool = False
 
 
+class CompiledTick(NamedTuple):
+    """A controller's compiled tick as its parts (:meth:`Controller.compiled_tick`), for a caller
+    that runs it inside a compiled call of its own (the servo,
+    :mod:`filtered_ik.servo.compiled_box`): the kernel of :mod:`~filtered_ik.controllers.compiled`
+    with the controller's own arrays (they persist across ticks and resets), its limits' compiled
+    box, and the Pinocchio workspace its forward pass runs in.
+
+    Attributes:
+        kernel: :data:`filtered_ik.controllers.compiled.tick`.
+        state, const, out: The kernel's per-controller arrays.
+        sigma: σ of each tick's K, descending (a view of ``out``).
+        box: The limits' :class:`~filtered_ik.limits.compiled.FusedBox` (``None``: no limits).
+        u_prev: The last command, for the acceleration limit (written by the caller after a
+            tick whose command the box left free, when ``keep_u_prev``).
+        keep_u_prev: The limits need the last command.
+        model, data, frame: ``pinocchio.computeFrameJacobian(model, data, q, frame,
+            LOCAL_WORLD_ALIGNED)`` is the tick's Jacobian; it updates ``tip``.
+        tip: The tip frame's placement in ``data`` (a reference: each forward pass updates it).
+    """
+
+    kernel: Any
+    state: np.ndarray
+    const: np.ndarray
+    out: np.ndarray
+    sigma: np.ndarray
+    box: FusedBox | None
+    u_prev: np.ndarray
+    keep_u_prev: bool
+    model: Any
+    data: Any
+    frame: int
+    tip: Any
+
+
 class Controller(ABC):
     """Base class of the kinematic controllers.
 
@@ -226,8 +260,8 @@ class Controller(ABC):
         self._tip = robot.tip_frame_id
         self.error = np.zeros(self.m)
         """Task error e of the last tick (m,) [m, rad]: [p_d − p] or [p_d − p; log₃(R_d Rᵀ)]."""
+        self._adopted_H: np.ndarray | None = None  # a tick adopted by adopt_compiled_tick
         self.report = StepReport(np.zeros(self.n), np.zeros(3), 0.0, 0.0, 0.0)
-        """The :class:`StepReport` of the last tick."""
 
     @property
     def dt(self) -> float:
@@ -377,6 +411,12 @@ class Controller(ABC):
             if status == 2:
                 raise self._non_finite(q)
             return None
+        return self.limit_compiled_tick(q, J, H)
+
+    def limit_compiled_tick(self, q: np.ndarray, J: np.ndarray, H: np.ndarray) -> StepReport:
+        """The end of a compiled tick that succeeded (the kernel's buffer holds its command):
+        the limits (:meth:`_limited`), then the :class:`StepReport` (kept as :attr:`report`).
+        ``J`` and ``H``: the tick's frame Jacobian and tip pose (4×4) at ``q``."""
         buf = self._buf
         u = buf.u.copy()
         perr, rerr, w = buf.norms.tolist()
@@ -385,6 +425,29 @@ class Controller(ABC):
             u, pl, vl = self._limited(q, u, J)
         self.report = report = StepReport(u, H[:3, 3], perr, rerr, w, H[:3, :3] if self.m == 6 else None, pl, vl)
         return report
+
+    def compiled_tick(self) -> CompiledTick | None:
+        """This controller's compiled tick as its parts (:class:`CompiledTick`), or ``None``
+        where a tick is not the compiled kernel plus the compiled box (the numpy path, a user's
+        task or limit kind, or a Pinocchio q of another size than the joints'). A caller
+        running them must end each tick with :meth:`adopt_compiled_tick` (the box left the
+        command free) or :meth:`limit_compiled_tick` (it did not)."""
+        if self._kernel is None or not self._direct_q or (self._any_limits and self._box is None):
+            return None
+        return CompiledTick(
+            self._kernel, self._kstate, self._const, self._out, self._buf.sigma,
+            self._box if self._any_limits else None, self._u_prev, self._keep_u_prev, self._model, self._data,
+            self._tip, self._tip_pose,
+        )  # fmt: skip
+
+    def adopt_compiled_tick(self, H: np.ndarray) -> None:
+        """Record a tick run through :meth:`compiled_tick`'s parts whose command the limits'
+        box left free (the kernel's buffer holds it, the caller updated ``u_prev``): the
+        :attr:`report` (made when read; ``H`` the tick's tip pose, 4×4, kept) and the limit
+        status."""
+        self._adopted_H = H
+        if self.limit_status is not LimitStatus.FREE or self.limited_by:
+            self.limit_status, self.task_scale, self.limited_by = LimitStatus.FREE, 1.0, ()
 
     # -- public API ------------------------------------------------------------------------------
     #: Constructor options whose value lives under another attribute name (option → attribute).
@@ -427,7 +490,7 @@ class Controller(ABC):
             self.robot.check_configuration(q0, what="q0", check_limits=self.position_limits)
         if self._kernel is not None:  # the factorisation's warm start: runs repeat bit for bit
             self._buf.warm_start[...] = np.eye(self.m)
-        self._u_prev = np.zeros(self.n)
+        self._u_prev[:] = 0.0  # in place: compiled_tick() hands out this array
         self._reset_state()
 
     def _reset_state(self) -> None:  # noqa: B027 - optional hook
@@ -523,6 +586,23 @@ class Controller(ABC):
         return report
 
     # -- what the last tick measured (read from :attr:`report`) --------------------------------
+    @property
+    def report(self) -> StepReport:
+        """The :class:`StepReport` of the last tick (of a tick run through
+        :meth:`compiled_tick`'s parts: made from the kernel's buffer when first read)."""
+        H = self._adopted_H
+        if H is not None:
+            self._adopted_H = None
+            buf = self._buf
+            perr, rerr, w = buf.norms.tolist()
+            self._report = StepReport(buf.u.copy(), H[:3, 3], perr, rerr, w, H[:3, :3] if self.m == 6 else None)
+        return self._report
+
+    @report.setter
+    def report(self, value: StepReport) -> None:
+        self._report = value
+        self._adopted_H = None
+
     position: Forwarded[np.ndarray] = Forwarded("report", "Tip position at the last tick [m].")
     rotation: Forwarded[np.ndarray | None] = Forwarded(
         "report", "Tip orientation at the last tick (pose tasks; ``None`` for position tasks)."

@@ -425,3 +425,6 @@ if est_kernels.AVAILABLE:  # pragma: no cover - exercised where numba is install
     tick: Any = njit_cached(_tick)
 else:  # pragma: no cover
     tick = None
+kernel_layout: Any = _layout
+""":func:`layout` as the kernels call it (compiled where numba is): for kernels of other
+modules that read ``out`` (the servo's, :func:`filtered_ik.servo.compiled_box.servo_tick`)."""

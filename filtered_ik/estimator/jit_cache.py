@@ -218,21 +218,23 @@ _REFUSED: list[tuple[Path, tuple[str, ...]]] = []
 _DIR = None if _PLACE is None else Path(os.path.realpath(_PLACE[0])).joinpath(*_PLACE[1])
 
 
-def njit_cached(fn: Callable[..., Any]) -> Any:
-    """``numba.njit(nogil=True)`` with the on-disk cache in this environment's directory
+def njit_cached(fn: Callable[..., Any], *, nogil: bool = True) -> Any:
+    """``numba.njit(nogil=nogil)`` with the on-disk cache in this environment's directory
     (:func:`cache_dir`); not cached where there is none. numba fixes the cache location when
-    the decorator runs, so ``numba.config.CACHE_DIR`` is set only around it."""
+    the decorator runs, so ``numba.config.CACHE_DIR`` is set only around it. ``nogil=False``
+    keeps the GIL through the call (a real-time thread's kernel: releasing it lets another
+    thread take it mid-tick, and the tick then waits for that thread)."""
     import numba
 
     config: Any = numba.config
     where = _verified()
     if where is None:
-        disp = numba.njit(nogil=True)(fn)
+        disp = numba.njit(nogil=nogil)(fn)
     else:
         saved = config.CACHE_DIR
         config.CACHE_DIR = str(where)
         try:
-            disp = numba.njit(cache=True, nogil=True)(fn)
+            disp = numba.njit(cache=True, nogil=nogil)(fn)
         finally:
             config.CACHE_DIR = saved
     return disp

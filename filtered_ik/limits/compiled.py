@@ -13,6 +13,7 @@ caller then uses :func:`~filtered_ik.limits.combine_bounds`. Both give the same 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -85,9 +86,11 @@ def _box(
 
 
 _kernel = njit_cached(_box) if _jit.AVAILABLE else None  # cached per environment, never beside the sources
+box_kernel: Any = _kernel
+"""The compiled box (``None`` without numba), for callers that fuse it into their own kernel."""
 
 
-def fused_box(limits: Sequence[Limit], n: int) -> BoxFunction | None:
+def fused_box(limits: Sequence[Limit], n: int) -> FusedBox | None:
     """The compiled :data:`BoxFunction` of built-in ``limits`` on n joints, or ``None``: where
     the compiled path is not usable in this process (:func:`filtered_ik.estimator.compiled.usable`,
     the one decision every kernel follows), or a limit has no compiled box (a kind of its own
@@ -110,26 +113,44 @@ def fused_box(limits: Sequence[Limit], n: int) -> BoxFunction | None:
             gains.append(1.0)
         else:
             return None
-    c = np.array(codes, dtype=np.int64)
-    P = np.ascontiguousarray(np.array(params, dtype=float).reshape(len(codes), 2, n))
-    G = np.array(gains, dtype=float)
-    kernel = _kernel
-
-    lo = np.empty(n)  # reused every call: the caller uses the bounds before the next tick
-    hi = np.empty(n)
-
-    def box(q: np.ndarray, u_prev: np.ndarray, dt: float, u: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
-        try:
-            code = kernel(q, u_prev, dt, u, c, P, G, lo, hi)
-        except SystemError as exc:  # Ctrl-C inside numba arrives wrapped
-            _jit.reraise_interrupt(exc)
-        return int(code), lo, hi
-
+    box = FusedBox(
+        np.array(codes, dtype=np.int64),
+        np.ascontiguousarray(np.array(params, dtype=float).reshape(len(codes), 2, n)),
+        np.array(gains, dtype=float),
+        n,
+    )
     # compile/load now, not in the first tick, through the one loader (a bad cache entry is
     # repaired; a kernel that cannot load gives one warning and the numpy path to every kernel)
     if not _jit.load(lambda: box(np.zeros(n), np.zeros(n), 1e-3, np.zeros(n))):
         return None
     return box
+
+
+class FusedBox:
+    """A :data:`BoxFunction`: the compiled box of a fixed list of built-in limits. Its arrays
+    are public so that a caller fusing more work into one compiled call (the servo,
+    :mod:`filtered_ik.servo.compiled_box`) can call :data:`box_kernel` on them itself.
+
+    Attributes:
+        codes: The limits' kinds (int64, one per limit).
+        params: Their per-joint parameters (limits × 2 × n).
+        gains: Their gains (one per limit).
+        lo, hi: The box of the last call (n,) [rad/s], reused every call.
+    """
+
+    def __init__(self, codes: np.ndarray, params: np.ndarray, gains: np.ndarray, n: int) -> None:
+        self.codes, self.params, self.gains = codes, params, gains
+        self.lo = np.empty(n)  # reused every call: the caller uses the bounds before the next tick
+        self.hi = np.empty(n)
+
+    def __call__(
+        self, q: np.ndarray, u_prev: np.ndarray, dt: float, u: np.ndarray
+    ) -> tuple[int, np.ndarray, np.ndarray]:
+        try:
+            code = _kernel(q, u_prev, dt, u, self.codes, self.params, self.gains, self.lo, self.hi)  # type: ignore[misc]
+        except SystemError as exc:  # Ctrl-C inside numba arrives wrapped
+            _jit.reraise_interrupt(exc)
+        return int(code), self.lo, self.hi
 
 
 def _damped_box_qp(

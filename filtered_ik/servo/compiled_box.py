@@ -27,8 +27,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..controllers import compiled as controller_kernels
 from ..estimator import compiled as jit
 from ..estimator.jit_cache import njit_cached
+from ..limits.compiled import box_kernel
 
 # -- kernel parameters (the P vector of cartesian_pre) ------------------------------------------
 P_DT, P_LEAD, P_LEAD_ANGLE, P_COS_LEAD, P_POSE, P_SKIP = range(6)
@@ -64,18 +66,21 @@ class Layout(NamedTuple):
     B: int
     sigma: int
     counts: int
+    clamped: int
     size: int
 
 
 def layout(n: int) -> Layout:
     """W for n joints: P (:data:`P_SIZE`), target (12), ff (6), prev (:func:`prev_size`), the
     last command u (n), the box constants B (7 × 2n), the NEAR_SINGULAR threshold (1), the
-    ticks spent in each status (:data:`STATUS_CODES`, by code)."""
+    ticks spent in each status (:data:`STATUS_CODES`, by code), whether the tick's target
+    was clamped (1; :func:`servo_tick`)."""
     P, target, ff, prev = 0, P_SIZE, P_SIZE + 12, P_SIZE + 18
     u = prev + prev_size(n)
     B = u + n
     sigma = B + 14 * n
-    return Layout(P, target, ff, prev, u, B, sigma, sigma + 1, sigma + 1 + STATUS_CODES)
+    counts = sigma + 1
+    return Layout(P, target, ff, prev, u, B, sigma, counts, counts + STATUS_CODES, counts + STATUS_CODES + 1)
 
 
 REVOLUTE = frozenset(
@@ -158,7 +163,7 @@ def _servo_box(
 
 
 if jit.AVAILABLE:  # pragma: no cover - helpers are compiled before the kernels that call them
-    _servo_box = njit_cached(_servo_box)
+    _servo_box = njit_cached(_servo_box, nogil=False)
 
 
 def cartesian_pre(q: np.ndarray, H: np.ndarray, cmd: np.ndarray, kind: int, W: np.ndarray) -> int:
@@ -382,12 +387,114 @@ def _fill(
 
 
 if jit.AVAILABLE:  # pragma: no cover
-    _fill = njit_cached(_fill)
-    _pre_kernel: Any = njit_cached(cartesian_pre)
-    _post_kernel: Any = njit_cached(cartesian_post)
+    # the servo's kernels keep the GIL (sub-µs work; releasing it would let another thread take
+    # it in the middle of a real-time tick, which then waits for that thread)
+    _fill = njit_cached(_fill, nogil=False)
+    _pre_kernel: Any = njit_cached(cartesian_pre, nogil=False)
+    _post_kernel: Any = njit_cached(cartesian_post, nogil=False)
     _box_kernel: Any = _servo_box
 else:  # pragma: no cover
     _pre_kernel = _post_kernel = _box_kernel = None
+
+
+FUSED_BAD_Q, FUSED_ANGLE, FUSED_CONTROLLER, FUSED_LIMITS = -1, -2, -3, -4
+"""Results of :func:`servo_tick` other than a status code: q is not finite (nothing done); the
+orientation lead must be clamped by the caller (log₃), then the call repeated with the
+"target ready" flag; the controller's kernel refused the tick (its Python path says why); the
+command left the controller's limits' box (its QP, then :func:`cartesian_post`)."""
+FLAG_READY, FLAG_KEEP = 4, 8
+"""Bits of :func:`servo_tick`'s ``flags`` above the command kind: the target is already moved
+and clamped (W's clamped slot says whether it was); the controller's limits keep the last
+command (``u_prev`` is written)."""
+
+
+def servo_tick(
+    J: np.ndarray,
+    H: np.ndarray,
+    q: np.ndarray,
+    cmd: np.ndarray,
+    flags: int,
+    slot: int,
+    row: int,
+    t: float,
+    seq: float,
+    W: np.ndarray,
+    state: np.ndarray,
+    const: np.ndarray,
+    out: np.ndarray,
+    codes: np.ndarray,
+    params: np.ndarray,
+    gains: np.ndarray,
+    u_prev: np.ndarray,
+    S: np.ndarray,
+    log: np.ndarray,
+) -> int:
+    """A whole cartesian servo tick after the controller's forward pass (J, and H the tip pose
+    at q, 4×4), as one compiled call: :func:`cartesian_pre` (the command kind is ``flags & 3``),
+    the controller's own compiled tick (:data:`filtered_ik.controllers.compiled.tick` on its
+    ``state``, ``const``, ``out``, the target and feed-forward of W), its limits' box
+    (:data:`filtered_ik.limits.compiled.box_kernel` on ``codes``, ``params``, ``gains``; an
+    empty ``codes``: no limits) and :func:`cartesian_post` (σ_min from the controller's σ).
+    Returns the status code, or one of the ``FUSED_*`` results (then the caller finishes the
+    tick on the Python path; nothing of the servo's is written but the target). The per-tick
+    arguments come first, the arrays fixed for a controller last (the caller keeps them as
+    one tuple: :func:`fused_arguments`)."""
+    n = q.shape[0]
+    lay_clamped = P_SIZE + 18 + 13 + 2 * n + n + 14 * n + 1 + STATUS_CODES
+    if not flags & FLAG_READY:
+        code = _pre_kernel(q, H, cmd, flags & 3, W)
+        if code & PRE_BAD_Q:
+            return FUSED_BAD_Q
+        W[lay_clamped] = 1.0 if code & PRE_CLAMPED else 0.0
+        if code & PRE_ANGLE:
+            return FUSED_ANGLE
+    m = int(const[controller_kernels.C_M])
+    tp = np.empty(3)
+    T = np.empty((3, 3))
+    v = np.empty(m)
+    for i in range(3):
+        tp[i] = W[P_SIZE + i]
+        for j in range(3):
+            T[i, j] = W[P_SIZE + 3 + 3 * i + j]
+    for i in range(m):
+        v[i] = W[P_SIZE + 12 + i]
+    if controller_kernels.tick(J, H, q, tp, T, v, state, const, out) != controller_kernels.OK:
+        return FUSED_CONTROLLER
+    u = out[:n]
+    if codes.shape[0] > 0:
+        lo = np.empty(n)
+        hi = np.empty(n)
+        if box_kernel(q, u_prev, W[P_DT], u, codes, params, gains, lo, hi) != 0:
+            return FUSED_LIMITS
+        if flags & FLAG_KEEP:
+            for i in range(n):
+                u_prev[i] = u[i]
+    at_sigma = controller_kernels.kernel_layout(m, n)[2]
+    sv = out[at_sigma : at_sigma + min(m, n)]
+    clamped = 1 if W[lay_clamped] != 0.0 else 0
+    return _post_kernel(
+        q, u, sv, W, S, slot, log, row, H[:3, 3], H[:3, :3], t, out[n], out[n + 1], out[n + 2], False, False,
+        clamped, seq,
+    )  # fmt: skip
+
+
+def fused_arguments(W: np.ndarray, ctick: Any, S: np.ndarray, log: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The arguments of :func:`servo_tick` fixed for one controller (``ctick``: its
+    :class:`~filtered_ik.controllers.base.CompiledTick`), in order; an empty box where the
+    controller has no limits."""
+    box = ctick.box
+    n = ctick.u_prev.shape[0]
+    if box is None:
+        codes, params, gains = np.zeros(0, dtype=np.int64), np.zeros((0, 2, n)), np.zeros(0)
+    else:
+        codes, params, gains = box.codes, box.params, box.gains
+    return (W, ctick.state, ctick.const, ctick.out, codes, params, gains, ctick.u_prev, S, log)
+
+
+if jit.AVAILABLE and controller_kernels.tick is not None and box_kernel is not None:  # pragma: no cover
+    _fused_kernel: Any = njit_cached(servo_tick, nogil=False)  # the GIL stays with the real-time thread
+else:  # pragma: no cover
+    _fused_kernel = None
 
 
 def _hold_and_step(q: np.ndarray, held: np.ndarray, u: np.ndarray, dt: float) -> None:
@@ -406,7 +513,7 @@ hold_and_step: Callable[[np.ndarray, np.ndarray, np.ndarray, float], None] = _ho
 """The ideal arm's lock-step period (compiled where numba is, else numpy: the same numbers)."""
 if jit.AVAILABLE:  # pragma: no cover
     try:
-        _compiled_step = njit_cached(_hold_and_step)
+        _compiled_step = njit_cached(_hold_and_step, nogil=False)  # sub-µs: keep the GIL
         _compiled_step(np.zeros(2), np.zeros(2), np.zeros(2), 1.0)
         hold_and_step = _compiled_step
     except Exception:
@@ -419,6 +526,8 @@ class Kernels(NamedTuple):
     pre: Callable[..., int]
     post: Callable[..., int]
     box: Callable[..., int]
+    fused: Callable[..., int] | None = None
+    """:func:`servo_tick` (compiled at its first call, for the controller's argument types)."""
 
 
 def kernels(n: int) -> Kernels | None:
@@ -447,7 +556,7 @@ def kernels(n: int) -> Kernels | None:
             f"compiled servo kernels unavailable ({type(exc).__name__}); using numpy", CompiledPathWarning, 2
         )
         return None
-    return Kernels(_pre_kernel, _post_kernel, _box_kernel)
+    return Kernels(_pre_kernel, _post_kernel, _box_kernel, _fused_kernel)
 
 
 def servo_box(n: int) -> Callable[..., int] | None:

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..controllers.base import Controller
+from ..controllers.base import CompiledTick, Controller
 from ..errors import CommandError, FilteredIKError, InvalidParameterError, RobotInterfaceError
 from ..limits import AccelerationLimit, Limit, PositionLimit, VelocityLimit, combine_bounds
 from ..robot.model import Robot
@@ -45,6 +45,11 @@ from ..validation import non_negative, positive
 from .braking import BrakingLimit
 from .commands import Command, JointJog, PoseTarget, Twist
 from .compiled_box import (
+    FLAG_KEEP,
+    FLAG_READY,
+    FUSED_ANGLE,
+    FUSED_BAD_Q,
+    FUSED_CONTROLLER,
     KIND_BASE,
     KIND_CLAMP,
     KIND_POSE,
@@ -57,6 +62,7 @@ from .compiled_box import (
     PRE_NEED_TIP,
     STATUS_CODES,
     Kernels,
+    fused_arguments,
     joint_reach,
     kernels,
     layout,
@@ -158,6 +164,8 @@ class ServoSnapshot:
 
 
 _CARTESIAN, _JOG = "cartesian", "jog"
+_jacobian = pin.computeFrameJacobian
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _QUIET = (ServoStatus.TRACKING, ServoStatus.NEAR_SINGULAR, ServoStatus.JOINT_LIMITED, ServoStatus.TARGET_CLAMPED)
 
 
@@ -276,7 +284,6 @@ class Servo:
         self._eye4 = np.eye(4)
         self._sigma_one = np.full(1, math.inf)  # σ_min for controllers that report no singular values
         self._controller = controller
-        self._configure_limits(controller)
         # command intake (any thread): guarded by _lock
         self._lock = threading.Lock()
         self._pending: tuple[Command | None, float] = (None, -math.inf)  # newest accepted, its stamp
@@ -311,6 +318,8 @@ class Servo:
         self._stats = TickStats(self.rate, stats_capacity)
         self._log = SessionLog(n, log_capacity, log_every)
         self._counts = self._W[lay.counts : lay.counts + STATUS_CODES]  # ticks per status code
+        self._at_clamped = lay.clamped
+        self._configure_limits(controller)
         # real-time thread
         self._thread: threading.Thread | None = None
         self._stop_event = threading.Event()
@@ -366,11 +375,33 @@ class Servo:
         self._prev_ok = False  # mirrors _prev[0] (a Python bool is cheaper to test)
         est = getattr(controller, "estimator", None)
         self._sigma_from = est if est is not None and hasattr(est, "singular_values") else None
+        # the whole cartesian tick in one compiled call (compiled_box.servo_tick) where the
+        # controller's tick is its compiled kernel and σ are the ones that kernel writes
+        self._ctick: CompiledTick | None = None
+        kern = self._kernels
+        self._compiled_tick = kern is not None and bool(self._compiled_box) and self._fast is not None
+        if kern is not None and kern.fused is not None and self._fast is not None and self._sigma_from is not None:
+            ctick = controller.compiled_tick()
+            if ctick is not None and self._sigma_from.singular_values is ctick.sigma:
+                self._ctick = ctick
+                self._fused_call: Callable[..., int] = kern.fused
+                self._fused_static = fused_arguments(self._W, ctick, self._snaps, self._log.ring)
+                self._fused_keep = FLAG_KEEP if ctick.keep_u_prev else 0
+                self._skip_tip = False  # the controller's forward pass gives the tip pose first
+                self._P[P_SKIP] = 0.0
 
     @property
     def backend(self) -> str:
         """``"compiled"`` where the servo's per-tick work runs in compiled calls, else ``"numpy"``."""
         return "compiled" if self._kernels is not None and self._compiled_box else "numpy"
+
+    @property
+    def fused(self) -> bool:
+        """Each tracking tick of a twist or pose is one compiled call after the controller's
+        forward pass (:func:`~filtered_ik.servo.compiled_box.servo_tick`: the controller's
+        compiled tick is fused into the servo's); else the controller's :meth:`~filtered_ik.Controller.tick`
+        runs between the servo's compiled calls."""
+        return self._ctick is not None
 
     @property
     def controller(self) -> Controller:
@@ -416,14 +447,16 @@ class Servo:
         Raises :class:`~filtered_ik.errors.CommandError` for something that is not a command,
         or a :class:`JointJog` of the wrong length."""
         kind = type(command)
-        if kind is not Twist and kind is not PoseTarget and not isinstance(command, (Twist, PoseTarget, JointJog)):
-            raise CommandError(
-                f"submit() takes a Twist, PoseTarget or JointJog (filtered_ik.servo), got {type(command).__name__}"
-            )
-        if isinstance(command, JointJog) and command.dq.shape[0] != self._n:
-            raise CommandError(
-                f"JointJog.dq must have {self._n} values (one per joint), got {command.dq.shape[0]}"
-            )
+        if kind is not Twist and kind is not PoseTarget:
+            if not isinstance(command, (Twist, PoseTarget, JointJog)):
+                raise CommandError(
+                    "submit() takes a Twist, PoseTarget or JointJog (filtered_ik.servo), "
+                    f"got {type(command).__name__}"
+                )
+            if isinstance(command, JointJog) and command.dq.shape[0] != self._n:
+                raise CommandError(
+                    f"JointJog.dq must have {self._n} values (one per joint), got {command.dq.shape[0]}"
+                )
         now = self._clock()
         with self._lock:
             if not command.finite:
@@ -496,15 +529,16 @@ class Servo:
         if (
             fresh
             and self._mode == _CARTESIAN
+            and self._compiled_tick
             and not self._fault
             and not state.fault
-            and self._kernels is not None
-            and self._compiled_box
-            and self._fast is not None
             and type(cmd) is not JointJog
             and q.shape == self._shape
         ):
-            status = self._cartesian_compiled(now, t, cmd, state, q)  # type: ignore[arg-type]
+            if self._ctick is not None:
+                status = self._cartesian_fused(now, t, cmd, state, q)  # type: ignore[arg-type]
+            else:
+                status = self._cartesian_compiled(now, t, cmd, state, q)  # type: ignore[arg-type]
             if status is not None:
                 return status
         self._prev[0] = 0.0  # the next compiled tick starts from its own tip pose
@@ -646,6 +680,77 @@ class Servo:
         self._snap_k = k
         self._prev_ok = True  # post recorded this tick's tip pose and q in _prev
         self._sigma = self._snaps[k & 3, self._col_sigma]
+        if status is not self._status or not log.runs:
+            self._status_changed(t, status)
+        return status
+
+    def _cartesian_fused(
+        self, now: float, t: float, cmd: Twist | PoseTarget, state: RobotState, q: np.ndarray
+    ) -> ServoStatus | None:
+        """:meth:`_cartesian_compiled` as one compiled call (:func:`~filtered_ik.servo.compiled_box.servo_tick`)
+        after the controller's forward pass (the tick's only one): the target update and lead
+        clamp, the controller's compiled tick and limits' box, the servo's box, σ_min, the
+        status and the log rows. The rare cases it hands back (the orientation clamp, a
+        refused controller tick, a command outside the controller's box) finish here, as
+        :meth:`_cartesian_compiled` does."""
+        ct = self._ctick
+        assert ct is not None
+        if type(cmd) is Twist:
+            flags, values = KIND_TOOL if cmd.frame == "tool" else KIND_BASE, cmd.v
+        else:
+            flags, values = KIND_POSE, cmd.pose.ravel()  # type: ignore[union-attr]
+        J = _jacobian(ct.model, ct.data, q, ct.frame, _LWA)  # also the tip's placement
+        H = ct.tip.homogeneous
+        log = self._log
+        k = self._snap_k + 1
+        seq = cmd.seq
+        row = log.next_row()
+        seqf = math.nan if seq is None else float(seq)
+        flags |= self._fused_keep
+        fused, static = self._fused_call, self._fused_static
+        code = fused(J, H, q, values, flags, k & 3, row, t, seqf, *static)
+        W = self._W
+        if code == FUSED_ANGLE:
+            if self._clamp_angle(H[:3, :3], self._ff):
+                W[self._at_clamped] = 1.0
+            code = fused(J, H, q, values, flags | FLAG_READY, k & 3, row, t, seqf, *static)
+        ctrl = self._controller
+        if code >= 0:
+            ctrl.adopt_compiled_tick(H)
+        elif code == FUSED_BAD_Q:
+            log.retract(row)
+            return None
+        else:  # the controller's own Python path, then the servo's post as in _cartesian_compiled
+            try:
+                if code == FUSED_CONTROLLER:  # refused: re-run through the public tick (it says why)
+                    if self._pose_task:
+                        report = ctrl.tick(q, self._target_p, self._target_R, self._ff)
+                    else:
+                        report = ctrl.tick(q, self._target_p, None, self._ff3)
+                else:  # FUSED_LIMITS: the limits' QP
+                    report = ctrl.limit_compiled_tick(q, J, H)
+            except Exception as exc:  # NonFiniteError, or anything a user's controller raises
+                log.retract(row)
+                self._fault = f"controller {ctrl.name} raised {type(exc).__name__}: {exc}"
+                return self._faulted(t, self._fault, state)
+            assert self._kernels is not None
+            code = self._kernels.post(
+                q, report.u, ct.sigma, W, self._snaps, k & 3, log.ring, row, H[:3, 3], H[:3, :3], t,
+                report.position_error, report.rotation_error, report.manipulability, report.position_limited,
+                report.velocity_limited, int(W[self._at_clamped]), seqf,
+            )  # fmt: skip
+        try:
+            self.interface.write_command(now, self._u)
+        except Exception as exc:  # the tick becomes a FAULT tick, as on the numpy path
+            log.retract(row)
+            self._counts[code] -= 1.0
+            why = f"robot interface: {exc}" if isinstance(exc, RobotInterfaceError) else (
+                f"robot interface raised {type(exc).__name__}: {exc}"
+            )  # fmt: skip
+            return self._faulted(t, why, None)
+        self._snap_k = k
+        self._sigma = self._snaps[k & 3, self._col_sigma]
+        status = STATUS_BY_CODE[code]
         if status is not self._status or not log.runs:
             self._status_changed(t, status)
         return status
