@@ -151,6 +151,9 @@ class CompiledTick(NamedTuple):
         model, data, frame: ``pinocchio.computeFrameJacobian(model, data, q, frame,
             LOCAL_WORLD_ALIGNED)`` is the tick's Jacobian; it updates ``tip``.
         tip: The tip frame's placement in ``data`` (a reference: each forward pass updates it).
+        adopted: [flag, H (16)]: the caller writes 1 and the tick's tip pose (4×4, row-major)
+            after a tick whose command the box left free; :attr:`Controller.report` is then
+            made from the kernel's buffer when read.
     """
 
     kernel: Any
@@ -165,6 +168,7 @@ class CompiledTick(NamedTuple):
     data: Any
     frame: int
     tip: Any
+    adopted: np.ndarray
 
 
 class Controller(ABC):
@@ -260,7 +264,7 @@ class Controller(ABC):
         self._tip = robot.tip_frame_id
         self.error = np.zeros(self.m)
         """Task error e of the last tick (m,) [m, rad]: [p_d − p] or [p_d − p; log₃(R_d Rᵀ)]."""
-        self._adopted_H: np.ndarray | None = None  # a tick adopted by adopt_compiled_tick
+        self._adopted = np.zeros(17)  # [a caller's compiled tick is the last one, its tip pose 4×4]
         self.report = StepReport(np.zeros(self.n), np.zeros(3), 0.0, 0.0, 0.0)
 
     @property
@@ -430,24 +434,22 @@ class Controller(ABC):
         """This controller's compiled tick as its parts (:class:`CompiledTick`), or ``None``
         where a tick is not the compiled kernel plus the compiled box (the numpy path, a user's
         task or limit kind, or a Pinocchio q of another size than the joints'). A caller
-        running them must end each tick with :meth:`adopt_compiled_tick` (the box left the
-        command free) or :meth:`limit_compiled_tick` (it did not)."""
+        running them must end each tick by writing ``adopted`` (the box left the command free;
+        after a tick that was limited, also :meth:`adopt_compiled_tick`) or with
+        :meth:`limit_compiled_tick` (the box did not leave it free)."""
         if self._kernel is None or not self._direct_q or (self._any_limits and self._box is None):
             return None
         return CompiledTick(
             self._kernel, self._kstate, self._const, self._out, self._buf.sigma,
             self._box if self._any_limits else None, self._u_prev, self._keep_u_prev, self._model, self._data,
-            self._tip, self._tip_pose,
+            self._tip, self._tip_pose, self._adopted,
         )  # fmt: skip
 
-    def adopt_compiled_tick(self, H: np.ndarray) -> None:
-        """Record a tick run through :meth:`compiled_tick`'s parts whose command the limits'
-        box left free (the kernel's buffer holds it, the caller updated ``u_prev``): the
-        :attr:`report` (made when read; ``H`` the tick's tip pose, 4×4, kept) and the limit
-        status."""
-        self._adopted_H = H
-        if self.limit_status is not LimitStatus.FREE or self.limited_by:
-            self.limit_status, self.task_scale, self.limited_by = LimitStatus.FREE, 1.0, ()
+    def adopt_compiled_tick(self) -> None:
+        """After a tick run through :meth:`compiled_tick`'s parts whose command the limits' box
+        left free, where the tick before it was not (:meth:`limit_compiled_tick`): the limit
+        status back to free."""
+        self.limit_status, self.task_scale, self.limited_by = LimitStatus.FREE, 1.0, ()
 
     # -- public API ------------------------------------------------------------------------------
     #: Constructor options whose value lives under another attribute name (option → attribute).
@@ -590,9 +592,10 @@ class Controller(ABC):
     def report(self) -> StepReport:
         """The :class:`StepReport` of the last tick (of a tick run through
         :meth:`compiled_tick`'s parts: made from the kernel's buffer when first read)."""
-        H = self._adopted_H
-        if H is not None:
-            self._adopted_H = None
+        adopted = self._adopted
+        if adopted[0] != 0.0:
+            adopted[0] = 0.0
+            H = adopted[1:].reshape(4, 4).copy()
             buf = self._buf
             perr, rerr, w = buf.norms.tolist()
             self._report = StepReport(buf.u.copy(), H[:3, 3], perr, rerr, w, H[:3, :3] if self.m == 6 else None)
@@ -601,7 +604,7 @@ class Controller(ABC):
     @report.setter
     def report(self, value: StepReport) -> None:
         self._report = value
-        self._adopted_H = None
+        self._adopted[0] = 0.0
 
     position: Forwarded[np.ndarray] = Forwarded("report", "Tip position at the last tick [m].")
     rotation: Forwarded[np.ndarray | None] = Forwarded(

@@ -426,6 +426,7 @@ def servo_tick(
     params: np.ndarray,
     gains: np.ndarray,
     u_prev: np.ndarray,
+    adopted: np.ndarray,
     S: np.ndarray,
     log: np.ndarray,
 ) -> int:
@@ -434,7 +435,8 @@ def servo_tick(
     the controller's own compiled tick (:data:`filtered_ik.controllers.compiled.tick` on its
     ``state``, ``const``, ``out``, the target and feed-forward of W), its limits' box
     (:data:`filtered_ik.limits.compiled.box_kernel` on ``codes``, ``params``, ``gains``; an
-    empty ``codes``: no limits) and :func:`cartesian_post` (σ_min from the controller's σ).
+    empty ``codes``: no limits; ``u_prev`` and the controller's ``adopted`` record written as
+    its own tick would) and :func:`cartesian_post` (σ_min from the controller's σ).
     Returns the status code, or one of the ``FUSED_*`` results (then the caller finishes the
     tick on the Python path; nothing of the servo's is written but the target). The per-tick
     arguments come first, the arrays fixed for a controller last (the caller keeps them as
@@ -469,6 +471,10 @@ def servo_tick(
         if flags & FLAG_KEEP:
             for i in range(n):
                 u_prev[i] = u[i]
+    adopted[0] = 1.0  # the controller's report: this tick, made from out when read
+    for i in range(4):
+        for j in range(4):
+            adopted[1 + 4 * i + j] = H[i, j]
     at_sigma = controller_kernels.kernel_layout(m, n)[2]
     sv = out[at_sigma : at_sigma + min(m, n)]
     clamped = 1 if W[lay_clamped] != 0.0 else 0
@@ -488,7 +494,7 @@ def fused_arguments(W: np.ndarray, ctick: Any, S: np.ndarray, log: np.ndarray) -
         codes, params, gains = np.zeros(0, dtype=np.int64), np.zeros((0, 2, n)), np.zeros(0)
     else:
         codes, params, gains = box.codes, box.params, box.gains
-    return (W, ctick.state, ctick.const, ctick.out, codes, params, gains, ctick.u_prev, S, log)
+    return (W, ctick.state, ctick.const, ctick.out, codes, params, gains, ctick.u_prev, ctick.adopted, S, log)
 
 
 if jit.AVAILABLE and controller_kernels.tick is not None and box_kernel is not None:  # pragma: no cover

@@ -378,6 +378,7 @@ class Servo:
         # the whole cartesian tick in one compiled call (compiled_box.servo_tick) where the
         # controller's tick is its compiled kernel and σ are the ones that kernel writes
         self._ctick: CompiledTick | None = None
+        self._ctrl_limited = True  # the controller's limit status is not known to be free
         kern = self._kernels
         self._compiled_tick = kern is not None and bool(self._compiled_box) and self._fast is not None
         if kern is not None and kern.fused is not None and self._fast is not None and self._sigma_from is not None:
@@ -387,6 +388,7 @@ class Servo:
                 self._fused_call: Callable[..., int] = kern.fused
                 self._fused_static = fused_arguments(self._W, ctick, self._snaps, self._log.ring)
                 self._fused_keep = FLAG_KEEP if ctick.keep_u_prev else 0
+
                 self._skip_tip = False  # the controller's forward pass gives the tip pose first
                 self._P[P_SKIP] = 0.0
 
@@ -543,6 +545,7 @@ class Servo:
                 return status
         self._prev[0] = 0.0  # the next compiled tick starts from its own tip pose
         self._prev_ok = False
+        self._ctrl_limited = True  # a tick here may leave the controller's limit status set
         if q.shape != self._shape or not np.isfinite(q).all():
             return self._faulted(t, f"robot reported a bad configuration {q.tolist()}", None)
         if state.fault:
@@ -716,12 +719,15 @@ class Servo:
             code = fused(J, H, q, values, flags | FLAG_READY, k & 3, row, t, seqf, *static)
         ctrl = self._controller
         if code >= 0:
-            ctrl.adopt_compiled_tick(H)
+            if self._ctrl_limited:  # the tick before went through the controller's QP
+                ctrl.adopt_compiled_tick()
+                self._ctrl_limited = False
         elif code == FUSED_BAD_Q:
             log.retract(row)
             return None
         else:  # the controller's own Python path, then the servo's post as in _cartesian_compiled
             try:
+                self._ctrl_limited = True
                 if code == FUSED_CONTROLLER:  # refused: re-run through the public tick (it says why)
                     if self._pose_task:
                         report = ctrl.tick(q, self._target_p, self._target_R, self._ff)
@@ -729,6 +735,7 @@ class Servo:
                         report = ctrl.tick(q, self._target_p, None, self._ff3)
                 else:  # FUSED_LIMITS: the limits' QP
                     report = ctrl.limit_compiled_tick(q, J, H)
+                    self._ctrl_limited = True
             except Exception as exc:  # NonFiniteError, or anything a user's controller raises
                 log.retract(row)
                 self._fault = f"controller {ctrl.name} raised {type(exc).__name__}: {exc}"
