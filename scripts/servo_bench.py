@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import subprocess
 import sys
 import threading
@@ -40,6 +41,8 @@ import numpy as np
 import filtered_ik as fi
 from filtered_ik.experiments.bench import machine
 from filtered_ik.servo import KinematicRobot, Servo, Twist, servo_limits
+from filtered_ik.servo.realtime import set_fifo, set_timer_slack
+from filtered_ik.servo.servo import DEFAULT_SPIN
 
 
 def _controller(robot: fi.Robot, dt: float) -> fi.Controller:
@@ -115,8 +118,12 @@ def real_time(
         _controller(robot, dt), KinematicRobot(robot, dt, clock=time.monotonic), timeout=0.2, priority=priority
     )
     stop = threading.Event()
+    feeder_scheduling = ["normal"]
 
     def feed() -> None:
+        if priority is not None:  # below the loop: a sender preempted while it holds the GIL stalls the loop
+            why = set_fifo(max(1, priority - 1))
+            feeder_scheduling[0] = why or f"SCHED_FIFO {max(1, priority - 1)}"
         k = 0
         while not stop.is_set():
             w = 2 * math.pi / 4.0
@@ -126,6 +133,7 @@ def real_time(
             time.sleep(0.01)
 
     feeder = threading.Thread(target=feed, daemon=True)
+    load = os.getloadavg()[0]
     with servo:
         feeder.start()
         time.sleep(seconds)
@@ -141,9 +149,71 @@ def real_time(
         "compute_p50_us": s.compute_p50 * 1e6,
         "compute_p999_us": s.compute_p999 * 1e6,
         "deadline_misses": s.deadline_misses,
+        "skipped": s.skipped,
+        "deadlines": s.ticks + s.skipped,
         "miss_percent": 100 * s.miss_fraction,
         "scheduling": servo.scheduling,
+        "feeder_scheduling": feeder_scheduling[0],
+        "load_before": load,
+        "load_after": os.getloadavg()[0],
     }, servo
+
+
+def platform_probe(
+    rate: float, seconds: float, priority: int | None, spin: float = DEFAULT_SPIN
+) -> dict[str, Any]:
+    """The machine's own floor: a thread running the servo loop's schedule (timer slack 1 µs,
+    sleep until ``spin`` before each deadline, then spin; SCHED_FIFO ``priority`` where given)
+    with no tick. Lateness of each wake-up against its deadline, and the stalls seen while
+    spinning (gaps > 50 µs between two clock reads: the thread was not running)."""
+    period, spin_ns = round(1e9 / rate), round(spin * 1e9)
+    result: dict[str, Any] = {}
+
+    def run() -> None:
+        set_timer_slack()
+        result["scheduling"] = (set_fifo(priority) or f"SCHED_FIFO {priority}") if priority else "normal"
+        clock = time.monotonic_ns
+        late = np.empty(int(seconds * rate) + 1)
+        gaps = worst = missed = skipped = 0
+        deadline = clock() + period
+        for k in range(late.shape[0]):
+            remaining = deadline - clock()
+            if remaining > spin_ns:
+                time.sleep((remaining - spin_ns) * 1e-9)
+            prev = clock()
+            while True:
+                now = clock()
+                if now - prev > 50_000:
+                    gaps += 1
+                    worst = max(worst, now - prev)
+                prev = now
+                if now >= deadline:
+                    break
+            late[k] = now - deadline
+            missed += int(late[k] > period)
+            deadline += period
+            now = clock()
+            if now - deadline >= period:
+                behind = (now - deadline) // period + 1
+                skipped += behind
+                deadline += behind * period
+        us = late * 1e-3
+        result.update(
+            late_p50_us=float(np.median(us)),
+            late_p999_us=float(np.percentile(us, 99.9)),
+            late_max_us=float(us.max()),
+            missed=missed + skipped,
+            deadlines=int(late.shape[0]) + skipped,
+            spin_stalls=gaps,
+            spin_stall_max_us=worst * 1e-3,
+        )
+
+    load = os.getloadavg()[0]
+    thread = threading.Thread(target=run)
+    thread.start()
+    thread.join()
+    result["load_before"], result["load_after"] = load, os.getloadavg()[0]
+    return result
 
 
 def rss_bytes() -> int:
@@ -213,6 +283,7 @@ def main() -> int:
     if a.priority:
         policies.append(("_fifo", a.priority))
     for suffix, priority in policies:
+        results["platform" + suffix] = platform_probe(a.rate, a.seconds, priority)
         results["real_time" + suffix], servo = real_time(robot, a.rate, a.seconds, priority)
     if a.busy:
         neighbour = subprocess.Popen([sys.executable, "-c", "while True: pass"])
@@ -238,16 +309,30 @@ def main() -> int:
         f"| servo / bare (p50; median of {c['blocks']} interleaved blocks' ratios) | "
         f"{c['ratio_p50']:.2f}× ({c['ratio_blocks_median']:.2f}×) |",
         f"| ... of which the ideal arm's read_state + write_command p50 [µs] | {c['arm_p50_us']:.1f} |",
+        f"| (servo − ideal arm) / bare (p50) | {(c['servo_p50_us'] - c['arm_p50_us']) / c['bare_p50_us']:.2f}× |",
     ]
+    for key in ("platform", "platform_fifo"):
+        if key in results:
+            pr = results[key]
+            lines += [
+                f"| machine floor ({pr['scheduling']}; the loop's sleep + spin, no tick; load "
+                f"{pr['load_before']:.1f}→{pr['load_after']:.1f}): wake-up lateness p50 / p99.9 / max [µs] | "
+                f"{pr['late_p50_us']:.0f} / {pr['late_p999_us']:.0f} / {pr['late_max_us']:.0f} |",
+                f"| ... missed deadlines; stalls > 50 µs while spinning (longest) | {pr['missed']} of "
+                f"{pr['deadlines']} ({100 * pr['missed'] / pr['deadlines']:.3f} %); {pr['spin_stalls']} "
+                f"({pr['spin_stall_max_us']:.0f} µs) |",
+            ]
     runs = [(k, "as run") for k in ("real_time", "real_time_fifo")]
     runs += [(k, "busy neighbour") for k in ("real_time_busy", "real_time_busy_fifo")]
     for key, label in runs:
         if key in results:
             r = results[key]
             lines += [
-                f"| {a.rate:g} Hz loop ({label}; {r['scheduling']}), {a.seconds:g} s: period error p99.9 [µs] | "
+                f"| {a.rate:g} Hz loop ({label}; {r['scheduling']}, feeder {r['feeder_scheduling']}; load "
+                f"{r['load_before']:.1f}→{r['load_after']:.1f}), {a.seconds:g} s: period error p99.9 [µs] | "
                 f"{r['period_error_p999_us']:.0f} |",
-                f"| ... deadline misses | {r['deadline_misses']} of {r['ticks']} ({r['miss_percent']:.3f} %) |",
+                f"| ... missed deadlines (late ticks + skipped) | {r['deadline_misses']} of {r['deadlines']} "
+                f"({r['miss_percent']:.3f} %; {r['skipped']} skipped) |",
                 f"| ... period max [µs] | {r['period_max_us']:.0f} |",
                 f"| ... compute p50 / p99.9 [µs] | {r['compute_p50_us']:.1f} / {r['compute_p999_us']:.1f} |",
             ]

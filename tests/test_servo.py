@@ -457,3 +457,15 @@ def test_a_controller_that_raises_anything_is_a_fault_and_the_arm_brakes(panda):
     assert run.status[-1] is ServoStatus.FAULT and "LinAlgError" in servo.fault
     assert not run.U[-1].any()  # brought to rest within the acceleration limits
     assert_within_limits(panda, run, DT, A)
+
+
+def test_skipped_deadlines_count_as_missed_deadlines():
+    from filtered_ik.servo.stats import TickStats
+
+    stats = TickStats(1000.0, capacity=64)
+    for k in range(8):
+        stats.record(k * 1_000_000, 100_000, missed=k == 3)
+    stats.skip(2)
+    s = stats.snapshot()
+    assert (s.ticks, s.skipped, s.deadline_misses) == (8, 2, 3)
+    assert s.miss_fraction == pytest.approx(3 / 10, rel=1e-12)

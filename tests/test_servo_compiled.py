@@ -160,3 +160,57 @@ def test_compiled_servo_path_around_the_numpy_controller_path(panda):
     assert fast.status == slow.status
     assert_close(fast.U, slow.U, rtol=1e-9, scale=float(np.abs(slow.U).max()))
     assert_close(fast.P, slow.P, rtol=1e-9, scale=1.0)
+
+
+def _short_stream(robot):
+    """Twists with rotation, a tool twist, a far turned pose (position and angle clamps, the
+    controller's acceleration limit met), then a twist that outruns the arm."""
+    start = robot.pose(robot.default_q0)
+    far = start.homogeneous.copy()
+    far[:3, 3] += np.array([0.3, -0.2, 0.1])
+    far[:3, :3] = pin.exp3(np.array([0.0, 1.0, 0.3])) @ start.rotation
+
+    def command(k, t):
+        if k < 40:
+            return Twist([0.05, -0.02, 0.03, 0.2, -0.1, 0.3], stamp=t, seq=k)
+        if k < 70:
+            return Twist([0.0, 0.0, 0.08, 0.0, 0.4, 0.0], "tool", stamp=t, seq=k)
+        if k < 130:
+            return PoseTarget(far, stamp=t, seq=k)
+        return Twist([0.6, 0.0, 0.0, 0.0, 0.0, 0.0], stamp=t, seq=k)
+
+    return command
+
+
+@pytest.mark.parametrize("task", ["pose", "position"])
+def test_the_fused_tick_sends_what_the_numpy_path_sends_and_keeps_the_controller_report(panda, task):
+    """One compiled call per tick (Servo.fused) against the numpy path, tick by tick: commands,
+    statuses, and the controller's own report and limit status (which the fused tick records
+    without a Python call)."""
+    runs = []
+    for compiled in (True, False):
+        servo, clock, _ = make_servo(panda, task=task, compiled=compiled)
+        assert servo.fused is compiled
+        command = _short_stream(panda)
+        U, status, report_u, report_err, limited = [], [], [], [], []
+        for k in range(170):
+            clock.t = k * servo.dt
+            servo.submit(command(k, clock.t))
+            status.append(servo.step_once(clock.t))
+            U.append(servo.snapshot().u)
+            rep = servo.controller.report
+            report_u.append(rep.u)
+            report_err.append((rep.position_error, rep.rotation_error, rep.manipulability))
+            limited.append(servo.controller.limited_by)
+        runs.append((np.array(U), status, np.array(report_u), np.array(report_err), limited))
+    (U1, s1, r1, e1, l1), (U0, s0, r0, e0, l0) = runs
+    assert s1 == s0 and ServoStatus.TARGET_CLAMPED in s1
+    assert l1 == l0 and any(l1) and not all(l1)  # the controller's limits were met, then left
+    assert_close(U1, U0, rtol=1e-9, scale=float(np.abs(U0).max()))
+    assert_close(r1, r0, rtol=1e-9, scale=float(np.abs(r0).max()))
+    assert_close(e1, e0, rtol=1e-9, scale=float(np.abs(e0).max()))
+
+
+def test_a_dls_servo_is_not_fused_and_still_compiled(panda):
+    servo, _, _ = make_servo(panda, controller="dls")
+    assert servo.backend == "compiled" and not servo.fused

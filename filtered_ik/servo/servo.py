@@ -97,6 +97,10 @@ SIGMA_EVERY = 10
 DEFAULT_SPIN = 3e-4
 """The real-time loop sleeps until this long before each deadline, then spins [s]: Linux wakes
 a sleeping thread within tens of µs once its timer slack is 1 µs (:mod:`~filtered_ik.servo.realtime`)."""
+SWITCH_INTERVAL = 1e-4
+"""The interpreter's switch interval while the real-time loop runs [s]: a thread holding the GIL
+when the loop wakes is asked to hand it back after this long (the wake-up is :data:`DEFAULT_SPIN`
+before the deadline, so that wait is absorbed). The loop's own compiled calls keep the GIL."""
 MAX_SOURCES = 256
 """Command sources whose sequence numbers are remembered."""
 
@@ -1204,7 +1208,7 @@ class Servo:
         gc.collect()
         gc.freeze()  # what exists now is never scanned again
         gc.disable()
-        sys.setswitchinterval(min(switch, 2e-4))  # other threads hand back the GIL within 0.2 ms
+        sys.setswitchinterval(min(switch, SWITCH_INTERVAL))  # other threads hand back the GIL soon
         next_gc = next_check = clock_ns()
         checked_ticks = checked_misses = collections = 0
         deadline = clock_ns() + period
@@ -1219,15 +1223,18 @@ class Servo:
                 late = start - deadline
                 with tick_lock:
                     tick(start * 1e-9)
-                stats.record(start, clock_ns() - start, late > period)
-                deadline += period
                 now = clock_ns()
-                if now - deadline > 10 * period:  # far behind: skip ticks instead of bursting
-                    skipped = (now - deadline) // period
-                    stats.skipped += int(skipped)
+                stats.record(start, now - start, late > period)
+                deadline += period
+                if now - deadline >= period:  # a whole period behind: skip, not burst
+                    # the deadlines passed are missed (counted); the next tick keeps the
+                    # phase, a period or less from now (back-to-back catch-up ticks would each
+                    # be another period error, at one measured state)
+                    skipped = (now - deadline) // period + 1
+                    stats.skip(int(skipped))
                     deadline += skipped * period
                 if now >= next_check:  # once a second: can the loop hold its rate?
-                    ticks, misses = stats.ticks - checked_ticks, stats.misses - checked_misses
+                    ticks, misses = stats.deadlines - checked_ticks, stats.misses - checked_misses
                     if ticks and misses > 0.01 * ticks and self.rate_warnings < 1_000_000:
                         self.rate_warnings += 1
                         if self.rate_warnings <= 3 or self.rate_warnings % 60 == 0:
@@ -1237,7 +1244,7 @@ class Servo:
                                 "(compute p99 %.0f µs, period max %.0f µs); lower the rate or free a CPU core",
                                 self.rate, misses, ticks, s.compute_p99 * 1e6, s.period_max * 1e6,
                             )  # fmt: skip
-                    checked_ticks, checked_misses = stats.ticks, stats.misses
+                    checked_ticks, checked_misses = stats.deadlines, stats.misses
                     next_check = now + 1_000_000_000
                 if now >= next_gc and deadline - clock_ns() > period // 2:  # outside a tick
                     # young objects every second; every minute also what was made since start()

@@ -1,8 +1,9 @@
 """Real-time statistics of a servo loop: period and compute time per tick in a preallocated ring.
 
 The ring holds the last ``capacity`` ticks (flat memory however long the loop runs); counters
-(ticks, deadline misses, worst values) cover the whole run. A *deadline miss* is a tick that
-started more than one period after its deadline.
+(ticks, deadline misses, worst values) cover the whole run. A *missed deadline* is a tick that
+started more than one period after its deadline, or a deadline the loop skipped (it resumes on
+the next deadline after falling a period or more behind).
 """
 
 from __future__ import annotations
@@ -28,9 +29,11 @@ class RealTimeStats:
         period_p50, period_p99, period_p999, period_max: Time between tick starts [s].
         period_error_p999: 99.9th percentile of |period − nominal period| [s].
         compute_p50, compute_p99, compute_p999, compute_max: Time inside a tick [s].
-        deadline_misses: Ticks that started more than one period late (whole run).
-        skipped: Ticks the loop skipped to get back on schedule after falling far behind.
-        miss_fraction: deadline_misses / ticks.
+        deadline_misses: Missed deadlines (whole run): ticks that started more than one period
+            late, and the deadlines skipped.
+        skipped: Deadlines the loop skipped to get back on schedule after falling a period or
+            more behind (no tick ran for them).
+        miss_fraction: deadline_misses / deadlines (ticks + skipped).
     """
 
     ticks: int
@@ -57,7 +60,7 @@ class RealTimeStats:
             f"p99.9 error {self.period_error_p999 * us:.0f} µs, max {self.period_max * us:.0f} µs; "
             f"compute p50 {self.compute_p50 * us:.1f} µs, p99 {self.compute_p99 * us:.1f} µs, "
             f"p99.9 {self.compute_p999 * us:.1f} µs, max {self.compute_max * us:.1f} µs; "
-            f"deadline misses {self.deadline_misses} ({100 * self.miss_fraction:.3f} %)"
+            f"missed deadlines {self.deadline_misses} ({100 * self.miss_fraction:.3f} %; {self.skipped} skipped)"
         )
 
 
@@ -80,6 +83,7 @@ class TickStats:
         self.reset()
 
     def reset(self) -> None:
+        self.deadlines = 0  # ticks + skipped
         self.ticks = 0
         self.misses = 0
         self.skipped = 0
@@ -95,8 +99,15 @@ class TickStats:
             self._periods += 1
         self._last_start = start_ns
         self.ticks = k + 1
+        self.deadlines += 1
         if missed:
             self.misses += 1
+
+    def skip(self, deadlines: int) -> None:
+        """The loop skipped ``deadlines`` deadlines (missed, no tick)."""
+        self.skipped += deadlines
+        self.misses += deadlines
+        self.deadlines += deadlines
 
     def recent_misses(self) -> int:
         """Deadline misses so far (for the loop's rate warning)."""
@@ -130,7 +141,7 @@ class TickStats:
             compute_max=float(comp.max()) if comp.size else 0.0,
             deadline_misses=self.misses,
             skipped=self.skipped,
-            miss_fraction=self.misses / self.ticks if self.ticks else 0.0,
+            miss_fraction=self.misses / self.deadlines if self.deadlines else 0.0,
         )
 
 
