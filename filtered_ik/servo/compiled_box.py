@@ -10,7 +10,11 @@ tick itself (each call ~1 µs of overhead); here they are two compiled calls:
   position lead clamp (the rare orientation clamp is left to the caller: it needs log₃);
 * :func:`cartesian_post` — the box, σ_min, the status, the log row and the snapshot row;
 
-and :func:`servo_box` (the box alone, for joint jogs). :func:`kernels` returns them, or
+and :func:`servo_box` (the box alone, for joint jogs); and, where the controller's own tick is
+a compiled kernel (:meth:`~filtered_ik.controllers.base.Controller.compiled_tick`), the whole
+tick in one: :func:`servo_tick` — the target update and clamp, the controller's kernel and its
+limits' box (called from inside, so numba compiles them in), then the rest of
+:func:`cartesian_post`'s work. :func:`kernels` returns them, or
 ``None`` (no numba, ``FILTERED_IK_JIT=0``, or they cannot compile here): the servo then runs its
 numpy path, which gives the same numbers (tests/test_servo_compiled.py).
 
@@ -80,7 +84,15 @@ def layout(n: int) -> Layout:
     B = u + n
     sigma = B + 14 * n
     counts = sigma + 1
-    return Layout(P, target, ff, prev, u, B, sigma, counts, counts + STATUS_CODES, counts + STATUS_CODES + 1)
+    clamped = counts + STATUS_CODES
+    assert clamped == clamped_slot(n)  # the kernels' copy of the offset
+    return Layout(P, target, ff, prev, u, B, sigma, counts, clamped, clamped + 1)
+
+
+def clamped_slot(n: int) -> int:
+    """Where W holds whether the tick's target was clamped (:func:`layout`'s ``clamped``, right
+    after the status counts; compiled for the kernels: ``13 + 2n`` is :func:`prev_size`)."""
+    return P_SIZE + 18 + (13 + 2 * n) + n + 14 * n + 1 + STATUS_CODES
 
 
 REVOLUTE = frozenset(
@@ -162,8 +174,10 @@ def _servo_box(
     return limited
 
 
+_clamped_slot = clamped_slot
 if jit.AVAILABLE:  # pragma: no cover - helpers are compiled before the kernels that call them
     _servo_box = njit_cached(_servo_box, nogil=False)
+    _clamped_slot = njit_cached(clamped_slot, nogil=False)
 
 
 def cartesian_pre(q: np.ndarray, H: np.ndarray, cmd: np.ndarray, kind: int, W: np.ndarray) -> int:
@@ -442,7 +456,7 @@ def servo_tick(
     arguments come first, the arrays fixed for a controller last (the caller keeps them as
     one tuple: :func:`fused_arguments`)."""
     n = q.shape[0]
-    lay_clamped = P_SIZE + 18 + 13 + 2 * n + n + 14 * n + 1 + STATUS_CODES
+    lay_clamped = _clamped_slot(n)
     if not flags & FLAG_READY:
         code = _pre_kernel(q, H, cmd, flags & 3, W)
         if code & PRE_BAD_Q:

@@ -392,7 +392,6 @@ class Servo:
                 self._fused_call: Callable[..., int] = kern.fused
                 self._fused_static = fused_arguments(self._W, ctick, self._snaps, self._log.ring)
                 self._fused_keep = FLAG_KEEP if ctick.keep_u_prev else 0
-
                 self._skip_tip = False  # the controller's forward pass gives the tip pose first
                 self._P[P_SKIP] = 0.0
 
@@ -730,8 +729,8 @@ class Servo:
             log.retract(row)
             return None
         else:  # the controller's own Python path, then the servo's post as in _cartesian_compiled
+            self._ctrl_limited = True  # its limit status may be set now
             try:
-                self._ctrl_limited = True
                 if code == FUSED_CONTROLLER:  # refused: re-run through the public tick (it says why)
                     if self._pose_task:
                         report = ctrl.tick(q, self._target_p, self._target_R, self._ff)
@@ -739,7 +738,6 @@ class Servo:
                         report = ctrl.tick(q, self._target_p, None, self._ff3)
                 else:  # FUSED_LIMITS: the limits' QP
                     report = ctrl.limit_compiled_tick(q, J, H)
-                    self._ctrl_limited = True
             except Exception as exc:  # NonFiniteError, or anything a user's controller raises
                 log.retract(row)
                 self._fault = f"controller {ctrl.name} raised {type(exc).__name__}: {exc}"
