@@ -20,7 +20,7 @@ def test_push_out_in_lock_step_prints_the_statistics_and_saves_a_replayable_log(
     text = capsys.readouterr().out
     assert code == 0, text
     assert "servo: ur5 / filtered / push-out on kinematic (sim clock, 250 Hz" in text
-    assert "ticks at 250 Hz" in text and "deadline misses" in text
+    assert "ticks at 250 Hz" in text and "missed deadlines" in text
     assert "final status: STOPPED" in text
     log = load_npz(out)
     assert log.meta["trajectory"] == "servo" and log.meta["servo"]["status_counts"]["STOPPED"] > 0

@@ -61,6 +61,8 @@ class RobotInterface(Protocol):
 
 
 _A = TypeVar("_A", bound="ArmInterface")
+_new_tuple = tuple.__new__
+_FLOAT64 = np.dtype(np.float64)
 Clock = Callable[[], float]
 """A time source [s]."""
 
@@ -137,11 +139,12 @@ class KinematicRobot(ArmInterface):
     def read_state(self) -> RobotState:
         if self._clock is not None:
             self._advance_to(self._clock())
-        return RobotState(self._t - self._t0, self._q.copy(), self._u.copy())
+        # the named tuple built directly (its generated __new__ is a Python call: ~1 µs a tick)
+        return _new_tuple(RobotState, (self._t - self._t0, self._q.copy(), self._u.copy(), ""))
 
     def write_command(self, t: float, u: np.ndarray) -> None:
         if self._clock is None:
-            if type(u) is np.ndarray and u.dtype == np.float64 and u.shape == self._u.shape:
+            if type(u) is np.ndarray and u.dtype is _FLOAT64 and u.shape == self._u.shape:
                 hold_and_step(self._q, self._u, u, self.dt)
             else:
                 self._u[:] = u

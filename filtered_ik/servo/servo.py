@@ -169,6 +169,7 @@ class ServoSnapshot:
 
 _CARTESIAN, _JOG = "cartesian", "jog"
 _jacobian = pin.computeFrameJacobian
+_FLOAT64 = np.dtype(np.float64)
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _QUIET = (ServoStatus.TRACKING, ServoStatus.NEAR_SINGULAR, ServoStatus.JOINT_LIMITED, ServoStatus.TARGET_CLAMPED)
 
@@ -529,7 +530,7 @@ class Servo:
         except Exception as exc:  # an adapter's own error: report it, never crash the loop
             return self._faulted(t, f"robot interface raised {type(exc).__name__}: {exc}", None)
         q = state.q
-        if type(q) is not np.ndarray or q.dtype != np.float64:
+        if type(q) is not np.ndarray or q.dtype is not _FLOAT64:
             q = np.asarray(q, dtype=float)
         if (
             fresh
