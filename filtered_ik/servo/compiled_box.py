@@ -71,28 +71,58 @@ class Layout(NamedTuple):
     sigma: int
     counts: int
     clamped: int
+    snaps: int
+    box: int
     size: int
+
+
+BOX_LIMITS = 8
+"""Limits of a controller whose box :func:`servo_tick` holds in W (more: the servo keeps the
+controller's own tick)."""
 
 
 def layout(n: int) -> Layout:
     """W for n joints: P (:data:`P_SIZE`), target (12), ff (6), prev (:func:`prev_size`), the
     last command u (n), the box constants B (7 × 2n), the NEAR_SINGULAR threshold (1), the
     ticks spent in each status (:data:`STATUS_CODES`, by code), whether the tick's target
-    was clamped (1; :func:`servo_tick`)."""
+    was clamped (1), the four snapshot rows (4 × (2n + 37), :func:`~filtered_ik.servo.session_log.snap_width`)
+    and the controller's limits' box for :func:`servo_tick` (1 + :data:`BOX_LIMITS` × (2 + 2n):
+    their count L, then codes (L), gains (L), params (L × 2 × n), as
+    :class:`~filtered_ik.limits.compiled.FusedBox` holds them)."""
     P, target, ff, prev = 0, P_SIZE, P_SIZE + 12, P_SIZE + 18
     u = prev + prev_size(n)
     B = u + n
     sigma = B + 14 * n
     counts = sigma + 1
     clamped = counts + STATUS_CODES
-    assert clamped == clamped_slot(n)  # the kernels' copy of the offset
-    return Layout(P, target, ff, prev, u, B, sigma, counts, clamped, clamped + 1)
+    snaps = clamped + 1
+    box = snaps + 4 * (2 * n + 37)
+    assert (clamped, snaps, box) == fused_slots(n)  # the kernels' copy of the offsets
+    return Layout(
+        P, target, ff, prev, u, B, sigma, counts, clamped, snaps, box, box + 1 + BOX_LIMITS * (2 + 2 * n)
+    )
 
 
-def clamped_slot(n: int) -> int:
-    """Where W holds whether the tick's target was clamped (:func:`layout`'s ``clamped``, right
-    after the status counts; compiled for the kernels: ``13 + 2n`` is :func:`prev_size`)."""
-    return P_SIZE + 18 + (13 + 2 * n) + n + 14 * n + 1 + STATUS_CODES
+def fused_slots(n: int) -> tuple[int, int, int]:
+    """Where W holds the tick's clamped flag, the snapshot rows and the limits' box
+    (:func:`layout`'s ``clamped``, ``snaps``, ``box``; compiled for the kernels: ``13 + 2n`` is
+    :func:`prev_size`, ``2n + 37`` the snapshot width)."""
+    clamped = P_SIZE + 18 + (13 + 2 * n) + n + 14 * n + 1 + STATUS_CODES
+    return clamped, clamped + 1, clamped + 1 + 4 * (2 * n + 37)
+
+
+def write_box(W: np.ndarray, n: int, codes: np.ndarray, gains: np.ndarray, params: np.ndarray) -> bool:
+    """Copy a :class:`~filtered_ik.limits.compiled.FusedBox`'s arrays into W's box region
+    (:func:`layout`); False (nothing written) for more than :data:`BOX_LIMITS` limits."""
+    count = codes.shape[0]
+    if count > BOX_LIMITS:
+        return False
+    b = layout(n).box
+    W[b] = count
+    W[b + 1 : b + 1 + count] = codes
+    W[b + 1 + count : b + 1 + 2 * count] = gains
+    W[b + 1 + 2 * count : b + 1 + 2 * count + 2 * n * count] = params.ravel()
+    return True
 
 
 REVOLUTE = frozenset(
@@ -174,10 +204,10 @@ def _servo_box(
     return limited
 
 
-_clamped_slot = clamped_slot
+_fused_slots = fused_slots
 if jit.AVAILABLE:  # pragma: no cover - helpers are compiled before the kernels that call them
     _servo_box = njit_cached(_servo_box, nogil=False)
-    _clamped_slot = njit_cached(clamped_slot, nogil=False)
+    _fused_slots = njit_cached(fused_slots, nogil=False)
 
 
 def cartesian_pre(q: np.ndarray, H: np.ndarray, cmd: np.ndarray, kind: int, W: np.ndarray) -> int:
@@ -436,27 +466,24 @@ def servo_tick(
     state: np.ndarray,
     const: np.ndarray,
     out: np.ndarray,
-    codes: np.ndarray,
-    params: np.ndarray,
-    gains: np.ndarray,
     u_prev: np.ndarray,
     adopted: np.ndarray,
-    S: np.ndarray,
     log: np.ndarray,
 ) -> int:
     """A whole cartesian servo tick after the controller's forward pass (J, and H the tip pose
     at q, 4×4), as one compiled call: :func:`cartesian_pre` (the command kind is ``flags & 3``),
     the controller's own compiled tick (:data:`filtered_ik.controllers.compiled.tick` on its
     ``state``, ``const``, ``out``, the target and feed-forward of W), its limits' box
-    (:data:`filtered_ik.limits.compiled.box_kernel` on ``codes``, ``params``, ``gains``; an
-    empty ``codes``: no limits; ``u_prev`` and the controller's ``adopted`` record written as
-    its own tick would) and :func:`cartesian_post` (σ_min from the controller's σ).
+    (:data:`filtered_ik.limits.compiled.box_kernel` on W's copy of them, :func:`write_box`; no
+    limits: none; ``u_prev`` and the controller's ``adopted`` record written as its own tick
+    would) and :func:`cartesian_post` (σ_min from the controller's σ; the snapshot rows are
+    W's). Every array is one argument: numba's dispatch costs ~0.2 µs per array.
     Returns the status code, or one of the ``FUSED_*`` results (then the caller finishes the
     tick on the Python path; nothing of the servo's is written but the target). The per-tick
     arguments come first, the arrays fixed for a controller last (the caller keeps them as
     one tuple: :func:`fused_arguments`)."""
     n = q.shape[0]
-    lay_clamped = _clamped_slot(n)
+    lay_clamped, lay_snaps, lay_box = _fused_slots(n)
     if not flags & FLAG_READY:
         code = _pre_kernel(q, H, cmd, flags & 3, W)
         if code & PRE_BAD_Q:
@@ -477,7 +504,12 @@ def servo_tick(
     if controller_kernels.tick(J, H, q, tp, T, v, state, const, out) != controller_kernels.OK:
         return FUSED_CONTROLLER
     u = out[:n]
-    if codes.shape[0] > 0:
+    count = int(W[lay_box])
+    if count > 0:
+        b = lay_box + 1
+        codes = W[b : b + count]
+        gains = W[b + count : b + 2 * count]
+        params = W[b + 2 * count : b + 2 * count + 2 * n * count].reshape((count, 2, n))
         lo = np.empty(n)
         hi = np.empty(n)
         if box_kernel(q, u_prev, W[P_DT], u, codes, params, gains, lo, hi) != 0:
@@ -492,23 +524,17 @@ def servo_tick(
     at_sigma = controller_kernels.kernel_layout(m, n)[2]
     sv = out[at_sigma : at_sigma + min(m, n)]
     clamped = 1 if W[lay_clamped] != 0.0 else 0
+    S = W[lay_snaps : lay_snaps + 4 * (2 * n + 37)].reshape((4, 2 * n + 37))
     return _post_kernel(
         q, u, sv, W, S, slot, log, row, H[:3, 3], H[:3, :3], t, out[n], out[n + 1], out[n + 2], False, False,
         clamped, seq,
     )  # fmt: skip
 
 
-def fused_arguments(W: np.ndarray, ctick: Any, S: np.ndarray, log: np.ndarray) -> tuple[np.ndarray, ...]:
+def fused_arguments(W: np.ndarray, ctick: Any, log: np.ndarray) -> tuple[np.ndarray, ...]:
     """The arguments of :func:`servo_tick` fixed for one controller (``ctick``: its
-    :class:`~filtered_ik.controllers.base.CompiledTick`), in order; an empty box where the
-    controller has no limits."""
-    box = ctick.box
-    n = ctick.u_prev.shape[0]
-    if box is None:
-        codes, params, gains = np.zeros(0, dtype=np.int64), np.zeros((0, 2, n)), np.zeros(0)
-    else:
-        codes, params, gains = box.codes, box.params, box.gains
-    return (W, ctick.state, ctick.const, ctick.out, codes, params, gains, ctick.u_prev, ctick.adopted, S, log)
+    :class:`~filtered_ik.controllers.base.CompiledTick`), in order."""
+    return (W, ctick.state, ctick.const, ctick.out, ctick.u_prev, ctick.adopted, log)
 
 
 if jit.AVAILABLE and controller_kernels.tick is not None and box_kernel is not None:  # pragma: no cover

@@ -67,6 +67,7 @@ from .compiled_box import (
     kernels,
     layout,
     prev_size,
+    write_box,
 )
 from .interface import RobotInterface, RobotState
 from .realtime import set_fifo, set_timer_slack
@@ -170,6 +171,7 @@ class ServoSnapshot:
 _CARTESIAN, _JOG = "cartesian", "jog"
 _jacobian = pin.computeFrameJacobian
 _FLOAT64 = np.dtype(np.float64)
+_perf_ns = time.perf_counter_ns
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _QUIET = (ServoStatus.TRACKING, ServoStatus.NEAR_SINGULAR, ServoStatus.JOINT_LIMITED, ServoStatus.TARGET_CLAMPED)
 
@@ -270,7 +272,7 @@ class Servo:
         self._compiled_box: Any = False if self._kernels is None else self._kernels.box  # False: numpy
         self._box_out = np.zeros(n)
         # one workspace (compiled_box.layout): the tick's vectors are views of it
-        lay = layout(n)
+        self._lay = lay = layout(n)
         self._W = W = np.zeros(lay.size)
         self._ff = W[lay.ff : lay.ff + 6]  # the tick's feed-forward twist [m/s, rad/s], world axes
         self._ff3 = self._ff[:3]
@@ -306,6 +308,7 @@ class Servo:
         self._fault = ""
         self._status = ServoStatus.STOPPED
         self._sigma = math.inf
+        self._sigma_in_row = False
         self._sigma_countdown = 0
         self._t0: float | None = None
         self._last_now: float | None = None
@@ -315,7 +318,7 @@ class Servo:
         self._direct_q = self.robot.model.nq == self.robot.model.nv
         self._oMf = self._data.oMf[self._tip_id]  # a reference into the workspace: each forward pass updates it
         # the last ticks' snapshot rows (session_log.snap_width); a reader copies the newest one
-        self._snaps = np.zeros((4, snap_width(n)))
+        self._snaps = W[lay.snaps : lay.snaps + 4 * snap_width(n)].reshape(4, snap_width(n))
         self._snap_k = -1  # the newest complete row is _snaps[_snap_k % 4]; -1: none yet
         w = 2 * n
         self._col_status, self._col_w, self._col_tipR, self._col_target = w + 12, w + 9, w + 13, w + 22
@@ -388,10 +391,14 @@ class Servo:
         self._compiled_tick = kern is not None and bool(self._compiled_box) and self._fast is not None
         if kern is not None and kern.fused is not None and self._fast is not None and self._sigma_from is not None:
             ctick = controller.compiled_tick()
-            if ctick is not None and self._sigma_from.singular_values is ctick.sigma:
+            box = None if ctick is None else ctick.box
+            if box is None:
+                self._W[self._lay.box] = 0.0
+            fits = box is None or write_box(self._W, self._n, box.codes, box.gains, box.params)
+            if ctick is not None and fits and self._sigma_from.singular_values is ctick.sigma:
                 self._ctick = ctick
                 self._fused_call: Callable[..., int] = kern.fused
-                self._fused_static = fused_arguments(self._W, ctick, self._snaps, self._log.ring)
+                self._fused_static = fused_arguments(self._W, ctick, self._log.ring)
                 self._fused_keep = FLAG_KEEP if ctick.keep_u_prev else 0
                 self._skip_tip = False  # the controller's forward pass gives the tip pose first
                 self._P[P_SKIP] = 0.0
@@ -506,10 +513,10 @@ class Servo:
         if self._thread is not None:
             raise InvalidParameterError("the real-time loop is running: stop() it before step_once()")
         now = self._clock() if now is None else float(now)
-        start = time.perf_counter_ns()
+        start = _perf_ns()
         with self._tick_lock:
             status = self._tick_locked(now)
-        self._stats.record(round(now * 1e9), time.perf_counter_ns() - start)
+        self._stats.record(round(now * 1e9), _perf_ns() - start)
         return status
 
     def _tick_locked(self, now: float) -> ServoStatus:
@@ -550,6 +557,7 @@ class Servo:
         self._prev[0] = 0.0  # the next compiled tick starts from its own tip pose
         self._prev_ok = False
         self._ctrl_limited = True  # a tick here may leave the controller's limit status set
+        self._refresh_sigma()
         if q.shape != self._shape or not np.isfinite(q).all():
             return self._faulted(t, f"robot reported a bad configuration {q.tolist()}", None)
         if state.fault:
@@ -759,11 +767,17 @@ class Servo:
             )  # fmt: skip
             return self._faulted(t, why, None)
         self._snap_k = k
-        self._sigma = self._snaps[k & 3, self._col_sigma]
+        self._sigma_in_row = True  # σ_min is in the snapshot row (read by _refresh_sigma)
         status = STATUS_BY_CODE[code]
         if status is not self._status or not log.runs:
             self._status_changed(t, status)
         return status
+
+    def _refresh_sigma(self) -> None:
+        """After fused ticks, σ_min from the last snapshot row (the numpy path reads _sigma)."""
+        if self._sigma_in_row:
+            self._sigma = float(self._snaps[self._snap_k & 3, self._col_sigma])
+            self._sigma_in_row = False
 
     def _tip_pose(self, q: np.ndarray) -> np.ndarray:
         """The tip pose at q as a fresh 4×4 [m] (the servo's own Pinocchio workspace)."""
@@ -823,6 +837,7 @@ class Servo:
     ) -> ServoStatus:
         """A fault tick: latch the reason; if the robot is still reachable, bring the command to
         rest within the acceleration limits (a robot in its own protective stop ignores it)."""
+        self._refresh_sigma()
         self._fault = why
         self._mode = None
         u = np.zeros(self._n)

@@ -93,10 +93,13 @@ class TickStats:
     def record(self, start_ns: int, compute_ns: int, missed: bool = False) -> None:
         """One tick that started at ``start_ns`` and took ``compute_ns`` [ns]."""
         k = self.ticks
-        self._compute[k % self.capacity] = compute_ns
-        if self._last_start >= 0:
-            self._period[self._periods % self.capacity] = start_ns - self._last_start
-            self._periods += 1
+        cap = self.capacity
+        self._compute[k % cap] = compute_ns
+        last = self._last_start
+        if last >= 0:
+            p = self._periods
+            self._period[p % cap] = start_ns - last
+            self._periods = p + 1
         self._last_start = start_ns
         self.ticks = k + 1
         self.deadlines += 1
