@@ -154,6 +154,9 @@ class CompiledTick(NamedTuple):
         adopted: [flag, H (16)]: the caller writes 1 and the tick's tip pose (4×4, row-major)
             after a tick whose command the box left free; :attr:`Controller.report` is then
             made from the kernel's buffer when read.
+        arena: ``const``, ``out``, ``u_prev`` and ``adopted`` in that order, one array (they
+            are views of it): one argument for a compiled caller.
+        sizes: Lengths of ``const`` and ``out`` in the arena.
     """
 
     kernel: Any
@@ -169,6 +172,8 @@ class CompiledTick(NamedTuple):
     frame: int
     tip: Any
     adopted: np.ndarray
+    arena: np.ndarray
+    sizes: tuple[int, int]
 
 
 class Controller(ABC):
@@ -356,9 +361,14 @@ class Controller(ABC):
         J = self.robot.frame_jacobian(self.robot.create_data(), self.robot.default_q0)  # its layout
         if not compiled.load(kernel, m, J, state, kind, tail.size):
             return False
-        self._kernel, self._kstate, self._const, self._buf, self._out = kernel, state, const, buf, buf.out
-        buf.error[...] = self.error
-        self.error = buf.error  # the kernel writes e here; the Python path too
+        # const, out, the last command and the adopted record in one arena (views of it): a caller
+        # fusing this tick into its own compiled call passes one array (compiled_tick)
+        sizes = (const.size, buf.out.size)
+        arena = np.concatenate((const, buf.out, self._u_prev, self._adopted))
+        self._kernel, self._kstate, self._arena, self._arena_sizes = kernel, state, arena, sizes
+        self._bind_arena()
+        self._buf.error[...] = self.error
+        self.error = self._buf.error  # the kernel writes e here; the Python path too
         self._model = self.robot.model
         self._direct_q = self._model.nq == self._model.nv  # q is Pinocchio's q: call it directly
         self._tip_pose = self._data.oMf[self._tip]  # a reference into data: updated by each forward pass
@@ -369,6 +379,9 @@ class Controller(ABC):
     # -- copies and pickles: the lock is per object, the buffers' views are re-made -----------
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
+        if "_arena" in state:  # views of the arena: made again from it
+            for name in ("_const", "_out", "_u_prev", "_adopted", "_buf"):
+                state.pop(name, None)
         state.pop("_busy", None)
         state.pop("_tip_pose", None)  # a reference into the Pinocchio workspace
         state.pop("_box", None)  # a compiled closure: made again from the limits
@@ -383,11 +396,20 @@ class Controller(ABC):
 
     def _rebind(self) -> None:
         """Re-make the views into the compiled tick's buffer (a copy has its own buffer)."""
-        from . import compiled
-
-        self._buf = compiled.TickBuffer.views(self._out, self.m, self.n)
+        self._bind_arena()
         self.error = self._buf.error
         self._tip_pose = self._data.oMf[self._tip]
+
+    def _bind_arena(self) -> None:
+        """const, out (and its named views), the last command and the adopted record as views of
+        the arena: [const, out, u_prev (n), adopted (17)]."""
+        from . import compiled
+
+        c, o = self._arena_sizes
+        arena, n = self._arena, self.n
+        self._const, self._out = arena[:c], arena[c : c + o]
+        self._u_prev, self._adopted = arena[c + o : c + o + n], arena[c + o + n :]
+        self._buf = compiled.TickBuffer.views(self._out, self.m, self.n)
 
     @property
     def backend(self) -> str:
@@ -442,7 +464,7 @@ class Controller(ABC):
         return CompiledTick(
             self._kernel, self._kstate, self._const, self._out, self._buf.sigma,
             self._box if self._any_limits else None, self._u_prev, self._keep_u_prev, self._model, self._data,
-            self._tip, self._tip_pose, self._adopted,
+            self._tip, self._tip_pose, self._adopted, self._arena, self._arena_sizes,
         )  # fmt: skip
 
     def adopt_compiled_tick(self) -> None:

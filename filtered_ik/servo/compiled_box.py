@@ -73,6 +73,7 @@ class Layout(NamedTuple):
     clamped: int
     snaps: int
     box: int
+    arena: int
     size: int
 
 
@@ -85,10 +86,11 @@ def layout(n: int) -> Layout:
     """W for n joints: P (:data:`P_SIZE`), target (12), ff (6), prev (:func:`prev_size`), the
     last command u (n), the box constants B (7 × 2n), the NEAR_SINGULAR threshold (1), the
     ticks spent in each status (:data:`STATUS_CODES`, by code), whether the tick's target
-    was clamped (1), the four snapshot rows (4 × (2n + 37), :func:`~filtered_ik.servo.session_log.snap_width`)
-    and the controller's limits' box for :func:`servo_tick` (1 + :data:`BOX_LIMITS` × (2 + 2n):
+    was clamped (1), the four snapshot rows (4 × (2n + 37), :func:`~filtered_ik.servo.session_log.snap_width`),
+    the controller's limits' box for :func:`servo_tick` (1 + :data:`BOX_LIMITS` × (2 + 2n):
     their count L, then codes (L), gains (L), params (L × 2 × n), as
-    :class:`~filtered_ik.limits.compiled.FusedBox` holds them)."""
+    :class:`~filtered_ik.limits.compiled.FusedBox` holds them) and the sizes of ``const`` and
+    ``out`` in the controller's arena (2; :class:`~filtered_ik.controllers.base.CompiledTick`)."""
     P, target, ff, prev = 0, P_SIZE, P_SIZE + 12, P_SIZE + 18
     u = prev + prev_size(n)
     B = u + n
@@ -97,18 +99,18 @@ def layout(n: int) -> Layout:
     clamped = counts + STATUS_CODES
     snaps = clamped + 1
     box = snaps + 4 * (2 * n + 37)
-    assert (clamped, snaps, box) == fused_slots(n)  # the kernels' copy of the offsets
-    return Layout(
-        P, target, ff, prev, u, B, sigma, counts, clamped, snaps, box, box + 1 + BOX_LIMITS * (2 + 2 * n)
-    )
+    arena = box + 1 + BOX_LIMITS * (2 + 2 * n)
+    assert (clamped, snaps, box, arena) == fused_slots(n)  # the kernels' copy of the offsets
+    return Layout(P, target, ff, prev, u, B, sigma, counts, clamped, snaps, box, arena, arena + 2)
 
 
-def fused_slots(n: int) -> tuple[int, int, int]:
-    """Where W holds the tick's clamped flag, the snapshot rows and the limits' box
-    (:func:`layout`'s ``clamped``, ``snaps``, ``box``; compiled for the kernels: ``13 + 2n`` is
-    :func:`prev_size`, ``2n + 37`` the snapshot width)."""
+def fused_slots(n: int) -> tuple[int, int, int, int]:
+    """Where W holds the tick's clamped flag, the snapshot rows, the limits' box and the sizes
+    of the controller's arena (:func:`layout`'s ``clamped``, ``snaps``, ``box``, ``arena``;
+    compiled for the kernels: ``13 + 2n`` is :func:`prev_size`, ``2n + 37`` the snapshot width)."""
     clamped = P_SIZE + 18 + (13 + 2 * n) + n + 14 * n + 1 + STATUS_CODES
-    return clamped, clamped + 1, clamped + 1 + 4 * (2 * n + 37)
+    box = clamped + 1 + 4 * (2 * n + 37)
+    return clamped, clamped + 1, box, box + 1 + BOX_LIMITS * (2 + 2 * n)
 
 
 def write_box(W: np.ndarray, n: int, codes: np.ndarray, gains: np.ndarray, params: np.ndarray) -> bool:
@@ -464,26 +466,26 @@ def servo_tick(
     seq: float,
     W: np.ndarray,
     state: np.ndarray,
-    const: np.ndarray,
-    out: np.ndarray,
-    u_prev: np.ndarray,
-    adopted: np.ndarray,
+    arena: np.ndarray,
     log: np.ndarray,
 ) -> int:
     """A whole cartesian servo tick after the controller's forward pass (J, and H the tip pose
     at q, 4×4), as one compiled call: :func:`cartesian_pre` (the command kind is ``flags & 3``),
     the controller's own compiled tick (:data:`filtered_ik.controllers.compiled.tick` on its
-    ``state``, ``const``, ``out``, the target and feed-forward of W), its limits' box
+    ``state`` and its arena's ``const`` and ``out``, the target and feed-forward of W), its limits' box
     (:data:`filtered_ik.limits.compiled.box_kernel` on W's copy of them, :func:`write_box`; no
-    limits: none; ``u_prev`` and the controller's ``adopted`` record written as its own tick
-    would) and :func:`cartesian_post` (σ_min from the controller's σ; the snapshot rows are
+    limits: none; the arena's ``u_prev`` and ``adopted`` record written as the controller's own
+    tick would) and :func:`cartesian_post` (σ_min from the controller's σ; the snapshot rows are
     W's). Every array is one argument: numba's dispatch costs ~0.2 µs per array.
     Returns the status code, or one of the ``FUSED_*`` results (then the caller finishes the
     tick on the Python path; nothing of the servo's is written but the target). The per-tick
     arguments come first, the arrays fixed for a controller last (the caller keeps them as
     one tuple: :func:`fused_arguments`)."""
     n = q.shape[0]
-    lay_clamped, lay_snaps, lay_box = _fused_slots(n)
+    lay_clamped, lay_snaps, lay_box, lay_arena = _fused_slots(n)
+    c, o = int(W[lay_arena]), int(W[lay_arena + 1])  # the controller's arena: const, out, u_prev, adopted
+    const, out = arena[:c], arena[c : c + o]
+    u_prev, adopted = arena[c + o : c + o + n], arena[c + o + n : c + o + n + 17]
     if not flags & FLAG_READY:
         code = _pre_kernel(q, H, cmd, flags & 3, W)
         if code & PRE_BAD_Q:
@@ -533,8 +535,11 @@ def servo_tick(
 
 def fused_arguments(W: np.ndarray, ctick: Any, log: np.ndarray) -> tuple[np.ndarray, ...]:
     """The arguments of :func:`servo_tick` fixed for one controller (``ctick``: its
-    :class:`~filtered_ik.controllers.base.CompiledTick`), in order."""
-    return (W, ctick.state, ctick.const, ctick.out, ctick.u_prev, ctick.adopted, log)
+    :class:`~filtered_ik.controllers.base.CompiledTick`), in order; writes the sizes of its
+    arena into W."""
+    at = layout(ctick.u_prev.shape[0]).arena
+    W[at : at + 2] = ctick.sizes
+    return (W, ctick.state, ctick.arena, log)
 
 
 if jit.AVAILABLE and controller_kernels.tick is not None and box_kernel is not None:  # pragma: no cover
