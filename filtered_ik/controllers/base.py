@@ -30,7 +30,7 @@ from ..limits import (
     combine_constraints,
     enforce,
 )
-from ..limits.compiled import fused_box, limit_bit
+from ..limits.compiled import FusedBox, fused_box, limit_bit
 from ..linalg import add_null_space
 from ..robot.model import Robot
 from ..settings import profile_for
@@ -140,6 +140,49 @@ class StepReport(NamedTuple):
     other_limited: bool = False
 
 
+class CompiledTick(NamedTuple):
+    """A controller's compiled tick as its parts (:meth:`Controller.compiled_tick`), for a caller
+    that runs it inside a compiled call of its own (the servo,
+    :mod:`filtered_ik.servo.compiled_box`): the kernel of :mod:`~filtered_ik.controllers.compiled`
+    with the controller's own arrays (they persist across ticks and resets), its limits' compiled
+    box, and the Pinocchio workspace its forward pass runs in.
+
+    Attributes:
+        kernel: :data:`filtered_ik.controllers.compiled.tick`.
+        state, const, out: The kernel's per-controller arrays.
+        sigma: σ of each tick's K, descending (a view of ``out``).
+        box: The limits' :class:`~filtered_ik.limits.compiled.FusedBox` (``None``: no limits).
+        u_prev: The last command, for the acceleration limit (written by the caller after a
+            tick whose command the box left free, when ``keep_u_prev``).
+        keep_u_prev: The limits need the last command.
+        model, data, frame: ``pinocchio.computeFrameJacobian(model, data, q, frame,
+            LOCAL_WORLD_ALIGNED)`` is the tick's Jacobian; it updates ``tip``.
+        tip: The tip frame's placement in ``data`` (a reference: each forward pass updates it).
+        adopted: [flag, H (16)]: the caller writes 1 and the tick's tip pose (4×4, row-major)
+            after a tick whose command the box left free; :attr:`Controller.report` is then
+            made from the kernel's buffer when read.
+        arena: ``const``, ``out``, ``u_prev`` and ``adopted`` in that order, one array (they
+            are views of it): one argument for a compiled caller.
+        sizes: Lengths of ``const`` and ``out`` in the arena.
+    """
+
+    kernel: Any
+    state: np.ndarray
+    const: np.ndarray
+    out: np.ndarray
+    sigma: np.ndarray
+    box: FusedBox | None
+    u_prev: np.ndarray
+    keep_u_prev: bool
+    model: Any
+    data: Any
+    frame: int
+    tip: Any
+    adopted: np.ndarray
+    arena: np.ndarray
+    sizes: tuple[int, int]
+
+
 class Controller(ABC):
     """Base class of the kinematic controllers.
 
@@ -233,8 +276,8 @@ class Controller(ABC):
         self._tip = robot.tip_frame_id
         self.error = np.zeros(self.m)
         """Task error e of the last tick (m,) [m, rad]: [p_d − p] or [p_d − p; log₃(R_d Rᵀ)]."""
+        self._adopted = np.zeros(17)  # [a caller's compiled tick is the last one, its tip pose 4×4]
         self.report = StepReport(np.zeros(self.n), np.zeros(3), 0.0, 0.0, 0.0)
-        """The :class:`StepReport` of the last tick."""
 
     @property
     def dt(self) -> float:
@@ -325,9 +368,14 @@ class Controller(ABC):
         J = self.robot.frame_jacobian(self.robot.create_data(), self.robot.default_q0)  # its layout
         if not compiled.load(kernel, m, J, state, kind, tail.size):
             return False
-        self._kernel, self._kstate, self._const, self._buf, self._out = kernel, state, const, buf, buf.out
-        buf.error[...] = self.error
-        self.error = buf.error  # the kernel writes e here; the Python path too
+        # const, out, the last command and the adopted record in one arena (views of it): a caller
+        # fusing this tick into its own compiled call passes one array (compiled_tick)
+        sizes = (const.size, buf.out.size)
+        arena = np.concatenate((const, buf.out, self._u_prev, self._adopted))
+        self._kernel, self._kstate, self._arena, self._arena_sizes = kernel, state, arena, sizes
+        self._bind_arena()
+        self._buf.error[...] = self.error
+        self.error = self._buf.error  # the kernel writes e here; the Python path too
         self._model = self.robot.model
         self._direct_q = self._model.nq == self._model.nv  # q is Pinocchio's q: call it directly
         self._tip_pose = self._data.oMf[self._tip]  # a reference into data: updated by each forward pass
@@ -338,6 +386,9 @@ class Controller(ABC):
     # -- copies and pickles: the lock is per object, the buffers' views are re-made -----------
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
+        if "_arena" in state:  # views of the arena: made again from it
+            for name in ("_const", "_out", "_u_prev", "_adopted", "_buf"):
+                state.pop(name, None)
         state.pop("_busy", None)
         state.pop("_tip_pose", None)  # a reference into the Pinocchio workspace
         state.pop("_box", None)  # a compiled closure: made again from the limits
@@ -352,11 +403,20 @@ class Controller(ABC):
 
     def _rebind(self) -> None:
         """Re-make the views into the compiled tick's buffer (a copy has its own buffer)."""
-        from . import compiled
-
-        self._buf = compiled.TickBuffer.views(self._out, self.m, self.n)
+        self._bind_arena()
         self.error = self._buf.error
         self._tip_pose = self._data.oMf[self._tip]
+
+    def _bind_arena(self) -> None:
+        """const, out (and its named views), the last command and the adopted record as views of
+        the arena: [const, out, u_prev (n), adopted (17)]."""
+        from . import compiled
+
+        c, o = self._arena_sizes
+        arena, n = self._arena, self.n
+        self._const, self._out = arena[:c], arena[c : c + o]
+        self._u_prev, self._adopted = arena[c + o : c + o + n], arena[c + o + n :]
+        self._buf = compiled.TickBuffer.views(self._out, self.m, self.n)
 
     @property
     def backend(self) -> str:
@@ -384,6 +444,12 @@ class Controller(ABC):
             if status == 2:
                 raise self._non_finite(q)
             return None
+        return self.limit_compiled_tick(q, J, H)
+
+    def limit_compiled_tick(self, q: np.ndarray, J: np.ndarray, H: np.ndarray) -> StepReport:
+        """The end of a compiled tick that succeeded (the kernel's buffer holds its command):
+        the limits (:meth:`_limited`), then the :class:`StepReport` (kept as :attr:`report`).
+        ``J`` and ``H``: the tick's frame Jacobian and tip pose (4×4) at ``q``."""
         buf = self._buf
         u = buf.u.copy()
         perr, rerr, w = buf.norms.tolist()
@@ -393,6 +459,27 @@ class Controller(ABC):
         R = H[:3, :3] if self.m == 6 else None
         self.report = report = StepReport(u, H[:3, 3], perr, rerr, w, R, pl, vl, ol)
         return report
+
+    def compiled_tick(self) -> CompiledTick | None:
+        """This controller's compiled tick as its parts (:class:`CompiledTick`), or ``None``
+        where a tick is not the compiled kernel plus the compiled box (the numpy path, a user's
+        task or limit kind, or a Pinocchio q of another size than the joints'). A caller
+        running them must end each tick by writing ``adopted`` (the box left the command free;
+        after a tick that was limited, also :meth:`adopt_compiled_tick`) or with
+        :meth:`limit_compiled_tick` (the box did not leave it free)."""
+        if self._kernel is None or not self._direct_q or (self._any_limits and self._box is None):
+            return None
+        return CompiledTick(
+            self._kernel, self._kstate, self._const, self._out, self._buf.sigma,
+            self._box if self._any_limits else None, self._u_prev, self._keep_u_prev, self._model, self._data,
+            self._tip, self._tip_pose, self._adopted, self._arena, self._arena_sizes,
+        )  # fmt: skip
+
+    def adopt_compiled_tick(self) -> None:
+        """After a tick run through :meth:`compiled_tick`'s parts whose command the limits' box
+        left free, where the tick before it was not (:meth:`limit_compiled_tick`): the limit
+        status back to free."""
+        self.limit_status, self.task_scale, self.limited_by = LimitStatus.FREE, 1.0, ()
 
     # -- public API ------------------------------------------------------------------------------
     #: Constructor options whose value lives under another attribute name (option → attribute).
@@ -435,7 +522,7 @@ class Controller(ABC):
             self.robot.check_configuration(q0, what="q0", check_limits=self.position_limits)
         if self._kernel is not None:  # the factorisation's warm start: runs repeat bit for bit
             self._buf.warm_start[...] = np.eye(self.m)
-        self._u_prev = np.zeros(self.n)
+        self._u_prev[:] = 0.0  # in place: compiled_tick() hands out this array
         self._reset_state()
 
     def _reset_state(self) -> None:  # noqa: B027 - optional hook
@@ -531,6 +618,24 @@ class Controller(ABC):
         return report
 
     # -- what the last tick measured (read from :attr:`report`) --------------------------------
+    @property
+    def report(self) -> StepReport:
+        """The :class:`StepReport` of the last tick (of a tick run through
+        :meth:`compiled_tick`'s parts: made from the kernel's buffer when first read)."""
+        adopted = self._adopted
+        if adopted[0] != 0.0:
+            adopted[0] = 0.0
+            H = adopted[1:].reshape(4, 4).copy()
+            buf = self._buf
+            perr, rerr, w = buf.norms.tolist()
+            self._report = StepReport(buf.u.copy(), H[:3, 3], perr, rerr, w, H[:3, :3] if self.m == 6 else None)
+        return self._report
+
+    @report.setter
+    def report(self, value: StepReport) -> None:
+        self._report = value
+        self._adopted[0] = 0.0
+
     position: Forwarded[np.ndarray] = Forwarded("report", "Tip position at the last tick [m].")
     rotation: Forwarded[np.ndarray | None] = Forwarded(
         "report", "Tip orientation at the last tick (pose tasks; ``None`` for position tasks)."

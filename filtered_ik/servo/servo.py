@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..controllers.base import Controller
+from ..controllers.base import CompiledTick, Controller
 from ..errors import CommandError, FilteredIKError, InvalidParameterError, RobotInterfaceError
 from ..limits import AccelerationLimit, Limit, PositionLimit, VelocityLimit, combine_bounds
 from ..robot.model import Robot
@@ -45,6 +45,11 @@ from ..validation import non_negative, positive
 from .braking import BrakingLimit
 from .commands import Command, JointJog, PoseTarget, Twist
 from .compiled_box import (
+    FLAG_KEEP,
+    FLAG_READY,
+    FUSED_ANGLE,
+    FUSED_BAD_Q,
+    FUSED_CONTROLLER,
     KIND_BASE,
     KIND_CLAMP,
     KIND_POSE,
@@ -57,10 +62,12 @@ from .compiled_box import (
     PRE_NEED_TIP,
     STATUS_CODES,
     Kernels,
+    fused_arguments,
     joint_reach,
     kernels,
     layout,
     prev_size,
+    write_box,
 )
 from .interface import RobotInterface, RobotState
 from .realtime import set_fifo, set_timer_slack
@@ -91,6 +98,10 @@ SIGMA_EVERY = 10
 DEFAULT_SPIN = 3e-4
 """The real-time loop sleeps until this long before each deadline, then spins [s]: Linux wakes
 a sleeping thread within tens of µs once its timer slack is 1 µs (:mod:`~filtered_ik.servo.realtime`)."""
+SWITCH_INTERVAL = 1e-4
+"""The interpreter's switch interval while the real-time loop runs [s]: a thread holding the GIL
+when the loop wakes is asked to hand it back after this long (the wake-up is :data:`DEFAULT_SPIN`
+before the deadline, so that wait is absorbed). The loop's own compiled calls keep the GIL."""
 MAX_SOURCES = 256
 """Command sources whose sequence numbers are remembered."""
 
@@ -158,6 +169,10 @@ class ServoSnapshot:
 
 
 _CARTESIAN, _JOG = "cartesian", "jog"
+_jacobian = pin.computeFrameJacobian
+_FLOAT64 = np.dtype(np.float64)
+_perf_ns = time.perf_counter_ns
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _QUIET = (ServoStatus.TRACKING, ServoStatus.NEAR_SINGULAR, ServoStatus.JOINT_LIMITED, ServoStatus.TARGET_CLAMPED)
 
 
@@ -257,7 +272,7 @@ class Servo:
         self._compiled_box: Any = False if self._kernels is None else self._kernels.box  # False: numpy
         self._box_out = np.zeros(n)
         # one workspace (compiled_box.layout): the tick's vectors are views of it
-        lay = layout(n)
+        self._lay = lay = layout(n)
         self._W = W = np.zeros(lay.size)
         self._ff = W[lay.ff : lay.ff + 6]  # the tick's feed-forward twist [m/s, rad/s], world axes
         self._ff3 = self._ff[:3]
@@ -276,7 +291,6 @@ class Servo:
         self._eye4 = np.eye(4)
         self._sigma_one = np.full(1, math.inf)  # σ_min for controllers that report no singular values
         self._controller = controller
-        self._configure_limits(controller)
         # command intake (any thread): guarded by _lock
         self._lock = threading.Lock()
         self._pending: tuple[Command | None, float] = (None, -math.inf)  # newest accepted, its stamp
@@ -294,6 +308,7 @@ class Servo:
         self._fault = ""
         self._status = ServoStatus.STOPPED
         self._sigma = math.inf
+        self._sigma_in_row = False
         self._sigma_countdown = 0
         self._t0: float | None = None
         self._last_now: float | None = None
@@ -303,7 +318,7 @@ class Servo:
         self._direct_q = self.robot.model.nq == self.robot.model.nv
         self._oMf = self._data.oMf[self._tip_id]  # a reference into the workspace: each forward pass updates it
         # the last ticks' snapshot rows (session_log.snap_width); a reader copies the newest one
-        self._snaps = np.zeros((4, snap_width(n)))
+        self._snaps = W[lay.snaps : lay.snaps + 4 * snap_width(n)].reshape(4, snap_width(n))
         self._snap_k = -1  # the newest complete row is _snaps[_snap_k % 4]; -1: none yet
         w = 2 * n
         self._col_status, self._col_w, self._col_tipR, self._col_target = w + 12, w + 9, w + 13, w + 22
@@ -311,6 +326,8 @@ class Servo:
         self._stats = TickStats(self.rate, stats_capacity)
         self._log = SessionLog(n, log_capacity, log_every)
         self._counts = self._W[lay.counts : lay.counts + STATUS_CODES]  # ticks per status code
+        self._at_clamped = lay.clamped
+        self._configure_limits(controller)
         # real-time thread
         self._thread: threading.Thread | None = None
         self._stop_event = threading.Event()
@@ -366,11 +383,38 @@ class Servo:
         self._prev_ok = False  # mirrors _prev[0] (a Python bool is cheaper to test)
         est = getattr(controller, "estimator", None)
         self._sigma_from = est if est is not None and hasattr(est, "singular_values") else None
+        # the whole cartesian tick in one compiled call (compiled_box.servo_tick) where the
+        # controller's tick is its compiled kernel and σ are the ones that kernel writes
+        self._ctick: CompiledTick | None = None
+        self._ctrl_limited = True  # the controller's limit status is not known to be free
+        kern = self._kernels
+        self._compiled_tick = kern is not None and bool(self._compiled_box) and self._fast is not None
+        if kern is not None and kern.fused is not None and self._fast is not None and self._sigma_from is not None:
+            ctick = controller.compiled_tick()
+            box = None if ctick is None else ctick.box
+            if box is None:
+                self._W[self._lay.box] = 0.0
+            fits = box is None or write_box(self._W, self._n, box.codes, box.gains, box.params)
+            if ctick is not None and fits and self._sigma_from.singular_values is ctick.sigma:
+                self._ctick = ctick
+                self._fused_call: Callable[..., int] = kern.fused
+                self._fused_static = fused_arguments(self._W, ctick, self._log.ring)
+                self._fused_keep = FLAG_KEEP if ctick.keep_u_prev else 0
+                self._skip_tip = False  # the controller's forward pass gives the tip pose first
+                self._P[P_SKIP] = 0.0
 
     @property
     def backend(self) -> str:
         """``"compiled"`` where the servo's per-tick work runs in compiled calls, else ``"numpy"``."""
         return "compiled" if self._kernels is not None and self._compiled_box else "numpy"
+
+    @property
+    def fused(self) -> bool:
+        """Each tracking tick of a twist or pose is one compiled call after the controller's
+        forward pass (:func:`~filtered_ik.servo.compiled_box.servo_tick`: the controller's
+        compiled tick is fused into the servo's); else the controller's :meth:`~filtered_ik.Controller.tick`
+        runs between the servo's compiled calls."""
+        return self._ctick is not None
 
     @property
     def controller(self) -> Controller:
@@ -416,14 +460,16 @@ class Servo:
         Raises :class:`~filtered_ik.errors.CommandError` for something that is not a command,
         or a :class:`JointJog` of the wrong length."""
         kind = type(command)
-        if kind is not Twist and kind is not PoseTarget and not isinstance(command, (Twist, PoseTarget, JointJog)):
-            raise CommandError(
-                f"submit() takes a Twist, PoseTarget or JointJog (filtered_ik.servo), got {type(command).__name__}"
-            )
-        if isinstance(command, JointJog) and command.dq.shape[0] != self._n:
-            raise CommandError(
-                f"JointJog.dq must have {self._n} values (one per joint), got {command.dq.shape[0]}"
-            )
+        if kind is not Twist and kind is not PoseTarget:
+            if not isinstance(command, (Twist, PoseTarget, JointJog)):
+                raise CommandError(
+                    "submit() takes a Twist, PoseTarget or JointJog (filtered_ik.servo), "
+                    f"got {type(command).__name__}"
+                )
+            if isinstance(command, JointJog) and command.dq.shape[0] != self._n:
+                raise CommandError(
+                    f"JointJog.dq must have {self._n} values (one per joint), got {command.dq.shape[0]}"
+                )
         now = self._clock()
         with self._lock:
             if not command.finite:
@@ -467,10 +513,10 @@ class Servo:
         if self._thread is not None:
             raise InvalidParameterError("the real-time loop is running: stop() it before step_once()")
         now = self._clock() if now is None else float(now)
-        start = time.perf_counter_ns()
+        start = _perf_ns()
         with self._tick_lock:
             status = self._tick_locked(now)
-        self._stats.record(round(now * 1e9), time.perf_counter_ns() - start)
+        self._stats.record(round(now * 1e9), _perf_ns() - start)
         return status
 
     def _tick_locked(self, now: float) -> ServoStatus:
@@ -491,24 +537,27 @@ class Servo:
         except Exception as exc:  # an adapter's own error: report it, never crash the loop
             return self._faulted(t, f"robot interface raised {type(exc).__name__}: {exc}", None)
         q = state.q
-        if type(q) is not np.ndarray or q.dtype != np.float64:
+        if type(q) is not np.ndarray or q.dtype is not _FLOAT64:
             q = np.asarray(q, dtype=float)
         if (
             fresh
             and self._mode == _CARTESIAN
+            and self._compiled_tick
             and not self._fault
             and not state.fault
-            and self._kernels is not None
-            and self._compiled_box
-            and self._fast is not None
             and type(cmd) is not JointJog
             and q.shape == self._shape
         ):
-            status = self._cartesian_compiled(now, t, cmd, state, q)  # type: ignore[arg-type]
+            if self._ctick is not None:
+                status = self._cartesian_fused(now, t, cmd, state, q)  # type: ignore[arg-type]
+            else:
+                status = self._cartesian_compiled(now, t, cmd, state, q)  # type: ignore[arg-type]
             if status is not None:
                 return status
         self._prev[0] = 0.0  # the next compiled tick starts from its own tip pose
         self._prev_ok = False
+        self._ctrl_limited = True  # a tick here may leave the controller's limit status set
+        self._refresh_sigma()
         if q.shape != self._shape or not np.isfinite(q).all():
             return self._faulted(t, f"robot reported a bad configuration {q.tolist()}", None)
         if state.fault:
@@ -650,6 +699,86 @@ class Servo:
             self._status_changed(t, status)
         return status
 
+    def _cartesian_fused(
+        self, now: float, t: float, cmd: Twist | PoseTarget, state: RobotState, q: np.ndarray
+    ) -> ServoStatus | None:
+        """:meth:`_cartesian_compiled` as one compiled call (:func:`~filtered_ik.servo.compiled_box.servo_tick`)
+        after the controller's forward pass (the tick's only one): the target update and lead
+        clamp, the controller's compiled tick and limits' box, the servo's box, σ_min, the
+        status and the log rows. The rare cases it hands back (the orientation clamp, a
+        refused controller tick, a command outside the controller's box) finish here, as
+        :meth:`_cartesian_compiled` does."""
+        ct = self._ctick
+        assert ct is not None
+        if type(cmd) is Twist:
+            flags, values = KIND_TOOL if cmd.frame == "tool" else KIND_BASE, cmd.v
+        else:
+            flags, values = KIND_POSE, cmd.pose.ravel()  # type: ignore[union-attr]
+        J = _jacobian(ct.model, ct.data, q, ct.frame, _LWA)  # also the tip's placement
+        H = ct.tip.homogeneous
+        log = self._log
+        k = self._snap_k + 1
+        seq = cmd.seq
+        row = log.next_row()
+        seqf = math.nan if seq is None else float(seq)
+        flags |= self._fused_keep
+        fused, static = self._fused_call, self._fused_static
+        code = fused(J, H, q, values, flags, k & 3, row, t, seqf, *static)
+        W = self._W
+        if code == FUSED_ANGLE:
+            if self._clamp_angle(H[:3, :3], self._ff):
+                W[self._at_clamped] = 1.0
+            code = fused(J, H, q, values, flags | FLAG_READY, k & 3, row, t, seqf, *static)
+        ctrl = self._controller
+        if code >= 0:
+            if self._ctrl_limited:  # the tick before went through the controller's QP
+                ctrl.adopt_compiled_tick()
+                self._ctrl_limited = False
+        elif code == FUSED_BAD_Q:
+            log.retract(row)
+            return None
+        else:  # the controller's own Python path, then the servo's post as in _cartesian_compiled
+            self._ctrl_limited = True  # its limit status may be set now
+            try:
+                if code == FUSED_CONTROLLER:  # refused: re-run through the public tick (it says why)
+                    if self._pose_task:
+                        report = ctrl.tick(q, self._target_p, self._target_R, self._ff)
+                    else:
+                        report = ctrl.tick(q, self._target_p, None, self._ff3)
+                else:  # FUSED_LIMITS: the limits' QP
+                    report = ctrl.limit_compiled_tick(q, J, H)
+            except Exception as exc:  # NonFiniteError, or anything a user's controller raises
+                log.retract(row)
+                self._fault = f"controller {ctrl.name} raised {type(exc).__name__}: {exc}"
+                return self._faulted(t, self._fault, state)
+            assert self._kernels is not None
+            code = self._kernels.post(
+                q, report.u, ct.sigma, W, self._snaps, k & 3, log.ring, row, H[:3, 3], H[:3, :3], t,
+                report.position_error, report.rotation_error, report.manipulability, report.position_limited,
+                report.velocity_limited, int(W[self._at_clamped]), seqf,
+            )  # fmt: skip
+        try:
+            self.interface.write_command(now, self._u)
+        except Exception as exc:  # the tick becomes a FAULT tick, as on the numpy path
+            log.retract(row)
+            self._counts[code] -= 1.0
+            why = f"robot interface: {exc}" if isinstance(exc, RobotInterfaceError) else (
+                f"robot interface raised {type(exc).__name__}: {exc}"
+            )  # fmt: skip
+            return self._faulted(t, why, None)
+        self._snap_k = k
+        self._sigma_in_row = True  # σ_min is in the snapshot row (read by _refresh_sigma)
+        status = STATUS_BY_CODE[code]
+        if status is not self._status or not log.runs:
+            self._status_changed(t, status)
+        return status
+
+    def _refresh_sigma(self) -> None:
+        """After fused ticks, σ_min from the last snapshot row (the numpy path reads _sigma)."""
+        if self._sigma_in_row:
+            self._sigma = float(self._snaps[self._snap_k & 3, self._col_sigma])
+            self._sigma_in_row = False
+
     def _tip_pose(self, q: np.ndarray) -> np.ndarray:
         """The tip pose at q as a fresh 4×4 [m] (the servo's own Pinocchio workspace)."""
         robot = self.robot
@@ -708,6 +837,7 @@ class Servo:
     ) -> ServoStatus:
         """A fault tick: latch the reason; if the robot is still reachable, bring the command to
         rest within the acceleration limits (a robot in its own protective stop ignores it)."""
+        self._refresh_sigma()
         self._fault = why
         self._mode = None
         u = np.zeros(self._n)
@@ -1092,7 +1222,7 @@ class Servo:
         gc.collect()
         gc.freeze()  # what exists now is never scanned again
         gc.disable()
-        sys.setswitchinterval(min(switch, 2e-4))  # other threads hand back the GIL within 0.2 ms
+        sys.setswitchinterval(min(switch, SWITCH_INTERVAL))  # other threads hand back the GIL soon
         next_gc = next_check = clock_ns()
         checked_ticks = checked_misses = collections = 0
         deadline = clock_ns() + period
@@ -1107,15 +1237,18 @@ class Servo:
                 late = start - deadline
                 with tick_lock:
                     tick(start * 1e-9)
-                stats.record(start, clock_ns() - start, late > period)
-                deadline += period
                 now = clock_ns()
-                if now - deadline > 10 * period:  # far behind: skip ticks instead of bursting
-                    skipped = (now - deadline) // period
-                    stats.skipped += int(skipped)
+                stats.record(start, now - start, late > period)
+                deadline += period
+                if now - deadline >= period:  # a whole period behind: skip, not burst
+                    # the deadlines passed are missed (counted); the next tick keeps the
+                    # phase, a period or less from now (back-to-back catch-up ticks would each
+                    # be another period error, at one measured state)
+                    skipped = (now - deadline) // period + 1
+                    stats.skip(int(skipped))
                     deadline += skipped * period
                 if now >= next_check:  # once a second: can the loop hold its rate?
-                    ticks, misses = stats.ticks - checked_ticks, stats.misses - checked_misses
+                    ticks, misses = stats.deadlines - checked_ticks, stats.misses - checked_misses
                     if ticks and misses > 0.01 * ticks and self.rate_warnings < 1_000_000:
                         self.rate_warnings += 1
                         if self.rate_warnings <= 3 or self.rate_warnings % 60 == 0:
@@ -1125,7 +1258,7 @@ class Servo:
                                 "(compute p99 %.0f µs, period max %.0f µs); lower the rate or free a CPU core",
                                 self.rate, misses, ticks, s.compute_p99 * 1e6, s.period_max * 1e6,
                             )  # fmt: skip
-                    checked_ticks, checked_misses = stats.ticks, stats.misses
+                    checked_ticks, checked_misses = stats.deadlines, stats.misses
                     next_check = now + 1_000_000_000
                 if now >= next_gc and deadline - clock_ns() > period // 2:  # outside a tick
                     # young objects every second; every minute also what was made since start()
