@@ -99,3 +99,17 @@ def test_a_matrix_gain_cannot_be_changed_in_place(how, value, index):
 def test_a_bad_urdf_range_is_refused_when_the_position_limit_is_built(panda):
     with pytest.raises(InvalidParameterError, match="margin"):
         PositionLimit(panda, margin=10.0)
+
+
+@fuzz(quick=10, long=100)
+@given(attr=st.sampled_from(["acceleration", "lower", "upper"]), how=WRITES, value=BAD, index=st.integers(0, 5))
+def test_the_servos_braking_limit_is_read_only_and_checked_when_built(panda, attr, how, value, index):
+    from filtered_ik.servo.braking import BrakingLimit
+
+    lim = BrakingLimit(panda, 5.0, margin=0.01)
+    with pytest.raises(InvalidParameterError, match=r"build a new BrakingLimit\(robot"):
+        _write(getattr(lim, attr), how, value, index)
+    if value == 1e308:
+        return  # a (silly but) finite positive a_max is a valid one
+    with pytest.raises(InvalidParameterError, match="acceleration must be finite and > 0"):
+        BrakingLimit(panda, np.where(np.arange(panda.dof) == index % panda.dof, value, 5.0))

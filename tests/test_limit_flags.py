@@ -119,3 +119,19 @@ def test_a_run_without_such_a_limit_keeps_its_columns_and_an_old_npz_loads(panda
 def test_a_limit_with_an_unknown_flag_is_refused_when_the_controller_is_built(panda):
     with pytest.raises(InvalidParameterError, match="logged_as must be one of position, velocity, other"):
         REGISTRY["dls"].cls(panda, task="position", limits=[_cap_kind("acceleration")(panda.dof, 1.0)])
+
+
+def test_the_servos_braking_limit_is_logged_as_a_position_limit(panda):
+    from filtered_ik.servo.braking import BrakingLimit
+
+    q = panda.upper - 0.02  # next to the upper bounds: braking bounds the speed toward them
+    q[~np.isfinite(q)] = 0.0
+    ctrl = REGISTRY["dls"].cls(panda, task="position", limits=[BrakingLimit(panda, 2.0)])
+    ctrl.reset(np.clip(q, panda.lower, panda.upper))
+    hit = False
+    for goal in (np.array([0.3, 0.0, 0.0]), np.array([-0.3, 0.0, 0.0]), np.array([0.0, 0.0, 0.3])):
+        r = ctrl.tick(q, panda.fk(q) + goal, None, np.zeros(3))
+        if ctrl.limited_by:
+            hit = True
+            assert _flags(r) == {"position"}
+    assert hit

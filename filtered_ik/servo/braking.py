@@ -11,13 +11,14 @@ bound without a spike.
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 import numpy as np
 
+from ..errors import InvalidParameterError
 from ..limits import Limit
 from ..robot.model import Robot
-from ..validation import non_negative
+from ..validation import frozen, non_negative
 
 
 class BrakingLimit(Limit):
@@ -43,15 +44,27 @@ class BrakingLimit(Limit):
     """
 
     name: ClassVar[str] = "braking"
+    logged_as: ClassVar[Literal["position", "velocity", "other"]] = "position"  # it keeps the position bounds
 
     def __init__(
         self, robot: Robot, acceleration: float | np.ndarray, *, gain: float = 0.5, margin: float = 0.0
     ) -> None:
-        self.acceleration = np.broadcast_to(np.asarray(acceleration, dtype=float), (robot.dof,)).copy()
+        a_max = np.broadcast_to(np.asarray(acceleration, dtype=float), (robot.dof,))
+        if not (np.isfinite(a_max).all() and (a_max > 0).all()):
+            raise InvalidParameterError(
+                f"BrakingLimit acceleration must be finite and > 0 [rad/s² or m/s²] on every joint, "
+                f"got {a_max.tolist()}"
+            )
+        if not 0.0 < gain <= 1.0:
+            raise InvalidParameterError(f"BrakingLimit gain must be in (0, 1] (the position limit's), got {gain}")
         self.gain = float(gain)
         m = non_negative(margin, "margin", "rad or m")
-        self.lower = robot.lower + m
-        self.upper = robot.upper - m
+        if np.any(robot.lower + m > robot.upper - m):
+            raise InvalidParameterError(f"margin {m} is more than half the range of a joint of {robot.name}")
+        advice = "BrakingLimit arrays are read-only (checked when built); build a new BrakingLimit(robot, ...)"
+        self.acceleration = frozen(a_max, advice)
+        self.lower = frozen(robot.lower + m, advice)
+        self.upper = frozen(robot.upper - m, advice)
 
     def _speed(self, x: np.ndarray, dt: float) -> np.ndarray:
         d = self.acceleration * dt
