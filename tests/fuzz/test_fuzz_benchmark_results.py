@@ -82,8 +82,9 @@ def _file_damage(path: Path, how: str, k: int, elsewhere: Path) -> None:
             how
         ]
         if how == "link_copy":
-            shutil.copy(path, elsewhere / path.name)
-            target = elsewhere / path.name
+            (elsewhere / "copies").mkdir(exist_ok=True)
+            target = elsewhere / "copies" / path.name
+            shutil.copy(path, target)
         path.unlink()
         path.symlink_to(target)
 
