@@ -252,7 +252,7 @@ class FilteredInverse:
             out += (theta @ K - np.eye(self.n)) @ K.T
         if self.gamma_scalar is not None:
             return -self.gamma_scalar * out
-        return -(self.gamma @ out)
+        return -(np.asarray(self.gamma) @ out)  # a plain view: no subclass dispatch
 
     # -- update ------------------------------------------------------------------------------
     def update(self, K: np.ndarray, dt: float) -> np.ndarray:

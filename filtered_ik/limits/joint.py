@@ -89,14 +89,17 @@ class PositionLimit(_FixedOnceBuilt, Limit):
             )
         self.lower = self._frozen(lower, "lower")
         self.upper = self._frozen(upper, "upper")
+        # plain read-only views for the per-tick arithmetic (no subclass dispatch per ufunc)
+        self._plain = (self.lower.view(np.ndarray), self.upper.view(np.ndarray))
         self.gain = float(gain)
         self.margin_value = margin
         self._done()
 
     def bounds(self, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         c = self.gain / dt
-        lo = np.minimum(c * (self.lower - q), 0.0)
-        hi = np.maximum(c * (self.upper - q), 0.0)
+        lower, upper = self._plain
+        lo = np.minimum(c * (lower - q), 0.0)
+        hi = np.maximum(c * (upper - q), 0.0)
         return lo, hi
 
     def __repr__(self) -> str:
@@ -127,11 +130,13 @@ class VelocityLimit(_FixedOnceBuilt, Limit):
             )
         self.limit = self._frozen(limit, "limit")
         self._lo = self._frozen(-limit, "limit")
+        self._plain = (self._lo.view(np.ndarray), self.limit.view(np.ndarray))
         self.scale = float(scale)
         self._done()
 
     def bounds(self, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        return np.array(self._lo), np.array(self.limit)  # plain writable copies (e.g. for DAQP)
+        lo, hi = self._plain
+        return lo.copy(), hi.copy()  # plain writable copies (e.g. for DAQP)
 
     def __repr__(self) -> str:
         return f"VelocityLimit(scale={self.scale:g})"
@@ -155,10 +160,11 @@ class AccelerationLimit(_FixedOnceBuilt, Limit):
     def __init__(self, robot: Robot, acceleration: float | np.ndarray) -> None:
         a_max = _per_joint(acceleration, robot.dof, "acceleration", "rad/s²")
         self.acceleration = self._frozen(a_max, "acceleration")
+        self._plain = self.acceleration.view(np.ndarray)
         self._done()
 
     def bounds(self, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        step = self.acceleration * dt
+        step = self._plain * dt
         return u_prev - step, u_prev + step
 
     def __repr__(self) -> str:

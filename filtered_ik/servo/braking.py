@@ -65,20 +65,24 @@ class BrakingLimit(Limit):
         self.acceleration = frozen(a_max, advice)
         self.lower = frozen(robot.lower + m, advice)
         self.upper = frozen(robot.upper - m, advice)
+        # plain read-only views for the per-tick arithmetic (no subclass dispatch per ufunc)
+        self._a, self._lower, self._upper = (
+            x.view(np.ndarray) for x in (self.acceleration, self.lower, self.upper)
+        )
 
     def _speed(self, x: np.ndarray, dt: float) -> np.ndarray:
-        d = self.acceleration * dt
+        d = self._a * dt
         g = self.gain
         xb = np.maximum(x - d * dt / (g * g), 0.0)
-        brake = -0.5 * d + np.sqrt(0.25 * d * d + 2.0 * self.acceleration * xb)
+        brake = -0.5 * d + np.sqrt(0.25 * d * d + 2.0 * self._a * xb)
         return np.maximum(brake, np.minimum(g * np.maximum(x, 0.0) / dt, d / g))
 
     def bounds(self, q: np.ndarray, u_prev: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         with np.errstate(invalid="ignore"):  # inf − inf on unbounded joints
-            hi = self._speed(self.upper - q, dt)
-            lo = -self._speed(q - self.lower, dt)
-        hi = np.where(np.isfinite(self.upper), hi, np.inf)
-        lo = np.where(np.isfinite(self.lower), lo, -np.inf)
+            hi = self._speed(self._upper - q, dt)
+            lo = -self._speed(q - self._lower, dt)
+        hi = np.where(np.isfinite(self._upper), hi, np.inf)
+        lo = np.where(np.isfinite(self._lower), lo, -np.inf)
         return lo, hi
 
     def margin(self, q: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
