@@ -70,12 +70,16 @@ Clock = Callable[[], float]
 class ArmInterface:
     """What the bundled robot interfaces share: the arm, its period ``dt`` [s] and its checked
     start configuration ``q0`` [rad or m] (default ``robot.default_q0``), ``close()``,
-    ``settings()`` for the log and the context manager. Subclasses add ``read_state`` and
-    ``write_command`` (an adapter for a real arm need not derive from it: the protocol is enough)."""
+    ``settings()`` for the log and the context manager, and the ``clock`` the arm steps against
+    [s] (``None``: lock-step, where the interface has one). Subclasses add ``read_state`` and
+    ``write_command`` and set up their own state in :meth:`_start` (an adapter for a real arm
+    need not derive from it: the protocol is enough)."""
 
     name = "interface"
 
-    def __init__(self, robot: Robot, dt: float, q0: np.ndarray | None = None) -> None:
+    def __init__(
+        self, robot: Robot, dt: float, q0: np.ndarray | None = None, *, clock: Clock | None = None
+    ) -> None:
         if not isinstance(robot, Robot):
             raise InvalidParameterError(
                 f"{type(self).__name__} needs a Robot (filtered_ik.load_robot), got {robot!r}"
@@ -83,6 +87,11 @@ class ArmInterface:
         self.robot = robot
         self.dt = positive(dt, "dt", "s")
         self.q0 = robot.check_configuration(robot.default_q0 if q0 is None else q0, what="q0").copy()
+        self._clock = clock
+        self._start()
+
+    def _start(self) -> None:
+        """The subclass's own state, after the checked ``robot``, ``dt``, ``q0`` and ``clock``."""
 
     def close(self) -> None:
         """Release the robot (idempotent)."""
@@ -115,19 +124,10 @@ class KinematicRobot(ArmInterface):
 
     name = "kinematic"
 
-    def __init__(
-        self,
-        robot: Robot,
-        dt: float,
-        q0: np.ndarray | None = None,
-        *,
-        clock: Clock | None = None,
-    ) -> None:
-        super().__init__(robot, dt, q0)
+    def _start(self) -> None:
         self._q = self.q0.copy()
-        self._u = np.zeros(robot.dof)
-        self._clock = clock
-        self._t = 0.0 if clock is None else clock()
+        self._u = np.zeros(self.robot.dof)
+        self._t = 0.0 if self._clock is None else self._clock()
         self._t0 = self._t
 
     def _advance_to(self, now: float) -> None:

@@ -54,12 +54,11 @@ class MujocoRobot(ArmInterface):
         clock: Clock | None = time.monotonic,
         **plant_options: Any,
     ) -> None:
-        super().__init__(robot, dt, q0)
+        super().__init__(robot, dt, q0, clock=clock)
         plant_options.setdefault("substeps", physics_substeps(dt))
         self.plant = MujocoPlant(robot, dt, **plant_options)
         self.dt = self.plant.dt
         self._stepper = PlantStepper(self.plant, self.q0)
-        self._clock = clock
         self._u = np.zeros(robot.dof)
         self._t = 0.0  # simulated time [s]
         self._wall = None if clock is None else clock()

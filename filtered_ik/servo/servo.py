@@ -132,6 +132,14 @@ class DropCounts:
         return self.late + self.out_of_order + self.non_finite
 
 
+def _kind_and_values(cmd: Twist | PoseTarget) -> tuple[int, np.ndarray]:
+    """The compiled kernels' command kind (base or tool twist, pose) and its numbers (the
+    twist [m/s, rad/s], or the 4×4 pose flattened [m])."""
+    if type(cmd) is Twist:
+        return (KIND_TOOL if cmd.frame == "tool" else KIND_BASE), cmd.v
+    return KIND_POSE, cmd.pose.ravel()  # type: ignore[union-attr]
+
+
 @dataclass(frozen=True)
 class ServoSnapshot:
     """The servo at its last tick (arrays are copies of that tick's values).
@@ -636,10 +644,7 @@ class Servo:
         (:func:`~filtered_ik.servo.compiled_box.cartesian_pre`): one forward pass per tick."""
         kern = self._kernels
         assert kern is not None
-        if type(cmd) is Twist:
-            kind, values = KIND_TOOL if cmd.frame == "tool" else KIND_BASE, cmd.v
-        else:
-            kind, values = KIND_POSE, cmd.pose.ravel()  # type: ignore[union-attr]
+        kind, values = _kind_and_values(cmd)
         H = None
         if kind == KIND_TOOL or not (self._prev_ok and self._skip_tip):
             H = self._tip_pose(q)
@@ -710,10 +715,7 @@ class Servo:
         :meth:`_cartesian_compiled` does."""
         ct = self._ctick
         assert ct is not None
-        if type(cmd) is Twist:
-            flags, values = KIND_TOOL if cmd.frame == "tool" else KIND_BASE, cmd.v
-        else:
-            flags, values = KIND_POSE, cmd.pose.ravel()  # type: ignore[union-attr]
+        flags, values = _kind_and_values(cmd)
         J = _jacobian(ct.model, ct.data, q, ct.frame, _LWA)  # also the tip's placement
         H = ct.tip.homogeneous
         log = self._log
