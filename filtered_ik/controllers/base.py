@@ -276,6 +276,7 @@ class Controller(ABC):
         self._tip = robot.tip_frame_id
         self.error = np.zeros(self.m)
         """Task error e of the last tick (m,) [m, rad]: [p_d − p] or [p_d − p; log₃(R_d Rᵀ)]."""
+        self._handed_out = False  # compiled_tick() gave the kernel's parts to a caller
         self._adopted = np.zeros(17)  # [a caller's compiled tick is the last one, its tip pose 4×4]
         self.report = StepReport(np.zeros(self.n), np.zeros(3), 0.0, 0.0, 0.0)
 
@@ -444,7 +445,21 @@ class Controller(ABC):
             if status == 2:
                 raise self._non_finite(q)
             return None
-        return self.limit_compiled_tick(q, J, H)
+        # limit_compiled_tick's work, inline: the public step's hot path (a method call and
+        # the report setter cost ~1 µs a tick in Python)
+        buf = self._buf
+        u = buf.u.copy()
+        perr, rerr, w = buf.norms.tolist()
+        R = H[:3, :3] if self.m == 6 else None
+        if self._any_limits:
+            u, pl, vl, ol = self._limited(q, u, J)
+            report = StepReport(u, H[:3, 3], perr, rerr, w, R, pl, vl, ol)
+        else:
+            report = StepReport(u, H[:3, 3], perr, rerr, w, R)
+        self._report = report
+        if self._handed_out:  # a caller's fused tick may have marked its own record as the last
+            self._adopted[0] = 0.0
+        return report
 
     def limit_compiled_tick(self, q: np.ndarray, J: np.ndarray, H: np.ndarray) -> StepReport:
         """The end of a compiled tick that succeeded (the kernel's buffer holds its command):
@@ -469,6 +484,7 @@ class Controller(ABC):
         :meth:`limit_compiled_tick` (the box did not leave it free)."""
         if self._kernel is None or not self._direct_q or (self._any_limits and self._box is None):
             return None
+        self._handed_out = True
         return CompiledTick(
             self._kernel, self._kstate, self._const, self._out, self._buf.sigma,
             self._box if self._any_limits else None, self._u_prev, self._keep_u_prev, self._model, self._data,
