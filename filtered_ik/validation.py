@@ -348,17 +348,19 @@ class FrozenArray(np.ndarray):
     through numpy functions rather than the array (``np.copyto(arr, x)``) are refused by
     numpy's own read-only check (a ``ValueError``, without the advice)."""
 
-    _advice: str = "this array is read-only"
+    advice: str = "this array is read-only"
+    """What the write error says: how to change the setting."""
 
     def __array_finalize__(self, obj: object) -> None:
-        self._advice = getattr(obj, "_advice", FrozenArray._advice)
+        self.advice = getattr(obj, "advice", FrozenArray.advice)
 
-    def _refuse(self) -> InvalidParameterError:
-        return InvalidParameterError(self._advice)
+    def refusal(self) -> InvalidParameterError:
+        """The error a write raises (:attr:`advice`)."""
+        return InvalidParameterError(self.advice)
 
     def __setitem__(self, key: object, value: object) -> None:
         if not self.flags.writeable:
-            raise self._refuse()
+            raise self.refusal()
         super().__setitem__(key, value)  # type: ignore[call-overload]
 
     def __array_ufunc__(self, ufunc: np.ufunc, method: str, *inputs: object, **kwargs: object) -> object:
@@ -367,13 +369,13 @@ class FrozenArray(np.ndarray):
             outs = out if isinstance(out, tuple) else (out,)
             for o in outs:
                 if isinstance(o, FrozenArray) and not o.flags.writeable:
-                    raise o._refuse()
+                    raise o.refusal()
             kwargs["out"] = tuple(o.view(np.ndarray) if isinstance(o, np.ndarray) else o for o in outs)
         plain = tuple(i.view(np.ndarray) if isinstance(i, FrozenArray) else i for i in inputs)
         return getattr(ufunc, method)(*plain, **kwargs)
 
     def __reduce__(self) -> tuple[object, tuple[np.ndarray, str]]:
-        return frozen, (np.array(self), self._advice)
+        return frozen, (np.array(self), self.advice)
 
     def __copy__(self) -> FrozenArray:
         return self
@@ -390,6 +392,6 @@ def frozen(value: np.ndarray, advice: str) -> FrozenArray:
     base = np.array(value, dtype=float, copy=True)
     base.setflags(write=False)
     out = base.view(FrozenArray)
-    out._advice = advice
+    out.advice = advice
     out.setflags(write=False)
     return out
