@@ -214,3 +214,45 @@ def test_the_fused_tick_sends_what_the_numpy_path_sends_and_keeps_the_controller
 def test_a_dls_servo_is_not_fused_and_still_compiled(panda):
     servo, _, _ = make_servo(panda, controller="dls")
     assert servo.backend == "compiled" and not servo.fused
+
+
+@pytest.mark.slow
+def test_no_kernel_compiles_inside_the_loop_on_a_cold_cache(tmp_path):
+    """On a fresh install (nothing cached) the real-time loop thread compiles nothing: the
+    limits' QP, the fused tick and the pre-tick kernel (for the read-only arrays commands carry)
+    are compiled before the loop starts. They compiled inside it, and the docs' servo quick
+    start ran 1 tick in 3 s on a clean CI machine."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = (
+        "import threading, time\n"
+        "from numba.core import event\n"
+        "import filtered_ik as fi\n"
+        "from filtered_ik.servo import KinematicRobot, Servo, ServoStatus, Twist, servo_limits\n"
+        "in_loop = []\n"
+        "class Spy(event.Listener):\n"
+        "    def on_start(self, e):\n"
+        "        if threading.current_thread() is not threading.main_thread():\n"
+        "            in_loop.append(e.data['dispatcher'].py_func.__name__)\n"
+        "    def on_end(self, e): pass\n"
+        "event.register('numba:compile', Spy())\n"
+        "robot = fi.load_robot('panda')\n"
+        "ctrl = fi.FilteredInverseController(robot, 0.01, task='pose', limits=servo_limits(robot))\n"
+        "servo = Servo(ctrl, KinematicRobot(robot, 0.01, clock=time.monotonic))\n"
+        "with servo:\n"
+        "    for k in range(40):\n"
+        "        servo.submit(Twist([0.3, 0.0, 0.0, 0.0, 0.0, 0.5], frame='tool' if k > 20 else 'base'))\n"
+        "        time.sleep(0.01)\n"
+        "    deadline = time.monotonic() + 30.0\n"
+        "    while servo.status is not ServoStatus.STOPPED and time.monotonic() < deadline:\n"
+        "        time.sleep(0.05)\n"
+        "print('compiled in the loop:', in_loop, servo.status.name)\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(XDG_CACHE_HOME=str(tmp_path / "cache"), PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=1200)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "compiled in the loop: [] STOPPED" in r.stdout, r.stdout

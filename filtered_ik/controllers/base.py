@@ -31,6 +31,7 @@ from ..limits import (
     enforce,
 )
 from ..limits.compiled import FusedBox, fused_box, limit_bit
+from ..limits.enforcement import warm_up_qp
 from ..linalg import add_null_space
 from ..robot.model import Robot
 from ..settings import profile_for
@@ -266,6 +267,8 @@ class Controller(ABC):
         """Names (:attr:`Limit.name`) of the limits that changed the last command."""
         self._u_prev = np.zeros(self.n)
         self._box = fused_box(self.limits, self.n)  # compiled box of built-in limits, or None
+        if self.limits:  # the limits' QP compiled now, not inside the first tick that needs it
+            warm_up_qp(self.n)
         # the previous command matters to acceleration limits and to user-defined kinds
         self._keep_u_prev = any(not isinstance(lim, (PositionLimit, VelocityLimit)) for lim in self.limits)
         self.limit_damping = non_negative(limit_damping, "limit_damping (μ)", "σ² units")

@@ -110,6 +110,18 @@ def _load_compiled_qp() -> Any:
 
 _compiled_qp = _load_compiled_qp()
 
+
+def warm_up_qp(n: int) -> None:
+    """Compile (or load from the cache) the limits' compiled QP for ``n`` joints now, on a
+    throw-away problem: on a fresh install its first real call would otherwise compile for
+    seconds inside a control tick (a real-time loop's, the servo's). Every call passes
+    C-contiguous float64 arrays (:func:`_enforce_damped` makes them so), the one signature."""
+    if _compiled_qp is None or n < 1:
+        return
+    K = np.eye(min(n, 3), n)
+    _enforce_damped(K, np.full(n, 2.0), -np.ones(n), np.ones(n), 1e-6)
+
+
 _NO_CONSTRAINTS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 """Per n: DAQP's (A, sense) for a problem with simple bounds only (reused, never written)."""
 
@@ -121,8 +133,11 @@ def _enforce_damped(
     global _compiled_qp
     if _compiled_qp is not None:  # primal active set, compiled; DAQP if it gives up
         x = np.empty(n)
+        # one signature for every call (a strided K would compile a second specialisation)
+        K, u_ref = np.ascontiguousarray(K, dtype=float), np.ascontiguousarray(u_ref, dtype=float)
+        lo, hi = np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float)
         try:
-            iterations = _compiled_qp(K, u_ref, lo, hi, mu, x)
+            iterations = _compiled_qp(K, u_ref, lo, hi, float(mu), x)
         except SystemError as exc:  # Ctrl-C inside numba arrives wrapped
             from ..estimator.compiled import reraise_interrupt
 

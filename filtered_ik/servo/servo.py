@@ -132,6 +132,10 @@ class DropCounts:
         return self.late + self.out_of_order + self.non_finite
 
 
+#: Commands whose values have the types a tick's have (warm_up compiles for exactly those).
+_WARM_COMMANDS = (Twist(np.zeros(6), stamp=0.0), PoseTarget(np.eye(4), stamp=0.0))
+
+
 def _kind_and_values(cmd: Twist | PoseTarget) -> tuple[int, np.ndarray]:
     """The compiled kernels' command kind (base or tool twist, pose) and its numbers (the
     twist [m/s, rad/s], or the 4×4 pose flattened [m])."""
@@ -1151,8 +1155,8 @@ class Servo:
             if kern is not None and self._fast is not None and report is not None:  # same argument types as a tick
                 H = self._tip_pose(q)
                 W = self._W.copy()  # scratch: the same types as a tick's arguments
-                kern.pre(q, H, np.zeros(6), KIND_BASE, W)
-                kern.pre(q, H, np.eye(4).ravel(), KIND_POSE, W)
+                for cmd in _WARM_COMMANDS:  # the values as a command hands them (read-only arrays)
+                    kern.pre(q, H, _kind_and_values(cmd)[1], _kind_and_values(cmd)[0], W)
                 est = self._sigma_from
                 sv = est.singular_values if est is not None else self._sigma_one
                 ring, snaps = np.zeros((2, self._log.ring.shape[1])), np.zeros_like(self._snaps)
@@ -1165,6 +1169,15 @@ class Servo:
                         report.rotation_error, report.manipulability, report.position_limited,
                         report.velocity_limited, 0, math.nan,
                     )  # fmt: skip
+            ct = self._ctick
+            if ct is not None and report is not None:  # the fused tick, on scratch copies of its arrays
+                J = _jacobian(ct.model, ct.data, q, ct.frame, _LWA)
+                W, state, arena, ring = (a.copy() for a in self._fused_static)
+                for cmd in _WARM_COMMANDS:
+                    kind, values = _kind_and_values(cmd)
+                    self._fused_call(
+                        J, ct.tip.homogeneous, q, values, kind, 0, 0, 0.0, math.nan, W, state, arena, ring
+                    )
             ctrl.reset()
             self._clip(q, np.zeros(self._n))
             self._mode = None
