@@ -32,6 +32,35 @@ def test_key_changes_with_scipy_presence_and_versions(monkeypatch):
     assert jit_cache.environment_key() != base
 
 
+def test_kernel_sources_are_every_module_that_compiles_a_kernel():
+    package = Path(jit_cache.__file__).resolve().parent.parent
+    users = {
+        p.relative_to(package).as_posix()
+        for p in package.rglob("*.py")
+        if "njit_cached(" in p.read_text(encoding="utf-8") and p.name != "jit_cache.py"
+    }
+    assert users == set(jit_cache.KERNEL_SOURCES)
+
+
+def test_key_changes_when_any_kernel_source_changes(tmp_path, monkeypatch):
+    """numba keys a cached kernel by its own file's time only: a caller compiled against an
+    older callee in another file must not be loaded, so the sources are in the key."""
+    package = Path(jit_cache.__file__).resolve().parent.parent
+    for name in jit_cache.KERNEL_SOURCES:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_bytes((package / name).read_bytes())
+    base = jit_cache.sources_digest(tmp_path)
+    assert base == jit_cache.sources_digest(package)
+    for name in jit_cache.KERNEL_SOURCES:
+        original = (tmp_path / name).read_bytes()
+        (tmp_path / name).write_bytes(original + b"\n# edited\n")
+        assert jit_cache.sources_digest(tmp_path) != base, name
+        (tmp_path / name).write_bytes(original)
+    key = jit_cache.environment_key()
+    monkeypatch.setattr(jit_cache, "sources_digest", lambda package=None: "another")
+    assert jit_cache.environment_key() != key
+
+
 def test_cache_dir_is_per_environment_and_not_next_to_the_sources(monkeypatch, tmp_path):
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     d = jit_cache.cache_dir()

@@ -443,6 +443,10 @@ class Controller(ABC):
 
             reraise_interrupt(exc)
         except (TypeError, ValueError, RuntimeError):  # other dtypes, layouts or shapes
+            if type(q) is np.ndarray and q.ndim == 1 and not q.flags.c_contiguous:
+                # a column slice: one copy here, not a second compiled specialisation of every
+                # kernel (checked only when the kernel refused it: a flags lookup costs a tick)
+                return self._fast_tick(np.ascontiguousarray(q), tp, T, v_des)
             return None
         if status:
             if status == 2:
@@ -571,8 +575,6 @@ class Controller(ABC):
                 f"{self.name} controller stepped from two threads at once; use one per thread"
             )
         try:
-            if type(q) is np.ndarray and not q.flags.c_contiguous:  # a column slice: one copy here,
-                q = np.ascontiguousarray(q)  # not a second compiled specialisation of every kernel
             if self._kernel is not None:  # input checked inside the compiled tick
                 if self.m == 3:
                     report = self._fast_tick(q, p_des, self._eye3, v_des)
@@ -703,7 +705,7 @@ class Controller(ABC):
         Python path."""
         box = self._box
         if box is not None:
-            code, lo, hi = box(q, self._u_prev, self.dt, u)
+            code, lo, hi = box.call(q, self._u_prev, self._dt, u)
             if code:
                 u, pl, vl, ol = self._enforce(self.task_space.rows(J), u, lo, hi, code)
             else:

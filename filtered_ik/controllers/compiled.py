@@ -210,11 +210,15 @@ def _finish(out: np.ndarray, s2: np.ndarray, m: int, n: int) -> int:
     """σ descending and w = Π σ (0 when m > n) into ``out``."""
     r = min(m, n)
     at_sigma = _layout(m, n)[2]
-    sv = est_kernels.descending_sqrt(s2)
+    if m <= n:  # σ sorted straight into the buffer
+        est_kernels.descending_sqrt_into(s2, out[at_sigma : at_sigma + m])
+    else:  # m σ² of which the n largest are kept
+        sv = est_kernels.descending_sqrt(s2)
+        for j in range(r):
+            out[at_sigma + j] = sv[j]
     w = 1.0
     for j in range(r):
-        out[at_sigma + j] = sv[j]
-        w *= sv[j]
+        w *= out[at_sigma + j]
     out[n + 2] = w if m <= n else 0.0
     return OK
 
@@ -225,7 +229,10 @@ def _factor(J: np.ndarray, out: np.ndarray, m: int) -> tuple[np.ndarray, np.ndar
     ``out``; Q is a copy (committed by :func:`_commit` only when the tick succeeds)."""
     n = J.shape[1]
     at = _layout(m, n)[3]
-    Q = out[at : at + m * m].reshape((m, m)).copy()
+    Q = np.empty((m, m))  # copied by index: a reshape of the slice costs a helper call a tick
+    for i in range(m):
+        for j in range(m):
+            Q[i, j] = out[at + i * m + j]
     W = np.empty((n, m))
     s2 = np.empty(m)
     est_kernels.jacobi_svd(J, m, Q, W, s2)
@@ -248,7 +255,8 @@ def _factored_command(
     factored form, X never formed; the residual v − K z is the estimator's
     :func:`~filtered_ik.estimator.compiled.null_space_residual`."""
     n, m = W.shape
-    w = est_kernels.null_space_residual(K, v, z, use_z)
+    w = v  # the tick's own v, overwritten with the residual v − K z (no copy)
+    est_kernels.subtract_posture(K, w, z, use_z)
     c = np.empty(m)
     for j in range(m):
         acc = 0.0
@@ -297,7 +305,7 @@ def _spectral_command(
         for j in range(m):
             den = s2[j] + alpha
             d[j] = 1.0 / den if den > 0.0 else 0.0  # σ = 0 and α = 0 only when w ≥ w₀ > 0: never
-        new[0] = alpha
+        new[0, 0] = alpha
     else:
         smax2 = 0.0
         for j in range(m):
@@ -358,8 +366,8 @@ def _tick(
 ) -> int:
     """One controller tick after Pinocchio's forward pass: check the input and form the task
     velocity v and the posture velocity z, then the controller's inverse by ``const[C_KIND]`` — the filtered
-    inverse (:data:`FILTERED`; ``state`` is Θ, n×m, flattened; :func:`_filtered_command`) or
-    a spectral filter (:data:`DLS`, :data:`PINV`; ``state[0]`` is DLS's α;
+    inverse (:data:`FILTERED`; ``state`` is Θ (n×m, the estimator's own array); :func:`_filtered_command`) or
+    a spectral filter (:data:`DLS`, :data:`PINV`; ``state[0, 0]`` is DLS's α, a 1×1 array;
     :func:`_spectral_command`). The state and the factorisation's warm start are written only
     when the command is finite. Returns :data:`OK`, :data:`BAD_INPUT` or :data:`NON_FINITE`."""
     n = J.shape[1]
@@ -387,8 +395,9 @@ def _tick(
     out[n] = math.sqrt(out[ie] ** 2 + out[ie + 1] ** 2 + out[ie + 2] ** 2)
     out[n + 1] = _log3_error(T, H, out, ie + 3) if m == 6 else 0.0
     lam = const[C_LAM]
-    v = np.empty(m)
-    z = np.zeros(n)
+    vz = np.zeros(m + n)  # v and z in one allocation
+    v = vz[:m]
+    z = vz[m:]
     for i in range(m):
         v[i] = v_des[i] + lam * out[ie + i]
     if const[C_USE_Z] != 0.0:
@@ -401,7 +410,7 @@ def _tick(
     new = state.copy()  # what the tick commits
     scale = 1.0
     if const[C_KIND] == FILTERED:
-        Q, s2, scale = _filtered_command(J, state.reshape((n, m)), new.reshape((n, m)), const, v, z, out)
+        Q, s2, scale = _filtered_command(J, state, new, const, v, z, out)
     else:
         Q, s2 = _spectral_command(J, new, const, v, z, out)
     if not _finite(out, n):

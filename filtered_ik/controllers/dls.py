@@ -52,7 +52,7 @@ class DLSController(Controller):
         w0 = self.profile.dls_w0 if w0 is None else w0
         self.alpha0 = alpha0
         self.w0 = w0
-        self._alpha = np.zeros(1)  # α of the last tick, written by either path
+        self._alpha = np.zeros((1, 1))  # α of the last tick, written by either path (the kernel's 2-D state)
         self._use_kernel(compiled.tick, self._alpha, self.alpha0, self.w0, 0.0, compiled.DLS)
 
     alpha0 = kernel_gain(
@@ -73,7 +73,7 @@ class DLSController(Controller):
     @property
     def damping(self) -> float:
         """α of the last tick (Eq. 11) [m²]."""
-        return float(self._alpha[0])
+        return float(self._alpha[0, 0])
 
     def _inverse_and_command(self, K: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         U, s, V = svd_thin(K)
@@ -82,7 +82,7 @@ class DLSController(Controller):
         # for m > n (more task rows than joints) the same product over the n that exist, so a
         # well-conditioned 2-joint arm on a 3-D task is not damped forever (det(K Kᵀ) ≡ 0 there).
         w_damping = math.prod(s.tolist())
-        self._alpha[0] = alpha = damping(w_damping, self.alpha0, self.w0)
+        self._alpha[0, 0] = alpha = damping(w_damping, self.alpha0, self.w0)
         # J* = Jᵀ (J Jᵀ + αI)⁻¹ = V diag(σ/(σ² + α)) Uᵀ (10); α > 0 whenever some σ = 0
         inverse = (V * (s / (s * s + alpha))) @ U.T
         return inverse @ v, inverse, w

@@ -212,7 +212,7 @@ class FilteredInverseController(Controller):
                 scale = 1.0 if self.length is None else self.length**3
                 inv_speed = 0.0 if self.mode_speed is None else 1.0 / self.mode_speed
                 extra = compiled.floor_constants(floor, demand * self.dt, scale, w, inv_speed)
-            state = theta.reshape(-1)  # Θ's own buffer, flattened: the kernel's state
+            state = theta  # Θ's own array (n×m): the kernel's state, the same object after a copy
             kind = compiled.FILTERED
             if self._use_kernel(compiled.tick, state, h, law_code, float(self.modified), kind, extra):
                 # σ of each tick's K: the compiled tick writes them here (a view, rewritten each tick)
@@ -282,7 +282,7 @@ class FilteredInverseController(Controller):
         super()._rebind()
         fused = self.estimator.fused_state()
         assert fused is not None  # the compiled tick runs only with the estimator's
-        self._kstate = fused[0].reshape(-1)  # a copy's kernel state: its own Θ, flattened
+        self._kstate = fused[0]  # a copy's kernel state: its own Θ (n×m)
         self._sview = self._buf.sigma
         self.estimator.singular_values = self._sview
 

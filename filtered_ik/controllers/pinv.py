@@ -32,7 +32,7 @@ class PseudoInverseController(Controller):
     def __init__(self, robot: Robot, dt: float = 1e-3, *, rcond: float = 1e-12, **kwargs: Any) -> None:
         super().__init__(robot, dt, **kwargs)
         self.rcond = rcond
-        self._use_kernel(compiled.tick, np.zeros(1), 0.0, 0.0, self.rcond, compiled.PINV)
+        self._use_kernel(compiled.tick, np.zeros((1, 1)), 0.0, 0.0, self.rcond, compiled.PINV)
 
     rcond = kernel_gain(
         "rcond",

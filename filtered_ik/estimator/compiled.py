@@ -36,32 +36,43 @@ except ImportError:  # pragma: no cover
 def _mm(A: np.ndarray, B: np.ndarray, ta: bool, tb: bool) -> np.ndarray:
     """op(A) @ op(B) with op = transpose where ``ta`` / ``tb``, as plain loops (tiny sizes)."""
     rows = A.shape[1] if ta else A.shape[0]
-    inner = A.shape[0] if ta else A.shape[1]
     cols = B.shape[0] if tb else B.shape[1]
-    C = np.zeros((rows, cols))
-    for i in range(rows):
-        for j in range(cols):
+    C = np.empty((rows, cols))
+    _mm_into(A, B, ta, tb, C)
+    return C
+
+
+def _mm_into(A: np.ndarray, B: np.ndarray, ta: bool, tb: bool, C: np.ndarray) -> None:
+    """C = op(A) @ op(B) into a caller's array (C must not alias A or B)."""
+    inner = A.shape[0] if ta else A.shape[1]
+    for i in range(C.shape[0]):
+        for j in range(C.shape[1]):
             acc = 0.0
             for k in range(inner):
                 acc += (A[k, i] if ta else A[i, k]) * (B[j, k] if tb else B[k, j])
             C[i, j] = acc
-    return C
 
 
 def _mv(A: np.ndarray, x: np.ndarray, ta: bool) -> np.ndarray:
     """op(A) @ x, op = transpose where ``ta``."""
-    rows = A.shape[1] if ta else A.shape[0]
+    y = np.empty(A.shape[1] if ta else A.shape[0])
+    _mv_into(A, x, ta, y)
+    return y
+
+
+def _mv_into(A: np.ndarray, x: np.ndarray, ta: bool, y: np.ndarray) -> None:
+    """y = op(A) @ x into a caller's vector (y must not alias x)."""
     inner = A.shape[0] if ta else A.shape[1]
-    y = np.zeros(rows)
-    for i in range(rows):
+    for i in range(y.shape[0]):
         acc = 0.0
         for k in range(inner):
             acc += (A[k, i] if ta else A[i, k]) * x[k]
         y[i] = acc
-    return y
 
 
 if AVAILABLE:  # pragma: no cover - the helpers must be compiled before the kernels use them
+    _mm_into = njit_cached(_mm_into)
+    _mv_into = njit_cached(_mv_into)
     _mm = njit_cached(_mm)
     _mv = njit_cached(_mv)
 
@@ -73,7 +84,16 @@ def phi1_scalar(x: float) -> float:
 
 def descending_sqrt(s2: np.ndarray) -> np.ndarray:
     """√s2 sorted descending, by insertion (≤ 7 values; numba's np.sort costs ~4 s to compile)."""
-    out = np.sqrt(s2)
+    out = np.empty(s2.shape[0])
+    descending_sqrt_into(s2, out)
+    return out
+
+
+def descending_sqrt_into(s2: np.ndarray, out: np.ndarray) -> None:
+    """out = √s2 sorted descending (``out`` as long as ``s2``; no allocation: a tick's σ go
+    straight into its buffer)."""
+    for i in range(s2.shape[0]):
+        out[i] = math.sqrt(s2[i])
     for i in range(1, out.shape[0]):
         x = out[i]
         j = i - 1
@@ -81,7 +101,6 @@ def descending_sqrt(s2: np.ndarray) -> np.ndarray:
             out[j + 1] = out[j]
             j -= 1
         out[j + 1] = x
-    return out
 
 
 def _sym_eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -150,20 +169,24 @@ def exact_step(
     function of σ²: small σ stays well conditioned and K = 0 leaves Θ exactly unchanged (P1)."""
     m = B.shape[1]
     c = 2.0 if law == 0 else 1.0
-    pf = np.empty(m)  # φ₁(−hσ²) for P, and the forcing weights
-    ff = np.empty(m)
-    g = np.empty(m)
+    coef = np.empty((3, m))  # one allocation for the three coefficient vectors
+    pf = coef[0]  # φ₁(−hσ²) for P, and the forcing weights
+    ff = coef[1]
+    g = coef[2]
     for j in range(m):
         pf[j] = phi1_scalar(-h * s2[j])
         ff[j] = c * h * phi1_scalar(-c * h * s2[j])
         g[j] = math.expm1(-h * s2[j])
     _copy(theta, out)
+    work = np.empty((B.shape[0], m))  # Θ U, then Bᵀ T in its first m rows (m ≤ n)
     if law != 1:  # T = Θ (I + G) = Θ + (Θ U) diag(g) Uᵀ
-        TU = _mm(theta, U, False, False)
+        TU = work
+        _mm_into(theta, U, False, False, TU)
         _scale_columns(TU, g)
         _add_mm(out, TU, U, True, 1.0)
     if law != 2:  # T ← (I + P) T,  P = −h B diag(pf) Bᵀ
-        BtT = _mm(B, out, True, False)
+        BtT = work[:m]
+        _mm_into(B, out, True, False, BtT)
         _scale_rows(BtT, pf)
         _add_mm(out, B, BtT, False, -h)
     _add_forcing(out, B, ff, U)
@@ -191,11 +214,15 @@ def _scale_rows(A: np.ndarray, c: np.ndarray) -> None:
 
 
 def _add_mm(out: np.ndarray, A: np.ndarray, B: np.ndarray, tb: bool, scale: float) -> None:
-    """out += scale · A op(B), op = transpose where ``tb`` (the sums as :func:`_mm`'s)."""
-    C = _mm(A, B, False, tb)
+    """out += scale · A op(B), op = transpose where ``tb`` (the sums as :func:`_mm`'s, each
+    added as it is made: no product matrix is allocated; ``out`` must not alias A or B)."""
+    inner = A.shape[1]
     for i in range(out.shape[0]):
         for j in range(out.shape[1]):
-            out[i, j] += scale * C[i, j]
+            acc = 0.0
+            for k in range(inner):
+                acc += A[i, k] * (B[j, k] if tb else B[k, j])
+            out[i, j] += scale * acc
 
 
 def _add_forcing(out: np.ndarray, B: np.ndarray, ff: np.ndarray, U: np.ndarray) -> None:
@@ -321,21 +348,25 @@ def floor_step(
     n, m = W.shape
     c = 2.0 if law == 0 else 1.0
     gf = math.expm1(-h * floor2)
-    g = np.empty(m)  # left factor of each mode
-    d = np.empty(m)  # (g_j − g_f)/σ_j²: the right factor on W W ᵀ
-    ff = np.empty(m)  # forcing weights
+    coef = np.empty((3, m))  # one allocation for the three coefficient vectors
+    g = coef[0]  # left factor of each mode
+    d = coef[1]  # (g_j − g_f)/σ_j²: the right factor on W W ᵀ
+    ff = coef[2]  # forcing weights
     for j in range(m):
         mj = max(s2[j], f2[j])
         g[j] = math.expm1(-h * mj)
         ff[j] = c * h * phi1_scalar(-c * h * mj)
         d[j] = (g[j] - gf) / s2[j] if s2[j] > 1e-300 else 0.0
     _copy(theta, out)
+    work = np.empty((n, m))  # Θ U, then Wᵀ T in its first m rows (m ≤ n)
     if law != 1:  # T = Θ A_m = Θ + (Θ U) diag(g) Uᵀ
-        TU = _mm(theta, U, False, False)
+        TU = work
+        _mm_into(theta, U, False, False, TU)
         _scale_columns(TU, g)
         _add_mm(out, TU, U, True, 1.0)
     if law != 2:  # T ← A_n T = (1 + g_f) T + W diag(d) (Wᵀ T)
-        WtT = _mm(W, out, True, False)
+        WtT = work[:m]
+        _mm_into(W, out, True, False, WtT)
         _scale_rows(WtT, d)
         for i in range(n):
             for j in range(m):
@@ -428,30 +459,44 @@ def task_vector(theta: np.ndarray, K: np.ndarray, v: np.ndarray, modified: bool)
     paper's u = Θ v). The one compiled copy of Eq. (47)."""
     if not modified:
         return v.copy()
-    return _mv(theta, _mv(K, v, True), True)
+    n, m = theta.shape
+    both = np.empty(n + m)  # Kᵀ v and the result in one allocation
+    _mv_into(K, v, True, both[:n])
+    y = both[n:]
+    _mv_into(theta, both[:n], True, y)
+    return y
 
 
 def null_space_residual(K: np.ndarray, y: np.ndarray, z: np.ndarray, use_z: bool) -> np.ndarray:
     """y − K z: the task-space vector the inverse X multiplies in u = X y + (I − X K) z
     (Eq. 9), z the posture velocity (``use_z``; else y itself). Every compiled command, the
     filtered inverse's and the baselines', goes through this one copy of (9)."""
-    m, n = K.shape
     w = y.copy()
+    subtract_posture(K, w, z, use_z)
+    return w
+
+
+def subtract_posture(K: np.ndarray, w: np.ndarray, z: np.ndarray, use_z: bool) -> None:
+    """w ← w − K z in place (``use_z``; else w unchanged): :func:`null_space_residual` into a
+    vector the caller owns (a tick's own temporary: no copy)."""
+    m, n = K.shape
     if use_z:
         for i in range(m):
             acc = 0.0
             for k in range(n):
                 acc += K[i, k] * z[k]
             w[i] -= acc
-    return w
 
 
 def null_space_command(
     X: np.ndarray, K: np.ndarray, y: np.ndarray, z: np.ndarray, use_z: bool, u: np.ndarray
 ) -> None:
-    """u = X y + (I − X K) z (Eq. 9) into ``u`` (n,) for an explicit n×m inverse X (Θ)."""
+    """u = X y + (I − X K) z (Eq. 9) into ``u`` (n,) for an explicit n×m inverse X (Θ).
+    ``y`` is the caller's temporary (:func:`task_vector`'s result) and is overwritten with
+    the residual y − K z (:func:`subtract_posture`), so no copy of it is made."""
     n, m = X.shape
-    w = null_space_residual(K, y, z, use_z)
+    w = y
+    subtract_posture(K, w, z, use_z)
     for i in range(n):
         acc = z[i] if use_z else 0.0
         for j in range(m):
@@ -461,6 +506,7 @@ def null_space_command(
 
 if AVAILABLE:  # pragma: no cover
     phi1_scalar = njit_cached(phi1_scalar)
+    descending_sqrt_into = njit_cached(descending_sqrt_into)
     descending_sqrt = njit_cached(descending_sqrt)
     _sym_eig = njit_cached(_sym_eig)
     _copy = njit_cached(_copy)
@@ -475,6 +521,7 @@ if AVAILABLE:  # pragma: no cover
     _factor_wide = njit_cached(_factor_wide)
     _exact_update_wide = njit_cached(_exact_update_wide)
     task_vector = njit_cached(task_vector)
+    subtract_posture = njit_cached(subtract_posture)
     null_space_residual = njit_cached(null_space_residual)
     null_space_command = njit_cached(null_space_command)
     _floor_update = njit_cached(_floor_update)

@@ -49,15 +49,41 @@ def _version(dist: str) -> str:
         return "absent"
 
 
+KERNEL_SOURCES = (
+    "controllers/compiled.py",
+    "estimator/compiled.py",
+    "limits/compiled.py",
+    "servo/compiled_box.py",
+)
+"""The package's modules that define compiled kernels (paths below the package). numba keys
+each cached kernel by its own file's timestamp only, so a kernel calling one of another file
+would be loaded stale after that file changed (an edit, or an upgrade that keeps a file's
+time); their contents are part of :func:`environment_key`."""
+
+
+def sources_digest(package: Path | None = None) -> str:
+    """sha256 of :data:`KERNEL_SOURCES`' contents under ``package`` (default: this package)."""
+    package = Path(__file__).resolve().parent.parent if package is None else package
+    digest = hashlib.sha256()
+    for name in KERNEL_SOURCES:
+        try:
+            digest.update((package / name).read_bytes())
+        except OSError:  # an unreadable source: a key of its own, never a stale kernel
+            digest.update(f"{name}: unreadable".encode())
+    return digest.hexdigest()
+
+
 def environment_key() -> str:
     """16 hex digits identifying this environment for compiled code: interpreter prefix and
-    version, numba / llvmlite / numpy / scipy versions (scipy ``absent`` when missing), and
-    the machine. Any change gives a fresh cache directory."""
+    version, numba / llvmlite / numpy / scipy versions (scipy ``absent`` when missing), the
+    machine and the contents of the kernels' sources (:data:`KERNEL_SOURCES`). Any change
+    gives a fresh cache directory."""
     parts = [
         sys.prefix,
         sys.version,
         platform.machine(),
         *(f"{d}={_version(d)}" for d in ("numba", "llvmlite", "numpy", "scipy")),
+        sources_digest(),
     ]
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:16]
 

@@ -140,17 +140,25 @@ class FusedBox:
 
     def __init__(self, codes: np.ndarray, params: np.ndarray, gains: np.ndarray, n: int) -> None:
         self.codes, self.params, self.gains = codes, params, gains
-        self.lo = np.empty(n)  # reused every call: the caller uses the bounds before the next tick
-        self.hi = np.empty(n)
+        self.lo = lo = np.empty(n)  # reused every call: the caller uses the bounds before the next tick
+        self.hi = hi = np.empty(n)
+        kernel = _kernel
+
+        def call(q: np.ndarray, u_prev: np.ndarray, dt: float, u: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+            try:
+                code = kernel(q, u_prev, dt, u, codes, params, gains, lo, hi)  # type: ignore[misc]
+            except SystemError as exc:  # Ctrl-C inside numba arrives wrapped
+                _jit.reraise_interrupt(exc)
+            return int(code), lo, hi
+
+        self.call: BoxFunction = call
+        """The box as a plain function (a controller's tick calls this: calling the object
+        itself costs a Python ``__call__`` lookup a tick)."""
 
     def __call__(
         self, q: np.ndarray, u_prev: np.ndarray, dt: float, u: np.ndarray
     ) -> tuple[int, np.ndarray, np.ndarray]:
-        try:
-            code = _kernel(q, u_prev, dt, u, self.codes, self.params, self.gains, self.lo, self.hi)  # type: ignore[misc]
-        except SystemError as exc:  # Ctrl-C inside numba arrives wrapped
-            _jit.reraise_interrupt(exc)
-        return int(code), self.lo, self.hi
+        return self.call(q, u_prev, dt, u)
 
 
 def _damped_box_qp(
