@@ -144,7 +144,9 @@ class FusedBox:
         self.hi = hi = np.empty(n)
         kernel = _kernel
 
-        def call(q: np.ndarray, u_prev: np.ndarray, dt: float, u: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+        def call(
+            q: np.ndarray, u_prev: np.ndarray, dt: float, u: np.ndarray
+        ) -> tuple[int, np.ndarray, np.ndarray]:
             try:
                 code = kernel(q, u_prev, dt, u, codes, params, gains, lo, hi)  # type: ignore[misc]
             except SystemError as exc:  # Ctrl-C inside numba arrives wrapped
