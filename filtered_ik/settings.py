@@ -38,6 +38,7 @@ class Profile:
         demand: β of the demand floor [1] (needs ``leak``), or ``None``.
         mode_speed: ω of the demand floor's mode-speed bound [rad/s] (needs ``demand``), or
             ``None`` (off on both profiles; docs/method.md §8).
+        escape: κ_e of the fold escape [1] (needs ``leak``; docs/method.md §9), or ``None``.
         limit_demand: β_q of the demand-scaled limits-QP damping [1], or ``None``.
         dls_alpha0: DLS damping scale α₀ of Eq. (11) [m²].
         dls_w0: DLS singular-neighbourhood bound w₀ of Eq. (11) [m³].
@@ -58,6 +59,7 @@ class Profile:
     leak: bool = False
     demand: float | None = None
     mode_speed: float | None = None
+    escape: float | None = None
     limit_demand: float | None = None
 
     def filter_gain(self, dt: float) -> float:

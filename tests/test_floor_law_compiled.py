@@ -185,3 +185,62 @@ def test_compiled_mode_speed_gives_the_numpy_command(arm, task):
             assert _relative(ua, ub) <= 1e-9, name
             assert _relative(fast.theta, slow.theta) <= 1e-9, name
             q = q + 1e-3 * ub
+
+
+@pytest.mark.parametrize("arm", sorted(BUNDLED_ARMS))
+def test_frame_hessian_is_the_second_order_kinematics(arm):
+    """H[a, b] = d/dt (J(q + t b) a) from J alone (docs/method.md §9): the compiled kernel and
+    the numpy reference agree to 1e-12 and match a central difference of Pinocchio's
+    Jacobian (error O(ε²), ε = 1e-5) to 1e-7 relative, H[v, v] and the bilinear H[a, b]."""
+    from filtered_ik.estimator.filtered_inverse import frame_hessian
+
+    robot = load_robot(arm)
+    rng = np.random.default_rng(len(arm))
+    data = robot.create_data()
+    out = np.empty(6)
+    for _ in range(3):
+        q = robot.default_q0 + 0.5 * rng.normal(size=robot.dof)
+        a, b = rng.normal(size=robot.dof), rng.normal(size=robot.dof)
+        J = np.ascontiguousarray(robot.frame_jacobian(data, q))
+        for x, y in ((a, a), (a, b)):
+            ref = frame_hessian(J, x, y)
+            kernels.frame_hessian(J, x, y, out)
+            eps = 1e-5
+            fd = (robot.frame_jacobian(data, q + eps * y) - robot.frame_jacobian(data, q - eps * y)) @ x / (2 * eps)
+            assert _relative(out, ref) <= 1e-12
+            assert _relative(ref, fd) <= 1e-7
+
+
+@pytest.mark.parametrize("task", ["position", "pose"])
+@pytest.mark.parametrize("arm", ["panda", "ur5", "kinova"])
+def test_compiled_escape_gives_the_numpy_command(arm, task):
+    """The fold escape κ_e = 0.1 (docs/method.md §9) in the fused tick: from the generated
+    states and from the stretch with the target back inside reach (an inward demand at the
+    fold, where the escape acts), commands and Θ agree with the numpy reference to 1e-9
+    relative on every tick, and the escape changed the command on some of them."""
+    robot = load_robot(arm)
+    kw = {"limits": [], "escape": 0.1}
+    fast = FilteredInverseController(robot, 1e-3, task=task, **kw)
+    slow = FilteredInverseController(robot, 1e-3, task=task, jit=False, **kw)
+    plain = FilteredInverseController(robot, 1e-3, task=task, limits=[])
+    assert fast.backend == "compiled" and fast.config()["escape"] == 0.1 and plain.escape is None
+    v = np.zeros(fast.m)
+    states = _states(robot, task, False)
+    _, q_s, far = states[1]  # the stretch, at the fold
+    far = far[:3, 3] if task == "pose" else far
+    p_s = robot.fk(q_s)
+    inside = p_s - 0.05 * (far - p_s) / np.linalg.norm(far - p_s)  # 5 cm back along the fold's normal
+    states.append(("back inside", q_s, _pose_target(robot, q_s, inside) if task == "pose" else inside))
+    changed = 0
+    for name, q0, target in states:
+        q = q0.copy()
+        for c in (fast, slow, plain):
+            c.reset(q)
+        for _ in range(60):
+            ua, ub = fast.step(q, target, v), slow.step(q, target, v)
+            assert _relative(ua, ub) <= 1e-9, name
+            assert _relative(fast.theta, slow.theta) <= 1e-9, name
+            changed += int(_relative(plain.step(q, target, v), ub) > 1e-6)
+            q = q + 1e-3 * ub
+    if (arm, task) == ("ur5", "pose"):  # the escape acted (the UR5 pose stretch leaves the fold inward)
+        assert changed > 0

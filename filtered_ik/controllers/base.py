@@ -618,6 +618,7 @@ class Controller(ABC):
             if report is not None:
                 return report
         J = self.robot.frame_jacobian(self._data, q)  # one forward pass: J and oMf
+        self._frame_J = J  # the tick's 6×n frame Jacobian, for an inverse that reads more than K's rows
         oMf = self._data.oMf[self._tip]
         p = oMf.translation.copy()  # Pinocchio's data are views: copied
         R = oMf.rotation.copy() if rotation is not None else None

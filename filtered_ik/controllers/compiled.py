@@ -49,16 +49,18 @@ from ..validation import ROTATION_TOLERANCE
 OK, BAD_INPUT, NON_FINITE = 0, 1, 2
 C_LAM, C_K0, C_H, C_LAW, C_USE_Z, C_MOD, C_M, C_KIND, C_REST = 0, 1, 2, 3, 4, 5, 6, 7, 8
 FILTERED, DLS, PINV = 0.0, 1.0, 2.0  # const[C_KIND]: which inverse the tick runs
-F_FLOOR2, F_BETA_DT, F_WSCALE, F_INV_SPEED, F_W = 0, 1, 2, 3, 4  # the floor law's constants, after the wrap flags
+# the floor law's constants, after the wrap flags
+F_FLOOR2, F_BETA_DT, F_WSCALE, F_INV_SPEED, F_ESCAPE, F_W = 0, 1, 2, 3, 4, 5
 
 
 def floor_constants(
-    floor: float, beta_dt: float, w_scale: float, weights: np.ndarray, inv_speed: float = 0.0
+    floor: float, beta_dt: float, w_scale: float, weights: np.ndarray, inv_speed: float = 0.0, escape: float = 0.0
 ) -> np.ndarray:
     """The filtered tick's floor-law constants, appended to ``const`` after the wrap flags:
     [σ_f² of the leak (0: none), β dt of the demand floor (0: none), ℓ³ (w of K from the σ̃
-    of K̃), 1/ω of the mode-speed bound [s/rad] (0: none), the row weights W (m)]."""
-    return np.concatenate(([floor * floor, beta_dt, w_scale, inv_speed], weights))
+    of K̃), 1/ω of the mode-speed bound [s/rad] (0: none), κ_e of the fold escape [1] (0:
+    none), the row weights W (m)]."""
+    return np.concatenate(([floor * floor, beta_dt, w_scale, inv_speed, escape], weights))
 
 
 def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray, kind: float = FILTERED, extra: int = 0) -> bool:
@@ -338,9 +340,16 @@ def _filtered_command(
         floor2 = const[at + F_FLOOR2]
         f2 = est_kernels.mode_floors(U, B, s2, floor2, const[at + F_BETA_DT], v, False, const[at + F_INV_SPEED])
         est_kernels.floor_step(U, B, s2, f2, theta, const[C_H], int(const[C_LAW]), floor2, new)
+        y = est_kernels.task_vector(new, K, v, const[C_MOD] != 0.0)
+        if const[at + F_ESCAPE] > 0.0:  # the fold escape on the modes below their floor (§9)
+            u0 = np.empty(n)  # the command without it
+            est_kernels.null_space_command(new, K, y, z, const[C_USE_Z] != 0.0, u0)
+            est_kernels.escape_vector(
+                U, B, s2, f2, y, v, J, const[at + F_W : at + F_W + m], const[at + F_ESCAPE], u0, const[C_LAM]
+            )
     else:
         est_kernels.exact_step(U, B, s2, theta, const[C_H], int(const[C_LAW]), new)
-    y = est_kernels.task_vector(new, K, v, const[C_MOD] != 0.0)
+        y = est_kernels.task_vector(new, K, v, const[C_MOD] != 0.0)
     est_kernels.null_space_command(new, K, y, z, const[C_USE_Z] != 0.0, out)
     return U, s2, const[at + F_WSCALE] if weighted else 1.0
 

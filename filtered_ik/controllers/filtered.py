@@ -91,6 +91,12 @@ class FilteredInverseController(Controller):
             floor and σ̃³/f⁴ below (docs/method.md §8; needs ``demand``). ``None``: the
             profile's (none on real arms: measured, it trades the accuracy the default keeps
             for the peak speed); 0: off.
+        escape: κ_e [1], the fold escape: on a mode below its floor whose demand points to the
+            reachable side of the reach map's fold — the sign of ũ_jᵀṽ times the curvature
+            ũ_jᵀ W H[v_j, v_j] of the map along the mode, H the second-order kinematics read
+            from the frame Jacobian — the command takes the plain law's gain σ/f² instead of
+            (47)'s σ³/f⁴, blended in by clip(curvature·sign/κ_e, 0, 1) (docs/method.md §9;
+            needs ``leak``, m ≤ n). ``None``: the profile's; 0: off.
         limit_demand: β_q [1]: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²]
             on the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the
             free joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
@@ -122,6 +128,7 @@ class FilteredInverseController(Controller):
         leak: bool | None = None,
         demand: float | None = None,
         mode_speed: float | None = None,
+        escape: float | None = None,
         limit_demand: float | None = None,
         **kwargs: Any,
     ) -> None:
@@ -156,6 +163,13 @@ class FilteredInverseController(Controller):
         mode_speed = None if mode_speed is None else non_negative(mode_speed, "mode_speed (ω)", "rad/s") or None
         if mode_speed is not None and demand is None:
             raise InvalidParameterError("mode_speed (ω) bounds the demand floor's speed: it needs demand (β) > 0")
+        if escape is None:
+            escape = profile.escape if leak and self.m <= self.n and integrator == "exact" else None
+        escape = None if escape is None else non_negative(escape, "escape (κ_e)", "1") or None
+        if escape is not None and not leak:
+            raise InvalidParameterError(
+                "escape (κ_e) acts on the modes below the leak's floor: it needs leak=True (and sigma_floor > 0)"
+            )
         if limit_demand is None:
             limit_demand = profile.limit_demand
         if length is None and on:
@@ -186,6 +200,7 @@ class FilteredInverseController(Controller):
         self.leak = bool(leak)
         self.demand = demand
         self.mode_speed = mode_speed
+        self.escape = escape
         self.estimator = FilteredInverse(
             self.m,
             self.n,
@@ -201,6 +216,7 @@ class FilteredInverseController(Controller):
             floor=(self.sigma_floor or 0.0) if leak else 0.0,
             demand=demand,
             mode_speed=mode_speed,
+            escape=escape,
         )
         fused = self.estimator.fused_state()
         if fused is not None and self.m <= self.n:  # the whole tick as one compiled call
@@ -211,7 +227,7 @@ class FilteredInverseController(Controller):
                 w = np.ones(self.m) if self._w is None else self._w
                 scale = 1.0 if self.length is None else self.length**3
                 inv_speed = 0.0 if self.mode_speed is None else 1.0 / self.mode_speed
-                extra = compiled.floor_constants(floor, demand * self.dt, scale, w, inv_speed)
+                extra = compiled.floor_constants(floor, demand * self.dt, scale, w, inv_speed, escape or 0.0)
             state = theta.reshape(-1)  # Θ's own buffer, flattened: the kernel's state
             kind = compiled.FILTERED
             if self._use_kernel(compiled.tick, state, h, law_code, float(self.modified), kind, extra):
@@ -234,6 +250,7 @@ class FilteredInverseController(Controller):
     leak = FixedOnceBuilt()
     demand = FixedOnceBuilt()
     mode_speed = FixedOnceBuilt()
+    escape = FixedOnceBuilt()
     jit = FixedOnceBuilt()
     feedforward = FixedOnceBuilt()
     step_bound = FixedOnceBuilt()
@@ -299,7 +316,10 @@ class FilteredInverseController(Controller):
         if w is not None:  # the filter inverts K̃ = W K (the exact inverse is the same)
             K = K * w[:, None]
             v = v * w
-        u = est.update_and_command(K, self.dt, v, z, modified=self.modified)
+        fold = None
+        if self.escape is not None:  # the fold escape reads the tick's 6×n frame Jacobian (§9)
+            fold = (self._frame_J, np.ones(self.m) if w is None else w, self.lam)
+        u = est.update_and_command(K, self.dt, v, z, modified=self.modified, fold=fold)
         if self._kernel is not None:  # keep σ where the compiled tick puts them
             self._sview[:] = est.singular_values
             est.singular_values = self._sview

@@ -69,6 +69,7 @@ REGISTRY: dict[str, ControllerSpec] = {
                 "leak",
                 "demand",
                 "mode_speed",
+                "escape",
                 "limit_demand",
             ),
         ),

@@ -344,6 +344,100 @@ def floor_step(
     _add_forcing(out, W, ff, U)
 
 
+def frame_hessian(J: np.ndarray, a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out (6,) = H[a, b] = d/dt (J(q + t b) a) at t = 0: the second-order kinematics of the
+    tip along the joint directions a and b (docs/method.md §9), from the world-aligned frame
+    Jacobian J (6×n, [linear; angular], columns in chain order, parents first) alone. With
+    ω_i the angular column of joint i (0 for a prismatic joint), J_i its linear column,
+    Ω_i = Σ_{j<i} b_j ω_j and S_i = Σ_{j≥i} b_j J_j:
+      linear  Σ_i a_i (Ω_i × J_i + ω_i × S_i),   angular  Σ_i a_i Ω_i × ω_i
+    (H[v, v] is the classical acceleration at q̇ = v, q̈ = 0). O(n)."""
+    n = J.shape[1]
+    o0 = o1 = o2 = 0.0  # Ω_i
+    s0 = s1 = s2 = 0.0  # S_i, from S_0 = J_p b down
+    for i in range(n):
+        s0 += J[0, i] * b[i]
+        s1 += J[1, i] * b[i]
+        s2 += J[2, i] * b[i]
+    for k in range(6):
+        out[k] = 0.0
+    for i in range(n):
+        ai, bi = a[i], b[i]
+        a0, a1, a2 = J[0, i], J[1, i], J[2, i]
+        w0, w1, w2 = J[3, i], J[4, i], J[5, i]
+        out[0] += ai * (o1 * a2 - o2 * a1 + w1 * s2 - w2 * s1)
+        out[1] += ai * (o2 * a0 - o0 * a2 + w2 * s0 - w0 * s2)
+        out[2] += ai * (o0 * a1 - o1 * a0 + w0 * s1 - w1 * s0)
+        out[3] += ai * (o1 * w2 - o2 * w1)
+        out[4] += ai * (o2 * w0 - o0 * w2)
+        out[5] += ai * (o0 * w1 - o1 * w0)
+        s0 -= bi * a0
+        s1 -= bi * a1
+        s2 -= bi * a2
+        o0 += bi * w0
+        o1 += bi * w1
+        o2 += bi * w2
+
+
+def escape_vector(
+    U: np.ndarray,
+    W: np.ndarray,
+    s2: np.ndarray,
+    f2: np.ndarray,
+    y: np.ndarray,
+    v: np.ndarray,
+    J: np.ndarray,
+    weights: np.ndarray,
+    kappa: float,
+    u0: np.ndarray,
+    lam: float,
+) -> None:
+    """The fold escape (docs/method.md §9) on the task vector ``y`` (m,) of (47), in place, for
+    K̃ = diag(weights) J[:m] factorised as K̃ K̃ᵀ = U diag(s2) Uᵀ, W = K̃ᵀ U (m ≤ n), ``u0`` the
+    command (47) + (9) would give. For each mode j below its floor (σ_j² < f_j², σ_j > 0):
+    d_j = u_jᵀ ṽ its demand, c_j = u_jᵀ W H[v_j, v_j] the curvature of the reach map along it
+    and ρ_j = u_jᵀ W H[v_j, u0] / σ_j the rate at which u0 moves the mode off the fold
+    (:func:`frame_hessian`, v_j = W_j/σ_j). Where the demand points to the reachable side of
+    the fold (d_j c_j > 0) and u0 does not already leave it at the task's rate λ, the mode's
+    component of y becomes the plain law's: y ← y + α_j u_j (d_j − u_jᵀ y) with
+    α_j = clip(sign(d_j) c_j / κ, 0, 1) · clip(1 − ρ_j/λ, 0, 1)."""
+    m = U.shape[0]
+    n = W.shape[0]
+    hv = np.empty(6)
+    vj = np.empty(n)
+    for j in range(m):
+        if s2[j] >= f2[j] or s2[j] <= 1e-300:
+            continue
+        d = 0.0
+        for i in range(m):
+            d += U[i, j] * v[i]
+        if d == 0.0:
+            continue
+        sj = math.sqrt(s2[j])
+        for k in range(n):
+            vj[k] = W[k, j] / sj
+        frame_hessian(J, vj, vj, hv)
+        c = 0.0
+        for i in range(m):
+            c += U[i, j] * weights[i] * hv[i]
+        a = (c if d > 0.0 else -c) / kappa
+        if a <= 0.0:
+            continue
+        a = min(a, 1.0)
+        frame_hessian(J, vj, u0, hv)
+        rate = 0.0
+        for i in range(m):
+            rate += U[i, j] * weights[i] * hv[i]
+        a *= min(max(1.0 - rate / (sj * lam), 0.0), 1.0)
+        if a <= 0.0:
+            continue
+        uy = 0.0
+        for i in range(m):
+            uy += U[i, j] * y[i]
+        for i in range(m):
+            y[i] += a * U[i, j] * (d - uy)
+
+
 def _floor_update(
     K: np.ndarray,
     theta: np.ndarray,
@@ -472,6 +566,8 @@ if AVAILABLE:  # pragma: no cover
     jacobi_svd = njit_cached(jacobi_svd)
     mode_floors = njit_cached(mode_floors)
     floor_step = njit_cached(floor_step)
+    frame_hessian = njit_cached(frame_hessian)
+    escape_vector = njit_cached(escape_vector)
     _factor_wide = njit_cached(_factor_wide)
     _exact_update_wide = njit_cached(_exact_update_wide)
     task_vector = njit_cached(task_vector)

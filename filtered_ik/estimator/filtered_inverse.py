@@ -114,6 +114,7 @@ class FilteredInverse:
         floor: float = 0.0,
         demand: float | None = None,
         mode_speed: float | None = None,
+        escape: float | None = None,
     ) -> None:
         if not (isinstance(m, (int, np.integer)) and isinstance(n, (int, np.integer)) and m >= 1 and n >= 1):
             raise ShapeError(f"K must be at least 1×1, got m={m!r}, n={n!r}")
@@ -148,6 +149,14 @@ class FilteredInverse:
         )
         if self.mode_speed is not None and self.demand is None:
             raise InvalidParameterError("mode_speed (ω) bounds the demand floor's speed: it needs demand (β)")
+        self.escape = None if escape is None else positive(escape, "escape (κ_e of the fold escape)", "1")
+        if self.escape is not None and (self.floor == 0.0 or self.m > self.n or self.integrator != "exact"):
+            raise InvalidParameterError(
+                "escape (κ_e) acts on the modes below the leak's floor of a wide K (m ≤ n) with the exact "
+                f"integrator: it needs floor (σ_f) > 0, m ≤ n and integrator='exact' (got floor={self.floor}, "
+                f"m={self.m}, n={self.n}, integrator={self.integrator!r})"
+            )
+        self._mode_f2 = np.zeros(self._r)  # each mode's floor² f_j² of the last numpy step
         self._inv_speed = 0.0 if self.mode_speed is None else 1.0 / self.mode_speed  # [s/rad], 0: none
         self._demand_v: np.ndarray | None = None
         self.options = self.feedforward or self.step_bound is not None or self.row_space or self.floor > 0.0
@@ -307,7 +316,14 @@ class FilteredInverse:
         return self._theta, self.gamma_scalar, self._law_code, self.floor, self.demand or 0.0
 
     def update_and_command(
-        self, K: np.ndarray, dt: float, v: np.ndarray, z: np.ndarray | None = None, *, modified: bool = True
+        self,
+        K: np.ndarray,
+        dt: float,
+        v: np.ndarray,
+        z: np.ndarray | None = None,
+        *,
+        modified: bool = True,
+        fold: tuple[np.ndarray, np.ndarray, float] | None = None,
     ) -> np.ndarray:
         """One controller tick of the estimator: advance Θ over ``dt`` [s] with K frozen, then
         return u = Θ Θᵀ Kᵀ v (47) (``modified``) or u = Θ v, plus (I − Θ K) z (9) when the
@@ -317,7 +333,14 @@ class FilteredInverse:
         shape (they come from Pinocchio and from validated targets); use :meth:`update` for
         checked input. Runs as one compiled call where numba is available (exact integrator,
         scalar Γ), else in numpy with the same results to rounding.
+
+        ``fold`` = (J, w): with ``escape``, the world-aligned frame Jacobian J (6×n) whose rows
+        ``w`` weights into K (K = diag(w) J[:m]); the fold escape (docs/method.md §9) reads the
+        reach map's curvature from it. This call then runs in numpy (the controller's fused
+        tick has its compiled copy).
         """
+        if self.escape is not None and fold is not None:
+            return self._escape_command(K, dt, v, z, modified, fold)
         if self._fused is not None:
             zz = self._no_z if z is None else z
             try:
@@ -355,6 +378,51 @@ class FilteredInverse:
                 self.singular_values = self._jit(K, self._theta, self._h(dt), self._law_code)
             return
         self._exact_scalar_numpy(K, dt)
+
+    def _escape_command(
+        self,
+        K: np.ndarray,
+        dt: float,
+        v: np.ndarray,
+        z: np.ndarray | None,
+        modified: bool,
+        fold: tuple[np.ndarray, np.ndarray, float],
+    ) -> np.ndarray:
+        """:meth:`update_and_command`'s numpy step, then the fold escape on the task vector
+        y of (47): for each mode j below its floor (σ_j² < f_j²) whose demand d_j = u_jᵀ v
+        points to the reachable side of the fold, d_j c_j > 0 with c_j = u_jᵀ diag(w)
+        H[v_j, v_j] (:func:`frame_hessian`), y ← y + α_j u_j (d_j − u_jᵀ y),
+        α_j = clip(sign(d_j) c_j / κ_e, 0, 1) (docs/method.md §9)."""
+        self._demand_v = v
+        self._exact_scalar_numpy(K, dt)
+        self._demand_v = None
+        theta = self._theta
+        y = theta.T @ (K.T @ v) if modified else v.copy()
+        J, w, lam = fold
+        U, V, s = self._U, self._V, self.singular_values
+        kappa = self.escape
+        assert kappa is not None
+        u0 = theta @ y
+        if z is not None:
+            add_null_space(u0, theta, K, z)
+        y0 = y.copy()
+        for j in range(self._r):
+            if s[j] == 0.0 or s[j] * s[j] >= self._mode_f2[j]:
+                continue
+            uj = U[:, j]
+            d = float(uj @ v)
+            c = float(uj @ (w * frame_hessian(J, V[:, j])[: self.m]))
+            a = min(max(float(np.sign(d)) * c / kappa, 0.0), 1.0)
+            if a <= 0.0:
+                continue
+            rate = float(uj @ (w * frame_hessian(J, V[:, j], u0)[: self.m])) / s[j]  # σ̇_j/σ_j under u0
+            a *= min(max(1.0 - rate / lam, 0.0), 1.0)
+            if a > 0.0:
+                y += (a * (d - float(uj @ y0))) * uj
+        u = theta @ y
+        if z is not None:
+            add_null_space(u, theta, K, z)
+        return u
 
     def _bounded(self, u: np.ndarray, dt: float) -> np.ndarray:
         """u with each mode's joint step bounded: |v_iᵀ u| dt ≤ η σ_i (i ≤ r, σ_i of the last K;
@@ -422,6 +490,9 @@ class FilteredInverse:
                     fi = np.maximum(fi, (d / self.mode_speed) ** 2)
                 sn[:r] = np.maximum(s * s, fi)
                 sm[:r] = sn[:r]
+                self._mode_f2[:] = fi
+            else:
+                self._mode_f2[:] = f2
         x = self._x
         if self.law == "composite":
             np.add(sn[:, None], sm[None, :], out=x)
@@ -472,6 +543,23 @@ class FilteredInverse:
             )
         self.singular_values = singular_values(K)
         self._theta += dt * self.derivative(K)
+
+
+def frame_hessian(J: np.ndarray, a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
+    """H[a, b] (6,) = d/dt (J(q + t b) a) at t = 0 (b = a when not given) from the world-aligned
+    frame Jacobian J (6×n, [linear; angular], columns in chain order): Σ_i a_i (Ω_i × J_i +
+    ω_i × S_i) (linear) and Σ_i a_i Ω_i × ω_i (angular), Ω_i = Σ_{j<i} b_j ω_j,
+    S_i = Σ_{j≥i} b_j J_j — the numpy reference of
+    :func:`filtered_ik.estimator.compiled.frame_hessian` (docs/method.md §9)."""
+    b = a if b is None else b
+    lin = b[:, None] * J[:3].T  # b_j J_j (n, 3)
+    ang = b[:, None] * J[3:].T  # b_j ω_j
+    omega = np.cumsum(ang, axis=0) - ang  # Ω_i: the joints before i
+    rest = np.cumsum(lin[::-1], axis=0)[::-1]  # S_i: joint i and after
+    out = np.empty(6)
+    out[:3] = (a[:, None] * (np.cross(omega, J[:3].T) + np.cross(J[3:].T, rest))).sum(axis=0)
+    out[3:] = (a[:, None] * np.cross(omega, J[3:].T)).sum(axis=0)
+    return out
 
 
 def _matrix_gain_operator(K: np.ndarray, gsqrt: np.ndarray, law: str) -> tuple[np.ndarray, np.ndarray]:
