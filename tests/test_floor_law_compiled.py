@@ -206,7 +206,8 @@ def test_frame_hessian_is_the_second_order_kinematics(arm):
             ref = frame_hessian(J, x, y)
             kernels.frame_hessian(J, x, y, out)
             eps = 1e-5
-            fd = (robot.frame_jacobian(data, q + eps * y) - robot.frame_jacobian(data, q - eps * y)) @ x / (2 * eps)
+            step = robot.frame_jacobian(data, q + eps * y) - robot.frame_jacobian(data, q - eps * y)
+            fd = step @ x / (2 * eps)
             assert _relative(out, ref) <= 1e-12
             assert _relative(ref, fd) <= 1e-7
 

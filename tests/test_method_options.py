@@ -368,3 +368,18 @@ def test_cli_takes_the_floor_law_options(capsys):
     code = main(["compare", "--robot", "ur5", "--duration", "0.05", "--controllers", "filtered:leak=off:demand=4"])
     assert code == 2  # demand without the leak: one line on stderr
     assert "leak" in capsys.readouterr().err
+
+
+def test_escape_needs_the_leak_and_a_wide_task_and_is_recorded():
+    """The fold escape κ_e (docs/method.md §9) acts on the modes below the leak's floor of a
+    wide K: refused without the leak, on a tall K (the estimator) and with Euler; recorded in
+    ``config()``; 0 turns it off."""
+    robot = load_robot("ur5")
+    assert FilteredInverseController(robot, escape=0.5).config()["escape"] == 0.5
+    assert FilteredInverseController(robot, escape=0).escape is None
+    with pytest.raises(InvalidParameterError, match="leak"):
+        FilteredInverseController(robot, escape=0.5, leak=False)
+    with pytest.raises(InvalidParameterError, match="m ≤ n"):
+        FilteredInverse(6, 3, 1.0, floor=0.03, escape=0.5)
+    with pytest.raises(InvalidParameterError, match="integrator"):
+        FilteredInverse(3, 6, 1.0, floor=0.03, escape=0.5, integrator="euler")
