@@ -342,11 +342,10 @@ def _filtered_command(
         est_kernels.floor_step(U, B, s2, f2, theta, const[C_H], int(const[C_LAW]), floor2, new)
         y = est_kernels.task_vector(new, K, v, const[C_MOD] != 0.0)
         if const[at + F_ESCAPE] > 0.0:  # the fold escape on the modes below their floor (§9)
-            u0 = np.empty(n)  # the command without it
-            est_kernels.null_space_command(new, K, y, z, const[C_USE_Z] != 0.0, u0)
             est_kernels.escape_vector(
-                U, B, s2, f2, y, v, J, const[at + F_W : at + F_W + m], const[at + F_ESCAPE], u0, const[C_LAM]
-            )
+                U, B, s2, f2, y, v, J, const[at + F_W : at + F_W + m], const[at + F_ESCAPE],
+                new, K, z, const[C_USE_Z] != 0.0, const[C_LAM],
+            )  # fmt: skip
     else:
         est_kernels.exact_step(U, B, s2, theta, const[C_H], int(const[C_LAW]), new)
         y = est_kernels.task_vector(new, K, v, const[C_MOD] != 0.0)

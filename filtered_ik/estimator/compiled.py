@@ -389,12 +389,16 @@ def escape_vector(
     J: np.ndarray,
     weights: np.ndarray,
     kappa: float,
-    u0: np.ndarray,
+    theta: np.ndarray,
+    K: np.ndarray,
+    z: np.ndarray,
+    use_z: bool,
     lam: float,
 ) -> None:
     """The fold escape (docs/method.md §9) on the task vector ``y`` (m,) of (47), in place, for
-    K̃ = diag(weights) J[:m] factorised as K̃ K̃ᵀ = U diag(s2) Uᵀ, W = K̃ᵀ U (m ≤ n), ``u0`` the
-    command (47) + (9) would give. For each mode j below its floor (σ_j² < f_j², σ_j > 0):
+    K̃ = diag(weights) J[:m] = ``K`` factorised as K̃ K̃ᵀ = U diag(s2) Uᵀ, W = K̃ᵀ U (m ≤ n), u0
+    the command (47) + (9) would give (Θ = ``theta``, posture velocity ``z`` where ``use_z``;
+    formed only on a tick with an inward mode). For each mode j below its floor (σ_j² < f_j², σ_j > 0):
     d_j = u_jᵀ ṽ its demand, c_j = u_jᵀ W H[v_j, v_j] the curvature of the reach map along it
     and ρ_j = u_jᵀ W H[v_j, u0] / σ_j the rate at which u0 moves the mode off the fold
     (:func:`frame_hessian`, v_j = W_j/σ_j). Where the demand points to the reachable side of
@@ -405,6 +409,9 @@ def escape_vector(
     n = W.shape[0]
     hv = np.empty(6)
     vj = np.empty(n)
+    u0 = np.empty(n)
+    y0 = y.copy()
+    formed = False
     for j in range(m):
         if s2[j] >= f2[j] or s2[j] <= 1e-300:
             continue
@@ -424,6 +431,9 @@ def escape_vector(
         if a <= 0.0:
             continue
         a = min(a, 1.0)
+        if not formed:
+            null_space_command(theta, K, y0, z, use_z, u0)
+            formed = True
         frame_hessian(J, vj, u0, hv)
         rate = 0.0
         for i in range(m):
@@ -433,7 +443,7 @@ def escape_vector(
             continue
         uy = 0.0
         for i in range(m):
-            uy += U[i, j] * y[i]
+            uy += U[i, j] * y0[i]
         for i in range(m):
             y[i] += a * U[i, j] * (d - uy)
 
