@@ -38,7 +38,8 @@ class Profile:
         demand: β of the demand floor [1] (needs ``leak``), or ``None``.
         mode_speed: ω of the demand floor's mode-speed bound [rad/s] (needs ``demand``), or
             ``None`` (off on both profiles; docs/method.md §8).
-        escape: κ_e of the fold escape [1] (needs ``leak``; docs/method.md §9), or ``None``.
+        escape: κ_e of the fold escape [1] (needs ``leak``; docs/method.md §9), or ``None``
+            (0.5 on real arms, off on the paper's profile).
         limit_demand: β_q of the demand-scaled limits-QP damping [1], or ``None``.
         dls_alpha0: DLS damping scale α₀ of Eq. (11) [m²].
         dls_w0: DLS singular-neighbourhood bound w₀ of Eq. (11) [m³].
@@ -79,6 +80,7 @@ REAL_ARM = Profile(
     length="reach",
     leak=True,
     demand=4.0,
+    escape=0.5,
     limit_demand=1.0,
 )
 """The defaults on every real arm: URDF limits on and the floor law of docs/method.md (chosen

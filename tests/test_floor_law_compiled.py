@@ -223,7 +223,7 @@ def test_compiled_escape_gives_the_numpy_command(arm, task):
     kw = {"limits": [], "escape": 0.1}
     fast = FilteredInverseController(robot, 1e-3, task=task, **kw)
     slow = FilteredInverseController(robot, 1e-3, task=task, jit=False, **kw)
-    plain = FilteredInverseController(robot, 1e-3, task=task, limits=[])
+    plain = FilteredInverseController(robot, 1e-3, task=task, limits=[], escape=0)
     assert fast.backend == "compiled" and fast.config()["escape"] == 0.1 and plain.escape is None
     v = np.zeros(fast.m)
     states = _states(robot, task, False)

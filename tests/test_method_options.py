@@ -2,6 +2,8 @@
 the leak (σ_f² I − KᵀK)₊, the K̇ feed-forward, the per-mode step bound and the row-space split;
 and that with the options off the paper's law is unchanged bit for bit."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -377,6 +379,11 @@ def test_escape_needs_the_leak_and_a_wide_task_and_is_recorded():
     robot = load_robot("ur5")
     assert FilteredInverseController(robot, escape=0.5).config()["escape"] == 0.5
     assert FilteredInverseController(robot, escape=0).escape is None
+    zebra = load_robot("zebra_zero")  # 3 joints: a pose task's K is tall, there is no fold to escape
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tall = FilteredInverseController(zebra, task="pose", escape=0.5, sigma_floor=0.03, leak=True)
+    assert tall.escape is None
     with pytest.raises(InvalidParameterError, match="leak"):
         FilteredInverseController(robot, escape=0.5, leak=False)
     with pytest.raises(InvalidParameterError, match="m ≤ n"):

@@ -23,11 +23,13 @@ def test_defaults_differ_between_real_arms_and_the_paper_model(panda, zebra):
     cfg = real.config()
     assert cfg["sigma_floor"] == floor and cfg["floor_rate"] == c and cfg["leak"] is True
     assert cfg["demand"] == REAL_ARM.demand and cfg["limit_demand"] == REAL_ARM.limit_demand
+    assert cfg["escape"] == REAL_ARM.escape == 0.5  # the fold escape (docs/method.md §9)
+    assert fi.FilteredInverseController(panda, 1e-3, task="pose").escape == 0.5  # 6 ≤ 7 joints
     assert cfg["length"] == pytest.approx(arm_reach(panda), rel=1e-15)
     # Γ given, or the floor turned off: the scalar-Γ law without the floor law's parts
     plain = fi.FilteredInverseController(panda, 1e-3, sigma_floor=0)
     assert plain.estimator.gamma_scalar == pytest.approx(REAL_ARM_GAMMA_DT / 1e-3)
-    assert plain.length is None and not plain.leak and plain.demand is None
+    assert plain.length is None and not plain.leak and plain.demand is None and plain.escape is None
     assert fi.FilteredInverseController(panda, gamma=1e3, limit_demand=0).config()["limit_demand"] is None
     paper = fi.FilteredInverseController(zebra, 1e-3)
     assert paper.limits == [] and paper.estimator.gamma_scalar == PAPER_GAMMA

@@ -26,11 +26,12 @@ FLOOR_LAW: dict[str, object] = {
     "length": REAL_ARM.length,
     "leak": REAL_ARM.leak,
     "demand": REAL_ARM.demand,
+    "escape": REAL_ARM.escape,
     "limit_demand": REAL_ARM.limit_demand,
 }
 """The floor law the method study (docs/method.md) chose on its tuning set for real arms, as
 keyword options: the floor σ_f = 0.03 of K̃ = W K with ℓ = the arm's reach, the leak, the
-demand floor β = 4 and the demand-scaled limit-QP damping β_q = 1. The real-arm default
+demand floor β = 4, the fold escape κ_e = 0.5 and the demand-scaled limit-QP damping β_q = 1. The real-arm default
 (:data:`filtered_ik.settings.REAL_ARM`); ``FilteredInverseController(robot, **FLOOR_LAW)`` is
 the same controller."""
 
@@ -96,7 +97,8 @@ class FilteredInverseController(Controller):
             ũ_jᵀ W H[v_j, v_j] of the map along the mode, H the second-order kinematics read
             from the frame Jacobian — the command takes the plain law's gain σ/f² instead of
             (47)'s σ³/f⁴, blended in by clip(curvature·sign/κ_e, 0, 1) (docs/method.md §9;
-            needs ``leak``, m ≤ n). ``None``: the profile's; 0: off.
+            needs ``leak``; off where m > n). ``None``: the profile's (0.5 on real arms with the
+            exact integrator); 0: off.
         limit_demand: β_q [1]: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²]
             on the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the
             free joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
@@ -164,8 +166,10 @@ class FilteredInverseController(Controller):
         if mode_speed is not None and demand is None:
             raise InvalidParameterError("mode_speed (ω) bounds the demand floor's speed: it needs demand (β) > 0")
         if escape is None:
-            escape = profile.escape if leak and self.m <= self.n and integrator == "exact" else None
+            escape = profile.escape if leak and integrator == "exact" else None
         escape = None if escape is None else non_negative(escape, "escape (κ_e)", "1") or None
+        if self.m > self.n:  # a tall K̃ (more task rows than joints) has no fold to escape: off
+            escape = None
         if escape is not None and not leak:
             raise InvalidParameterError(
                 "escape (κ_e) acts on the modes below the leak's floor: it needs leak=True (and sigma_floor > 0)"
