@@ -196,6 +196,7 @@ def test_dt_is_fixed_once_built(panda, name):
         ("length", 0.5),
         ("leak", False),
         ("demand", 2.0),
+        ("escape", 0.1),
         ("jit", False),
     ],
 )
