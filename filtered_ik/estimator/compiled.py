@@ -447,7 +447,7 @@ def escape_vector(
     hv = np.empty(6)
     vj = np.empty(n)
     u0 = np.empty(n)
-    y0 = y.copy()  # consumed by null_space_command (it writes the residual into it)
+    y0 = y.copy()  # y before any mode's escape
     formed = False
     for j in range(m):
         if s2[j] >= f2[j] or s2[j] <= 1e-300:
@@ -469,7 +469,7 @@ def escape_vector(
             continue
         a = min(a, 1.0)
         if not formed:
-            null_space_command(theta, K, y0, z, use_z, u0)
+            null_space_command(theta, K, y0.copy(), z, use_z, u0)  # it consumes its y: a copy
             formed = True
         frame_hessian(J, vj, u0, hv)
         rate = 0.0
