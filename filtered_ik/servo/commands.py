@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import CommandError
-from ..validation import as_rotation
+from ..validation import ROTATION_TOLERANCE, as_rotation
 
 FRAMES = ("base", "tool")
 """Frames a :class:`Twist` may be expressed in."""
@@ -51,14 +51,49 @@ def _seq(value: object) -> int | None:
     return int(value)
 
 
-def _seal(cmd: Twist | PoseTarget | JointJog, name: str, values: np.ndarray) -> None:
-    """Store a command's checked (read-only) array under ``name``, its stamp and seq, and
-    whether all its numbers are finite (once, here: the servo reads it at every submit)."""
+def _finite(stamp: float, values: np.ndarray) -> bool:
+    """All of the command's numbers are finite (a Python walk over the few values: a third of
+    ``np.isfinite(values).all()``'s cost at these sizes)."""
+    return math.isfinite(stamp) and all(map(math.isfinite, values.ravel().tolist()))
+
+
+def _rotation_ok(m: list[float]) -> bool:
+    """The rotation block of a finite row-major 4×4 ``m`` is orthonormal with det +1 within
+    :data:`~filtered_ik.validation.ROTATION_TOLERANCE` (the test of
+    :func:`~filtered_ik.validation.as_rotation`, in scalar arithmetic: a tenth of its cost)."""
+    a, b, c, _, d, e, f, _, g, h, i, _, *_ = m
+    ortho = max(
+        abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0), abs(c * c + f * f + i * i - 1.0),
+        abs(a * b + d * e + g * h), abs(a * c + d * f + g * i), abs(b * c + e * f + h * i),
+    )  # fmt: skip
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    return ortho <= ROTATION_TOLERANCE and abs(det - 1.0) <= ROTATION_TOLERANCE
+
+
+def _fill(
+    cmd: Twist | PoseTarget | JointJog,
+    name: str,
+    values: np.ndarray,
+    stamp: object,
+    seq: object,
+    source: object,
+    finite: bool | None = None,
+) -> None:
+    """Store a command's checked (read-only) array under ``name``, its stamp, seq and source,
+    and whether all its numbers are finite (once, here: the servo reads it at every submit;
+    ``finite``: already known for the values).
+    The frozen instance's ``__dict__`` is written directly: the sender holds the GIL while it
+    builds a command, and this is the cheapest way to make one."""
     values.flags.writeable = False
-    object.__setattr__(cmd, name, values)
-    object.__setattr__(cmd, "stamp", _stamp(cmd.stamp))
-    object.__setattr__(cmd, "seq", _seq(cmd.seq))
-    object.__setattr__(cmd, "finite", math.isfinite(cmd.stamp) and bool(np.isfinite(values).all()))
+    st = time.monotonic() if stamp is None else _stamp(stamp)
+    if not isinstance(source, str):
+        raise CommandError(f"source must be a str (who sent the command), got {source!r}")
+    d = cmd.__dict__
+    d[name] = values
+    d["stamp"] = st
+    d["seq"] = _seq(seq)
+    d["source"] = source
+    d["finite"] = _finite(st, values) if finite is None else finite and math.isfinite(st)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -66,7 +101,8 @@ class Stamped:
     """What every command carries beside its values (keyword-only).
 
     Attributes:
-        stamp: Sender's ``time.monotonic()`` when the command was made [s].
+        stamp: Sender's ``time.monotonic()`` when the command was made [s] (``None``,
+            the default: now).
         seq: Increasing integer per ``source`` (``None``: no order check).
         source: Who sent it; sequence numbers are checked per source.
         finite: All its numbers are finite (set when built; the servo drops it otherwise).
@@ -78,7 +114,7 @@ class Stamped:
     finite: bool = field(init=False, repr=False, compare=False)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Twist(Stamped):
     """An end-effector twist: hold this velocity until the next command or the timeout.
 
@@ -93,13 +129,22 @@ class Twist(Stamped):
     v: np.ndarray
     frame: str = "base"
 
-    def __post_init__(self) -> None:
-        if self.frame not in FRAMES:
-            raise CommandError(f"Twist.frame must be one of {', '.join(FRAMES)}, got {self.frame!r}")
-        _seal(self, "v", _vector(self.v, 6, "Twist.v [m/s, rad/s]"))
+    def __init__(
+        self,
+        v: object,
+        frame: str = "base",
+        *,
+        stamp: float | None = None,
+        seq: int | None = None,
+        source: str = "",
+    ) -> None:
+        if frame not in FRAMES:
+            raise CommandError(f"Twist.frame must be one of {', '.join(FRAMES)}, got {frame!r}")
+        self.__dict__["frame"] = frame
+        _fill(self, "v", _vector(v, 6, "Twist.v [m/s, rad/s]"), stamp, seq, source)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class PoseTarget(Stamped):
     """A tip pose to go to and hold (world frame).
 
@@ -111,8 +156,10 @@ class PoseTarget(Stamped):
 
     pose: np.ndarray
 
-    def __post_init__(self) -> None:
-        value = self.pose
+    def __init__(
+        self, pose: object, *, stamp: float | None = None, seq: int | None = None, source: str = ""
+    ) -> None:
+        value = pose
         if hasattr(value, "homogeneous"):
             value = value.homogeneous
         try:
@@ -121,17 +168,20 @@ class PoseTarget(Stamped):
             raise CommandError(f"PoseTarget.pose must be a 4×4 matrix or a pinocchio.SE3, got {value!r}") from exc
         if T.shape != (4, 4):
             raise CommandError(f"PoseTarget.pose must be a 4×4 homogeneous matrix, got shape {T.shape}")
-        if np.isfinite(T).all():
-            if np.abs(T[3] - np.array([0.0, 0.0, 0.0, 1.0])).max() > 1e-6:
-                raise CommandError(f"PoseTarget.pose must have bottom row [0, 0, 0, 1], got {T[3].tolist()}")
-            try:
-                as_rotation(T[:3, :3], "the rotation of PoseTarget.pose")
-            except ValueError as exc:
-                raise CommandError(str(exc)) from exc
-        _seal(self, "pose", T)
+        m = T.ravel().tolist()
+        finite = all(map(math.isfinite, m))
+        if finite:
+            if max(abs(m[12]), abs(m[13]), abs(m[14]), abs(m[15] - 1.0)) > 1e-6:
+                raise CommandError(f"PoseTarget.pose must have bottom row [0, 0, 0, 1], got {m[12:]}")
+            if not _rotation_ok(m):  # as_rotation says why (or, within rounding at the tolerance, accepts)
+                try:
+                    as_rotation(T[:3, :3], "the rotation of PoseTarget.pose")
+                except ValueError as exc:
+                    raise CommandError(str(exc)) from exc
+        _fill(self, "pose", T, stamp, seq, source, finite)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class JointJog(Stamped):
     """Joint velocities to hold: dq (n,) [rad/s or m/s], one per controlled joint.
 
@@ -142,8 +192,10 @@ class JointJog(Stamped):
 
     dq: np.ndarray
 
-    def __post_init__(self) -> None:
-        _seal(self, "dq", _vector(self.dq, None, "JointJog.dq [rad/s]"))
+    def __init__(
+        self, dq: object, *, stamp: float | None = None, seq: int | None = None, source: str = ""
+    ) -> None:
+        _fill(self, "dq", _vector(dq, None, "JointJog.dq [rad/s]"), stamp, seq, source)
 
 
 Command = Twist | PoseTarget | JointJog
