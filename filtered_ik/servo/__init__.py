@@ -2,8 +2,10 @@
 time, through singularities (docs/servo.md).
 
     from filtered_ik.servo import Servo, KinematicRobot, Twist, servo_limits
+    from filtered_ik.servo import CommandSender  # commands from another process (Servo.listen)
 """
 
+from .channel import ChannelAddress, ChannelCounts, CommandChannel, CommandSender
 from .commands import Command, JointJog, PoseTarget, Twist
 from .interface import KinematicRobot, RobotInterface, RobotState
 from .servo import (
@@ -22,7 +24,11 @@ __all__ = [
     "DEFAULT_ACCELERATION",
     "DEFAULT_MAX_LEAD",
     "DEFAULT_TIMEOUT",
+    "ChannelAddress",
+    "ChannelCounts",
     "Command",
+    "CommandChannel",
+    "CommandSender",
     "DropCounts",
     "JointJog",
     "KinematicRobot",

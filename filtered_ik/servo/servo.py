@@ -43,6 +43,7 @@ from ..limits import AccelerationLimit, Limit, PositionLimit, VelocityLimit, com
 from ..robot.model import Robot
 from ..validation import non_negative, positive
 from .braking import BrakingLimit
+from .channel import CommandChannel
 from .commands import Command, JointJog, PoseTarget, Twist
 from .compiled_box import (
     FLAG_KEEP,
@@ -104,6 +105,10 @@ when the loop wakes is asked to hand it back after this long (the wake-up is :da
 before the deadline, so that wait is absorbed). The loop's own compiled calls keep the GIL."""
 MAX_SOURCES = 256
 """Command sources whose sequence numbers are remembered."""
+POLL_MARGIN = 1e-4
+"""The real-time loop reads its command channel (:meth:`Servo.listen`) in the spin before a
+deadline when at least this long is left [s] (else after the tick): reading costs the tick
+nothing."""
 
 
 def servo_limits(robot: Robot, acceleration: float | np.ndarray = DEFAULT_ACCELERATION) -> list[Limit]:
@@ -311,6 +316,7 @@ class Servo:
         self._accepted = 0
         self._late = self._out_of_order = self._non_finite = 0
         self._next_controller: Controller | None = None
+        self._channel: CommandChannel | None = None  # commands from other processes (listen())
         # tick state (the tick's thread only), guarded by _tick_lock against concurrent ticks
         self._tick_lock = threading.Lock()
         self._mode: str | None = None
@@ -517,6 +523,34 @@ class Servo:
         """Commands accepted so far."""
         return self._accepted
 
+    def listen(self, endpoint: str | None = None, *, allow_remote: bool = False) -> CommandChannel:
+        """Take commands from other processes too: open a :class:`~filtered_ik.servo.channel.CommandChannel`
+        (ZeroMQ, signed messages; by default a private ``ipc://`` socket) that the loop reads
+        without blocking before each tick (:meth:`step_once` before its tick). Each command
+        read is offered to :meth:`submit`: the same acceptance, drops and watchdog. Hand
+        ``channel.address`` to the sending process (:class:`~filtered_ik.servo.channel.CommandSender`);
+        :meth:`close` closes the channel. One channel per servo."""
+        if self._channel is not None and not self._channel.closed:
+            raise InvalidParameterError("the servo already listens (servo.channel); close that channel first")
+        self._channel = CommandChannel(self._n, endpoint, allow_remote=allow_remote)
+        return self._channel
+
+    @property
+    def channel(self) -> CommandChannel | None:
+        """The channel of :meth:`listen` (``None``: not listening)."""
+        return self._channel
+
+    def _poll_channel(self) -> None:
+        """Offer the commands waiting on the channel to :meth:`submit` (never raises)."""
+        channel = self._channel
+        if channel is None:
+            return
+        for cmd in channel.poll():
+            try:
+                self.submit(cmd)
+            except Exception as exc:  # submit() refusing a command the channel let through
+                channel.note_error(exc)
+
     # -- the tick ------------------------------------------------------------------------------
     def step_once(self, now: float | None = None) -> ServoStatus:
         """Run one tick at time ``now`` [s, the servo's clock; default ``clock()``] and return
@@ -524,6 +558,8 @@ class Servo:
         mix with :meth:`start`."""
         if self._thread is not None:
             raise InvalidParameterError("the real-time loop is running: stop() it before step_once()")
+        if self._channel is not None:
+            self._poll_channel()
         now = self._clock() if now is None else float(now)
         start = _perf_ns()
         with self._tick_lock:
@@ -1115,6 +1151,7 @@ class Servo:
                     "scheduling": self.scheduling,
                     "accepted": self._accepted,
                     "drops": vars(self.drops),
+                    "channel": None if self._channel is None else vars(self._channel.counts),
                     "fault": self._fault,
                     "stats": vars(self._stats.snapshot()),
                 },
@@ -1213,6 +1250,8 @@ class Servo:
         try:
             self.stop()
         finally:
+            if self._channel is not None:
+                self._channel.close()
             self.interface.close()
 
     def __enter__(self) -> Servo:
@@ -1224,6 +1263,8 @@ class Servo:
     def _loop(self) -> None:
         period = round(1e9 / self.rate)
         spin = round(self.spin * 1e9)
+        margin = round(POLL_MARGIN * 1e9)
+        poll = self._poll_channel
         clock_ns, sleep, stats = time.monotonic_ns, time.sleep, self._stats
         tick, tick_lock = self._tick_locked, self._tick_lock
         gc_enabled = gc.isenabled()
@@ -1246,6 +1287,10 @@ class Servo:
                 remaining = deadline - clock_ns()
                 if remaining > spin:
                     sleep((remaining - spin) * 1e-9)
+                listening = self._channel is not None
+                early = listening and deadline - clock_ns() >= margin
+                if early:  # the commands waiting, read in the spin: the tick does not pay
+                    poll()
                 while clock_ns() < deadline:
                     pass
                 start = clock_ns()
@@ -1254,6 +1299,9 @@ class Servo:
                     tick(start * 1e-9)
                 now = clock_ns()
                 stats.record(start, now - start, late > period)
+                if listening and not early:  # no time was left before this tick: read them now
+                    poll()
+                    now = clock_ns()
                 deadline += period
                 if now - deadline >= period:  # a whole period behind: skip, not burst
                     # the deadlines passed are missed (counted); the next tick keeps the
