@@ -3,7 +3,7 @@
 error and missed deadlines, and (optionally) the memory of a long session.
 
     python scripts/servo_bench.py --out DIR [--robot panda] [--seconds 5] [--rate 1000]
-                                  [--busy] [--priority N|0] [--hours 1]
+                                  [--feeder process,thread,none] [--busy] [--priority N|0] [--hours 1]
 
 1. **compute** — ``--ticks`` lock-step ticks of ``Servo.submit`` + ``Servo.step_once`` with a
    twist every tick (built before the timer: the sender's work, in its own thread in real use),
@@ -11,11 +11,15 @@ error and missed deadlines, and (optionally) the memory of a long session.
    limits and task (q̇ = u integrated in both, outside the bare timer; inside the servo's, as the
    ideal arm's ``write_command`` — timed alone too); medians and p99 and their ratio.
 2. **real time** — the servo's real-time loop at ``--rate`` on the wall-clock ideal arm for
-   ``--seconds``, fed at 100 Hz from another thread: period p50/p99.9, period error p99.9, compute
-   p99.9, deadline misses. ``--busy`` repeats it next to a busy neighbour process (one core spun);
-   Each run twice: at the normal scheduling policy (``Servo``'s default), and with
-   ``Servo(priority=N)`` (SCHED_FIFO N, default 50, where permitted — the table says if not;
-   ``--priority 0`` skips it).
+   ``--seconds``, fed at 100 Hz by each ``--feeder`` (comma-separated; default
+   ``process,thread``): ``process`` — a sender in another process through the servo's command
+   channel (``Servo.listen``, ``CommandSender``: no GIL shared); ``thread`` — a thread of this
+   process calling ``Servo.submit`` (it shares the GIL; under SCHED_FIFO one below the loop);
+   ``none`` — one command before the start, fresh for the whole run (the loop alone). Period
+   p50/p99.9, period error p99.9, compute p99.9, deadline misses. ``--busy`` repeats it next to
+   a busy neighbour process (one core spun). Each run twice: at the normal scheduling policy
+   (``Servo``'s default), and with ``Servo(priority=N)`` (SCHED_FIFO N, default 50, where
+   permitted — the table says if not; ``--priority 0`` skips it).
 3. **memory** (``--hours H``) — the same loop for H hours, resident memory sampled every 10 s
    (memory.csv); the growth after the first minute is reported.
 
@@ -109,16 +113,60 @@ def compute(robot: fi.Robot, dt: float, ticks: int, block: int = 250) -> dict[st
     }
 
 
+FEEDERS = ("process", "thread", "none")
+"""Where the 100 Hz command source of the real-time runs lives (see the module docstring)."""
+
+#: The out-of-process feeder: the channel's address on stdin, READY when connected, then the
+#: same 100 Hz stream as the thread feeder once the parent writes GO.
+FEEDER_PROCESS = """
+import json, math, sys, time
+from filtered_ik.servo.channel import ChannelAddress, CommandSender
+from filtered_ik.servo.commands import Twist
+sender = CommandSender(ChannelAddress.from_dict(json.loads(sys.stdin.readline())))
+print("READY", flush=True)
+sys.stdin.readline()
+k = 0
+w = 2 * math.pi / 4.0
+next_send = time.monotonic()
+while True:
+    t = k * 0.01
+    sender.send(Twist([-0.05 * w * math.sin(w * t), 0.05 * w * math.cos(w * t), 0, 0, 0, 0], seq=k))
+    k += 1
+    next_send += 0.01
+    time.sleep(max(0.0, next_send - time.monotonic()))
+"""
+
+
 def real_time(
-    robot: fi.Robot, rate: float, seconds: float, priority: int | None = None
+    robot: fi.Robot, rate: float, seconds: float, priority: int | None = None, feeder: str = "process"
 ) -> tuple[dict[str, Any], Servo]:
-    """The real-time loop at ``rate`` for ``seconds``, fed at 100 Hz by another thread."""
+    """The real-time loop at ``rate`` for ``seconds``, fed at 100 Hz by ``feeder`` (:data:`FEEDERS`)."""
     dt = 1.0 / rate
     servo = Servo(
-        _controller(robot, dt), KinematicRobot(robot, dt, clock=time.monotonic), timeout=0.2, priority=priority
+        _controller(robot, dt),
+        KinematicRobot(robot, dt, clock=time.monotonic),
+        timeout=seconds + 5.0 if feeder == "none" else 0.2,
+        priority=priority,
     )
     stop = threading.Event()
     feeder_scheduling = ["normal"]
+    child: subprocess.Popen[str] | None = None
+    if feeder == "process":
+        servo.listen()
+        assert servo.channel is not None
+        child = subprocess.Popen(
+            [sys.executable, "-c", FEEDER_PROCESS], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+        )
+        assert child.stdin is not None and child.stdout is not None
+        child.stdin.write(json.dumps(servo.channel.address.to_dict()) + "\n")  # the key on a pipe only
+        child.stdin.flush()
+        if child.stdout.readline().strip() != "READY":
+            child.kill()
+            raise RuntimeError("the feeder process did not start")
+        feeder_scheduling[0] = "another process, normal"
+    elif feeder == "none":
+        servo.submit(Twist([0.0, 0.05 * 2 * math.pi / 4.0, 0, 0, 0, 0], seq=0))
+        feeder_scheduling[0] = "none (one command)"
 
     def feed() -> None:
         if priority is not None:  # below the loop: a sender preempted while it holds the GIL stalls the loop
@@ -132,14 +180,27 @@ def real_time(
             k += 1
             time.sleep(0.01)
 
-    feeder = threading.Thread(target=feed, daemon=True)
+    thread = threading.Thread(target=feed, daemon=True)
     load = os.getloadavg()[0]
-    with servo:
-        feeder.start()
-        time.sleep(seconds)
-        stop.set()
-        feeder.join()
+    try:
+        with servo:
+            if child is not None:
+                assert child.stdin is not None
+                child.stdin.write("GO\n")
+                child.stdin.flush()
+            elif feeder == "thread":
+                thread.start()
+            time.sleep(seconds)
+            stop.set()
+            if thread.is_alive():
+                thread.join()
+    finally:
+        if child is not None:
+            child.kill()
+            child.wait()
+    servo.close()
     s = servo.stats()
+    channel = servo.channel
     return {
         "ticks": s.ticks,
         "period_p50_us": s.period_p50 * 1e6,
@@ -153,7 +214,11 @@ def real_time(
         "deadlines": s.ticks + s.skipped,
         "miss_percent": 100 * s.miss_fraction,
         "scheduling": servo.scheduling,
+        "feeder": feeder,
         "feeder_scheduling": feeder_scheduling[0],
+        "accepted": servo.accepted,
+        "drops": servo.drops.total,
+        "channel_refused": channel.counts.refused if channel is not None else 0,
         "load_before": load,
         "load_after": os.getloadavg()[0],
     }, servo
@@ -259,6 +324,12 @@ def main() -> int:
     ap.add_argument("--rate", type=float, default=1000.0, help="real-time loop rate [Hz] [1000]")
     ap.add_argument("--seconds", type=float, default=5.0, help="real-time run length [s] [5]")
     ap.add_argument("--ticks", type=int, default=5000, help="compute-benchmark ticks [5000]")
+    ap.add_argument(
+        "--feeder",
+        default="process,thread",
+        help="command sources of the real-time runs, comma-separated: process (another process, through "
+        "the command channel), thread (a thread of this process), none (one command) [process,thread]",
+    )
     ap.add_argument("--busy", action="store_true", help="repeat the real-time run next to a busy process")
     ap.add_argument("--hours", type=float, default=0.0, help="also run the memory session for this long [h]")
     ap.add_argument(
@@ -269,6 +340,9 @@ def main() -> int:
     )
     ap.add_argument("--skip-timing", action="store_true", help="only the memory session (with --hours)")
     a = ap.parse_args()
+    feeders = [f.strip() for f in a.feeder.split(",") if f.strip()]
+    if not feeders or any(f not in FEEDERS for f in feeders):
+        ap.error(f"--feeder takes a comma-separated list of {', '.join(FEEDERS)}, got {a.feeder!r}")
     a.out.mkdir(parents=True, exist_ok=True)
     robot = fi.load_robot(a.robot)
     results: dict[str, Any] = {"machine": machine(), "robot": a.robot, "rate": a.rate}
@@ -284,19 +358,22 @@ def main() -> int:
         policies.append(("_fifo", a.priority))
     for suffix, priority in policies:
         results["platform" + suffix] = platform_probe(a.rate, a.seconds, priority)
-        results["real_time" + suffix], servo = real_time(robot, a.rate, a.seconds, priority)
+        for feeder in feeders:  # keys real_time_<feeder>[_fifo]
+            results[f"real_time_{feeder}{suffix}"], servo = real_time(robot, a.rate, a.seconds, priority, feeder)
     if a.busy:
         neighbour = subprocess.Popen([sys.executable, "-c", "while True: pass"])
         try:
             for suffix, priority in policies:
-                results["real_time_busy" + suffix], _ = real_time(robot, a.rate, a.seconds, priority)
+                for feeder in feeders:
+                    key = f"real_time_busy_{feeder}{suffix}"
+                    results[key], _ = real_time(robot, a.rate, a.seconds, priority, feeder)
         finally:
             neighbour.kill()
             neighbour.wait()
     if a.hours > 0:
         results["memory"] = memory(robot, a.rate, a.hours, a.out)
     (a.out / "servo_bench.json").write_text(json.dumps(results, indent=2))
-    c, r = results["compute"], results["real_time"]
+    c = results["compute"]
     lines = [
         f"Machine: {results['machine']}",
         "",
@@ -322,13 +399,14 @@ def main() -> int:
                 f"{pr['deadlines']} ({100 * pr['missed'] / pr['deadlines']:.3f} %); {pr['spin_stalls']} "
                 f"({pr['spin_stall_max_us']:.0f} µs) |",
             ]
-    runs = [(k, "as run") for k in ("real_time", "real_time_fifo")]
-    runs += [(k, "busy neighbour") for k in ("real_time_busy", "real_time_busy_fifo")]
+    runs = [(f"real_time_{f}{p}", "as run") for p in ("", "_fifo") for f in feeders]
+    runs += [(f"real_time_busy_{f}{p}", "busy neighbour") for p in ("", "_fifo") for f in feeders]
     for key, label in runs:
         if key in results:
             r = results[key]
             lines += [
-                f"| {a.rate:g} Hz loop ({label}; {r['scheduling']}, feeder {r['feeder_scheduling']}; load "
+                f"| {a.rate:g} Hz loop, {r['feeder']} feeder ({label}; {r['scheduling']}, feeder "
+                f"{r['feeder_scheduling']}; load "
                 f"{r['load_before']:.1f}→{r['load_after']:.1f}), {a.seconds:g} s: period error p99.9 [µs] | "
                 f"{r['period_error_p999_us']:.0f} |",
                 f"| ... missed deadlines (late ticks + skipped) | {r['deadline_misses']} of {r['deadlines']} "
