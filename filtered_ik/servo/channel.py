@@ -6,11 +6,11 @@ shares nothing. :meth:`Servo.listen <filtered_ik.servo.Servo.listen>` opens a
 :class:`CommandChannel` (a ZeroMQ PULL socket); a :class:`CommandSender` (a PUSH socket) in any
 process sends it :class:`~filtered_ik.servo.commands.Twist`, :class:`~filtered_ik.servo.commands.PoseTarget`
 and :class:`~filtered_ik.servo.commands.JointJog` commands. The servo's loop reads the channel
-in the spin before each tick's deadline (:meth:`CommandChannel.poll`: non-blocking, at most
-:data:`MAX_PER_POLL` messages) and offers each command to :meth:`Servo.submit
-<filtered_ik.servo.Servo.submit>`, so a command from the channel is accepted or dropped (late,
-out of order, non-finite) exactly as one submitted in the process, and a sender that dies or
-stops sending is a watchdog stop after ``timeout``. :meth:`Servo.step_once
+right after each tick, for the next (:meth:`CommandChannel.poll`: non-blocking, at most
+:data:`MAX_PER_POLL` messages, none started too close to the next deadline) and offers each
+command to :meth:`Servo.submit <filtered_ik.servo.Servo.submit>`, so a command from the
+channel is accepted or dropped (late, out of order, non-finite) exactly as one submitted in the
+process, and a sender that dies or stops sending is a watchdog stop after ``timeout``. :meth:`Servo.step_once
 <filtered_ik.servo.Servo.step_once>` polls it before each tick too.
 
 The wire format is :mod:`~filtered_ik.servo.protocol`'s: a msgpack map signed with
@@ -36,6 +36,7 @@ import os
 import secrets
 import shutil
 import tempfile
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -238,27 +239,27 @@ class CommandChannel:
             return False
         return bool(sock.poll(max(0, round(timeout * 1000)), zmq.POLLIN))
 
-    def poll(self, limit: int = MAX_PER_POLL) -> list[Command]:
-        """The well-formed commands waiting (at most ``limit`` messages read), oldest first;
-        never blocks and never raises: refused messages and socket errors are counted."""
+    def poll(self, limit: int = MAX_PER_POLL, until_ns: int | None = None) -> list[Command]:
+        """The well-formed commands waiting (at most ``limit`` messages read, and none started
+        at or after ``until_ns`` [ns, ``time.monotonic_ns()``]), oldest first; never blocks and
+        never raises: refused messages and socket errors are counted."""
         sock = self._sock
-        if sock is None:
-            return []
         out: list[Command] = []
+        if sock is None:
+            return out
         try:
-            events = sock.get(zmq.EVENTS)
-            if not (isinstance(events, int) and events & zmq.POLLIN):  # the common case: nothing waiting
-                return out
             for _ in range(limit):
-                try:
-                    data = sock.recv(zmq.NOBLOCK)
-                except zmq.Again:
+                events = sock.get(zmq.EVENTS)  # cheaper than a recv that raises when empty
+                if not (isinstance(events, int) and events & zmq.POLLIN):
                     break
+                if until_ns is not None and time.monotonic_ns() >= until_ns:
+                    break
+                data = sock.recv(zmq.NOBLOCK)
                 self._received += 1
                 cmd = self._decode(data)
                 if cmd is not None:
                     out.append(cmd)
-        except Exception as exc:  # the socket itself failed: count it, keep the loop alive
+        except Exception as exc:  # the socket itself failed (or raced empty): count it, keep the loop alive
             self._errors += 1
             self.last_error = f"{type(exc).__name__}: {exc}"
         return out

@@ -105,10 +105,11 @@ when the loop wakes is asked to hand it back after this long (the wake-up is :da
 before the deadline, so that wait is absorbed). The loop's own compiled calls keep the GIL."""
 MAX_SOURCES = 256
 """Command sources whose sequence numbers are remembered."""
-POLL_MARGIN = 1e-4
-"""The real-time loop reads its command channel (:meth:`Servo.listen`) in the spin before a
-deadline when at least this long is left [s] (else after the tick): reading costs the tick
-nothing."""
+POLL_RESERVE = 5e-4
+"""The real-time loop reads its command channel (:meth:`Servo.listen`) right after each tick,
+and starts reading a message only while at least this long is left before the next deadline
+[s]: reading never delays a tick (measured in the 1 kHz loop under load, where caches are cold
+after each sleep: an empty read 40 µs, one with a twist 270 µs p50, 600 µs at most)."""
 
 
 def servo_limits(robot: Robot, acceleration: float | np.ndarray = DEFAULT_ACCELERATION) -> list[Limit]:
@@ -526,7 +527,8 @@ class Servo:
     def listen(self, endpoint: str | None = None, *, allow_remote: bool = False) -> CommandChannel:
         """Take commands from other processes too: open a :class:`~filtered_ik.servo.channel.CommandChannel`
         (ZeroMQ, signed messages; by default a private ``ipc://`` socket) that the loop reads
-        without blocking before each tick (:meth:`step_once` before its tick). Each command
+        without blocking after each tick, for the next, while at least :data:`POLL_RESERVE` is
+        left before the next deadline (:meth:`step_once` before its tick). Each command
         read is offered to :meth:`submit`: the same acceptance, drops and watchdog. Hand
         ``channel.address`` to the sending process (:class:`~filtered_ik.servo.channel.CommandSender`);
         :meth:`close` closes the channel. One channel per servo."""
@@ -540,12 +542,13 @@ class Servo:
         """The channel of :meth:`listen` (``None``: not listening)."""
         return self._channel
 
-    def _poll_channel(self) -> None:
-        """Offer the commands waiting on the channel to :meth:`submit` (never raises)."""
+    def _poll_channel(self, until_ns: int | None = None) -> None:
+        """Offer the commands waiting on the channel to :meth:`submit` (never raises); start
+        reading a message only before ``until_ns`` [ns, ``time.monotonic_ns``]."""
         channel = self._channel
         if channel is None:
             return
-        for cmd in channel.poll():
+        for cmd in channel.poll(until_ns=until_ns):
             try:
                 self.submit(cmd)
             except Exception as exc:  # submit() refusing a command the channel let through
@@ -1263,7 +1266,7 @@ class Servo:
     def _loop(self) -> None:
         period = round(1e9 / self.rate)
         spin = round(self.spin * 1e9)
-        margin = round(POLL_MARGIN * 1e9)
+        reserve = round(POLL_RESERVE * 1e9)
         poll = self._poll_channel
         clock_ns, sleep, stats = time.monotonic_ns, time.sleep, self._stats
         tick, tick_lock = self._tick_locked, self._tick_lock
@@ -1287,10 +1290,6 @@ class Servo:
                 remaining = deadline - clock_ns()
                 if remaining > spin:
                     sleep((remaining - spin) * 1e-9)
-                listening = self._channel is not None
-                early = listening and deadline - clock_ns() >= margin
-                if early:  # the commands waiting, read in the spin: the tick does not pay
-                    poll()
                 while clock_ns() < deadline:
                     pass
                 start = clock_ns()
@@ -1299,10 +1298,10 @@ class Servo:
                     tick(start * 1e-9)
                 now = clock_ns()
                 stats.record(start, now - start, late > period)
-                if listening and not early:  # no time was left before this tick: read them now
-                    poll()
-                    now = clock_ns()
                 deadline += period
+                if self._channel is not None and deadline - now > reserve:  # commands, for the next tick
+                    poll(deadline - reserve)
+                    now = clock_ns()
                 if now - deadline >= period:  # a whole period behind: skip, not burst
                     # the deadlines passed are missed (counted); the next tick keeps the
                     # phase, a period or less from now (back-to-back catch-up ticks would each
