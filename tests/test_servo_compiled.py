@@ -256,3 +256,35 @@ def test_no_kernel_compiles_inside_the_loop_on_a_cold_cache(tmp_path):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=1200)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "compiled in the loop: [] STOPPED" in r.stdout, r.stdout
+
+
+class _StridedQ:
+    """The ideal arm, but its q handed out as a non-contiguous view (an adapter may do that):
+    the fused tick's resolved entry point takes contiguous vectors only."""
+
+    def __init__(self, arm):
+        self.arm, self.robot, self.dt = arm, arm.robot, arm.dt
+        self.big = np.zeros(2 * arm.robot.dof)
+
+    def read_state(self):
+        s = self.arm.read_state()
+        self.big[::2] = s.q
+        return s._replace(q=self.big[::2])
+
+    def write_command(self, t, u):
+        self.arm.write_command(t, u)
+
+    def close(self):
+        self.arm.close()
+
+
+def test_a_strided_q_gives_the_commands_a_contiguous_one_gives(panda):
+    runs = []
+    for strided in (False, True):
+        servo, clock, arm = make_servo(panda)
+        if strided:
+            servo = type(servo)(servo.controller, _StridedQ(arm), clock=clock)
+        run = drive(servo, clock, 150, _stream(panda))
+        assert servo.fused
+        runs.append(np.array(run.u))
+    assert_close(runs[1], runs[0], rtol=1e-12)

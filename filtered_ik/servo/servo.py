@@ -191,6 +191,7 @@ _jacobian = pin.computeFrameJacobian
 _FLOAT64 = np.dtype(np.float64)
 _perf_ns = time.perf_counter_ns
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_C1 = (8,)  # the strides of a contiguous float64 vector
 _QUIET = (ServoStatus.TRACKING, ServoStatus.NEAR_SINGULAR, ServoStatus.JOINT_LIMITED, ServoStatus.TARGET_CLAMPED)
 
 
@@ -417,6 +418,8 @@ class Servo:
             if ctick is not None and fits and self._sigma_from.singular_values is ctick.sigma:
                 self._ctick = ctick
                 self._fused_call: Callable[..., int] = kern.fused
+                self._fused_entry: Callable[..., int] | None = None  # resolved after the first fused tick
+                self._fused_resolved = False
                 self._fused_static = fused_arguments(self._W, ctick, self._log.ring)
                 self._fused_keep = FLAG_KEEP if ctick.keep_u_prev else 0
                 self._skip_tip = False  # the controller's forward pass gives the tip pose first
@@ -588,8 +591,10 @@ class Servo:
         except Exception as exc:  # an adapter's own error: report it, never crash the loop
             return self._faulted(t, f"robot interface raised {type(exc).__name__}: {exc}", None)
         q = state.q
-        if type(q) is not np.ndarray or q.dtype is not _FLOAT64:
+        if type(q) is not np.ndarray or q.dtype is not _FLOAT64 or q.strides != _C1:
             q = np.asarray(q, dtype=float)
+            if q.ndim == 1 and q.strides != _C1:  # a strided view: the compiled kernels take contiguous q
+                q = q.copy()
         if (
             fresh
             and self._mode == _CARTESIAN
@@ -767,8 +772,17 @@ class Servo:
         row = log.next_row()
         seqf = math.nan if seq is None else float(seq)
         flags |= self._fused_keep
-        fused, static = self._fused_call, self._fused_static
-        code = fused(J, H, q, values, flags, k & 3, row, t, seqf, *static)
+        static = self._fused_static
+        entry = self._fused_entry
+        if entry is not None and q.strides == _C1 and values.strides == _C1:  # the types it was resolved for
+            fused = entry
+            code = fused(J, H, q, values, flags, k & 3, row, t, seqf, *static)
+        else:
+            fused = self._fused_call
+            code = fused(J, H, q, values, flags, k & 3, row, t, seqf, *static)
+            if not self._fused_resolved and q.strides == values.strides == _C1:  # once, now compiled
+                self._fused_resolved = True
+                self._fused_entry = entry_point(fused, (J, H, q, values, flags, k & 3, row, t, seqf, *static))
         W = self._W
         if code == FUSED_ANGLE:
             if self._clamp_angle(H[:3, :3], self._ff):
@@ -1340,6 +1354,21 @@ class Servo:
             gc.unfreeze()
             if gc_enabled:
                 gc.enable()
+
+
+def entry_point(dispatcher: Any, args: tuple[Any, ...]) -> Callable[..., int] | None:
+    """The compiled entry of a numba ``dispatcher`` for exactly the types of ``args`` (already
+    compiled), or None. Calling it skips the dispatcher's per-call typing of every argument
+    (1.7 of the fused tick's 3.5 µs call overhead for its 13 arguments, measured idle); the
+    caller must pass arguments of those types only (the fused tick checks the two vectors'
+    contiguity, the only thing about them that can change)."""
+    try:
+        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+        compiled = dispatcher.overloads.get(sig)
+    except Exception:  # not a numba dispatcher, or an API that moved: the dispatcher itself
+        return None
+    entry = getattr(compiled, "entry_point", None)
+    return entry if callable(entry) else None
 
 
 def _settings(interface: object) -> dict[str, Any]:
