@@ -560,6 +560,21 @@ def _hold_and_step_numpy(q: np.ndarray, held: np.ndarray, u: np.ndarray, dt: flo
     q += dt * held
 
 
+def entry_point(dispatcher: Any, args: tuple[Any, ...]) -> Callable[..., int] | None:
+    """The compiled entry of a numba ``dispatcher`` for exactly the types of ``args`` (already
+    compiled), or None. Calling it skips the dispatcher's per-call typing of every argument
+    (1.7 of the fused tick's 3.5 µs call overhead for its 13 arguments, measured idle); the
+    caller must pass arguments of those types only (the fused tick checks the two vectors'
+    contiguity, the only thing about them that can change)."""
+    try:
+        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+        compiled = dispatcher.overloads.get(sig)
+    except Exception:  # not a numba dispatcher, or an API that moved: the dispatcher itself
+        return None
+    entry = getattr(compiled, "entry_point", None)
+    return entry if callable(entry) else None
+
+
 hold_and_step: Callable[[np.ndarray, np.ndarray, np.ndarray, float], None] = _hold_and_step_numpy
 """The ideal arm's lock-step period (compiled where numba is, else numpy: the same numbers)."""
 if jit.AVAILABLE:  # pragma: no cover

@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import InvalidParameterError
 from ..robot.model import Robot
 from ..validation import positive
-from .compiled_box import hold_and_step
+from .compiled_box import entry_point, hold_and_step
 
 
 class RobotState(NamedTuple):
@@ -63,6 +63,7 @@ class RobotInterface(Protocol):
 _A = TypeVar("_A", bound="ArmInterface")
 _new_tuple = tuple.__new__
 _FLOAT64 = np.dtype(np.float64)
+_C1 = (8,)  # the strides of a contiguous float64 vector
 Clock = Callable[[], float]
 """A time source [s]."""
 
@@ -129,6 +130,10 @@ class KinematicRobot(ArmInterface):
         self._u = np.zeros(self.robot.dof)
         self._t = 0.0 if self._clock is None else self._clock()
         self._t0 = self._t
+        z = np.zeros(self.robot.dof)
+        # the compiled entry of the lock-step period for its (contiguous float64) arguments:
+        # numba's dispatcher would type all four on every call
+        self._step = entry_point(hold_and_step, (z, z, z, 1.0)) or hold_and_step
 
     def _advance_to(self, now: float) -> None:
         elapsed = now - self._t
@@ -144,8 +149,8 @@ class KinematicRobot(ArmInterface):
 
     def write_command(self, t: float, u: np.ndarray) -> None:
         if self._clock is None:
-            if type(u) is np.ndarray and u.dtype is _FLOAT64 and u.shape == self._u.shape:
-                hold_and_step(self._q, self._u, u, self.dt)
+            if type(u) is np.ndarray and u.dtype is _FLOAT64 and u.shape == self._u.shape and u.strides == _C1:
+                self._step(self._q, self._u, u, self.dt)
             else:
                 self._u[:] = u
                 self._q += self.dt * self._u

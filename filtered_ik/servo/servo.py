@@ -63,6 +63,7 @@ from .compiled_box import (
     PRE_NEED_TIP,
     STATUS_CODES,
     Kernels,
+    entry_point,
     fused_arguments,
     joint_reach,
     kernels,
@@ -1354,21 +1355,6 @@ class Servo:
             gc.unfreeze()
             if gc_enabled:
                 gc.enable()
-
-
-def entry_point(dispatcher: Any, args: tuple[Any, ...]) -> Callable[..., int] | None:
-    """The compiled entry of a numba ``dispatcher`` for exactly the types of ``args`` (already
-    compiled), or None. Calling it skips the dispatcher's per-call typing of every argument
-    (1.7 of the fused tick's 3.5 µs call overhead for its 13 arguments, measured idle); the
-    caller must pass arguments of those types only (the fused tick checks the two vectors'
-    contiguity, the only thing about them that can change)."""
-    try:
-        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
-        compiled = dispatcher.overloads.get(sig)
-    except Exception:  # not a numba dispatcher, or an API that moved: the dispatcher itself
-        return None
-    entry = getattr(compiled, "entry_point", None)
-    return entry if callable(entry) else None
 
 
 def _settings(interface: object) -> dict[str, Any]:
