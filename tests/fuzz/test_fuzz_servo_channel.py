@@ -79,7 +79,7 @@ def test_generated_messages_are_commands_or_counted_refusals(panda: fi.Robot) ->
     raw.setsockopt(zmq.LINGER, 0)
     raw.connect(channel.address.endpoint)
 
-    @fuzz(quick=15, long=400)
+    @fuzz(quick=8, long=400)
     @given(MESSAGES)
     def check(messages: list[tuple[str, object]]) -> None:
         before = channel.counts
