@@ -409,6 +409,7 @@ def test_a_user_controller_refusing_a_value_is_one_line(tmp_path, monkeypatch, c
     assert cli([*argv, "--controller", "judge_ctrl.Picky:mu=0.01"]) == 0
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the swallowed interrupt
 def test_an_interrupt_python_swallowed_still_ends_with_130(monkeypatch, capsys):
     """A Ctrl-C raised inside a finalizer is only printed by Python ("Exception ignored") and the

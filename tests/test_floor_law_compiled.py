@@ -68,6 +68,7 @@ def _pose_target(robot, q, p):
     return T
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("limits", [True, False])
 @pytest.mark.parametrize("task", ["position", "pose"])
 @pytest.mark.parametrize("arm", sorted(BUNDLED_ARMS))
@@ -165,6 +166,7 @@ def test_estimator_mode_speed_kernel_matches_numpy(shape):
     assert lifted > 0  # the bound lifted some floor above σ_f
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["position", "pose"])
 @pytest.mark.parametrize("arm", ["panda", "ur5"])
 def test_compiled_mode_speed_gives_the_numpy_command(arm, task):
@@ -212,6 +214,7 @@ def test_frame_hessian_is_the_second_order_kinematics(arm):
             assert _relative(ref, fd) <= 1e-7
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["position", "pose"])
 @pytest.mark.parametrize("arm", ["panda", "ur5", "kinova"])
 def test_compiled_escape_gives_the_numpy_command(arm, task):

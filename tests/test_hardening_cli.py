@@ -164,6 +164,7 @@ def test_a_huge_plant_run_is_refused_before_it_allocates(tmp_path):
     assert after - before < 600_000  # KiB: imports only; the run (5.55 GB) and the compiler (~1 GB) never ran
 
 
+@pytest.mark.slow
 def test_an_impossible_target_warns_first_and_fails_the_run(capsys):
     code = cli(["run", "--robot", "panda", "--trajectory", "circle", "--radius", "5", "--duration", "2"])
     out = capsys.readouterr()
@@ -215,6 +216,7 @@ def test_compile_notice_is_printed_when_a_kernel_compiles_and_only_then(monkeypa
     assert not jit_cache.compile_notice(io.StringIO())  # the compiled path is off: nothing to say
 
 
+@pytest.mark.slow
 def test_a_warm_cache_prints_no_compile_notice():
     """The notice said "compiling" on every `paper` run once a folder's kernels were partly cached."""
     code = "from filtered_ik.cli import main; import sys; sys.exit(main(['run', '--duration', '0.01']))"

@@ -61,6 +61,7 @@ def _task_kept_qp_quadprog(K, u_ref, lo, hi):
     return u_ref + N @ y
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(6))
 def test_enforce_always_in_bounds_and_keeps_the_task_when_feasible(seed):
     rng = np.random.default_rng(seed)

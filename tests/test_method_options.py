@@ -301,6 +301,7 @@ def test_mode_speed_bounds_every_modes_command_at_the_fixed_point(jit):
         FilteredInverse(3, 6, gamma, floor=floor, mode_speed=omega, jit=False)
 
 
+@pytest.mark.slow
 def test_fold_is_crossed_by_a_pseudoinverse_like_gain_and_not_with_the_floor():
     """§3 of docs/method.md: the Newton-like step crosses the fold when σ² < κλE dt (here
     0.3·5·0.05·1e-3 ⇒ σ < 8.7e-3) once Θ has reached 1/σ there: a gain fast enough for that

@@ -127,6 +127,7 @@ def tiny_results():
     return sweep.run_sweep(specs)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", suite.OUTPUT_NAMES)
 def test_benchmark_writers_refuse_a_link_planted_after_the_check(tmp_path, victim, tiny_results, name):
     """The write itself refuses (a link planted between the early check and the write)."""
@@ -147,6 +148,7 @@ PAPER_NAMES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", PAPER_NAMES)
 def test_paper_refuses_a_planted_link_for_every_name_before_running(tmp_path, victim, capsys, monkeypatch, name):
     out = tmp_path / "out"

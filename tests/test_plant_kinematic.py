@@ -19,6 +19,7 @@ from filtered_ik.trajectories.base import Harmonic, paper_trajectory
 PAPER_Q0 = np.array([0.0, math.pi / 2, -math.pi])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("cls", "number"), [(FilteredInverseController, 2), (DLSController, 3)])
 def test_kinematic_plant_is_bit_identical_to_simulate(zebra, cls, number):
     ctrl = cls(zebra, 1e-3)

@@ -160,6 +160,7 @@ def test_push_past_reach_then_reverse_comes_back_at_once(panda):
     assert_within_limits(panda, run, DT, A)
 
 
+@pytest.mark.slow
 def test_watchdog_stops_within_the_deceleration_time_and_resumes(panda):
     servo, clock, _ = make_servo(panda)
     d = push_direction(panda)
@@ -304,6 +305,7 @@ def test_push_out_stream_keeps_every_limit(arm):
     assert run.status[-1] is ServoStatus.STOPPED
 
 
+@pytest.mark.slow
 def test_switching_controllers_keeps_the_command_continuous(panda):
     servo, clock, _ = make_servo(panda)
     run = drive(servo, clock, 100, twist([0.1, 0.05, 0, 0, 0, 0]))
@@ -315,6 +317,7 @@ def test_switching_controllers_keeps_the_command_continuous(panda):
         servo.set_controller(fi.DLSController(panda, 2 * DT, task="pose"))
 
 
+@pytest.mark.slow
 def test_log_is_a_replayable_simulation_log(panda, tmp_path):
     servo, clock, _ = make_servo(panda, log_capacity=150)
     drive(servo, clock, 200, twist([0.02, 0, 0, 0, 0, 0]))

@@ -83,6 +83,7 @@ def test_the_user_rows_are_the_ones_inverted(panda):
     np.testing.assert_allclose(K @ u, 5.0 * np.array([0.01, 0.02]), rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_a_user_task_tracks_in_a_simulation(panda):
     class Still(Trajectory):
         duration = 2.0

@@ -46,6 +46,7 @@ def paper2_logs():
     ]
 
 
+@pytest.mark.slow
 def test_frame_subsampling(paper2_logs):
     idx = frame_indices(paper2_logs[0], fps=30, speed=1.0)
     assert idx.size == 301 and idx[0] == 0 and idx[-1] == 10000

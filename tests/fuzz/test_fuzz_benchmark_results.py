@@ -168,6 +168,7 @@ def _series_damage(path: Path, how: str) -> None:
 
 
 # -- filtered-ik benchmark --reuse ---------------------------------------------------------------------
+@pytest.mark.slow
 def test_a_good_result_set_is_reused_as_is(good, tmp_path, capsys, monkeypatch):
     folder, _ = good
     monkeypatch.setattr(suite, "run_sweep", lambda *a, **k: pytest.fail("a reused row was run again"))
@@ -204,6 +205,7 @@ def test_a_good_result_set_is_reused_as_is(good, tmp_path, capsys, monkeypatch):
         st.tuples(st.just("run"), st.sampled_from(["[1, 2]", '"text"', '{"commit": 7}', "null"])),
     )
 )
+@pytest.mark.slow
 def test_damaged_results_are_refused_by_reuse_in_one_line(good, tmp_path_factory, capsys, monkeypatch, damage):
     folder, stub = good
     monkeypatch.setattr(suite, "run_sweep", stub)
@@ -296,6 +298,7 @@ CSV_DAMAGE = st.one_of(
 )
 
 
+@pytest.mark.slow
 @fuzz(quick=15, long=300)
 @given(damage=CSV_DAMAGE, where=st.sampled_from(["merge", "report"]))
 def test_damaged_family_tables_are_refused_by_merge_and_report_only(
