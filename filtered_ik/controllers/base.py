@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import threading
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any, ClassVar, Generic, NamedTuple, TypeVar, overload
 
 import numpy as np
@@ -39,6 +39,7 @@ from ..tasks import Task, as_task, builtin_kernel_applies
 from ..validation import as_real_array, control_period, non_negative, positive
 
 _T = TypeVar("_T")
+_C = TypeVar("_C", bound=type)
 _frame_jacobian = pin.computeFrameJacobian
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -106,6 +107,20 @@ class FixedOnceBuilt:
                 f"build a new {type(obj).__name__}(robot, ..., {self.name}={value!r}) instead"
             )
         setattr(obj, self.slot, value)
+
+
+def fixed_once_built(*names: str) -> Callable[[_C], _C]:
+    """Class decorator: each of ``names`` becomes a :class:`FixedOnceBuilt` option of the class
+    (one line for a controller's list of them)."""
+
+    def install(cls: _C) -> _C:
+        for name in names:
+            option = FixedOnceBuilt()
+            option.__set_name__(cls, name)
+            setattr(cls, name, option)
+        return cls
+
+    return install
 
 
 class StepReport(NamedTuple):

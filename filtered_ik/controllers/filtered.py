@@ -16,7 +16,7 @@ from ..settings import PAPER, REAL_ARM
 from ..tasks import PositionTask, Task
 from ..validation import non_negative, positive
 from . import compiled
-from .base import Controller, FixedOnceBuilt, Forwarded
+from .base import Controller, Forwarded, fixed_once_built
 
 PAPER_GAMMA = PAPER.filter_gain(1.0)
 """The paper's Γ = 15 cm⁻²s⁻¹ in SI [1/(m²·s)] (Section V); :data:`filtered_ik.settings.PAPER`."""
@@ -39,6 +39,11 @@ REAL_ARM_GAMMA_DT = REAL_ARM.gamma_dt
 """Γ·dt of the earlier real-arm Γ [1/m²], used when the floor is turned off (``sigma_floor=0``)."""
 
 
+# held by the tick from construction on (the compiled constants, the estimator's law)
+@fixed_once_built(
+    "modified", "sigma_floor", "floor_rate", "length", "leak", "demand", "mode_speed", "escape", "jit",
+    "feedforward", "step_bound", "row_space",
+)  # fmt: skip
 class FilteredInverseController(Controller):
     """u = Θ_M v with Θ_M = Θ Θᵀ Kᵀ (47), Θ the filtered inverse of K = J(q) (34).
 
@@ -245,20 +250,6 @@ class FilteredInverseController(Controller):
     def backend(self) -> str:
         """``"compiled"`` (the fused tick, or the estimator's compiled update) or ``"numpy"``."""
         return "compiled" if self._kernel is not None else self.estimator.backend
-
-    # held by the tick from construction on (the compiled constants, the estimator's law)
-    modified = FixedOnceBuilt()
-    sigma_floor = FixedOnceBuilt()
-    floor_rate = FixedOnceBuilt()
-    length = FixedOnceBuilt()
-    leak = FixedOnceBuilt()
-    demand = FixedOnceBuilt()
-    mode_speed = FixedOnceBuilt()
-    escape = FixedOnceBuilt()
-    jit = FixedOnceBuilt()
-    feedforward = FixedOnceBuilt()
-    step_bound = FixedOnceBuilt()
-    row_space = FixedOnceBuilt()
 
     theta: Forwarded[np.ndarray] = Forwarded("estimator", "Current estimate Θ of K⁺ (n×m), read-only.")
 

@@ -485,7 +485,7 @@ def escape_vector(
             y[i] += a * U[i, j] * (d - uy)
 
 
-def _floor_update(
+def _floor_update_and_command(
     K: np.ndarray,
     theta: np.ndarray,
     h: float,
@@ -493,13 +493,18 @@ def _floor_update(
     floor2: float,
     beta_dt: float,
     v: np.ndarray,
+    z: np.ndarray,
+    use_z: bool,
+    modified: bool,
     inv_speed: float = 0.0,
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`floor_step` on ``theta`` in place for any K (m×n), factorised by
     :func:`jacobi_svd` (of Kᵀ when m > n: Θᵀ then estimates (Kᵀ)⁺, the leaky composite law maps
     onto itself, right and left swap); ``beta_dt`` = β dt of the demand floor (0: none),
     ``v`` the task velocity it reads, ``inv_speed`` = 1/ω of the mode-speed bound [s/rad] (0:
-    none; :func:`mode_floors`). Returns the singular values of K, descending."""
+    none; :func:`mode_floors`). Then u = Θ Θᵀ Kᵀ v (47) or Θ v, plus (I − Θ K) z (9) when
+    ``use_z``. Returns (u, the singular values of K, descending); the estimator's update alone
+    calls it with v = 0 (no demand floor) and reads only the singular values."""
     m, n = K.shape
     tall = m > n
     A = np.ascontiguousarray(K.T) if tall else K
@@ -516,29 +521,9 @@ def _floor_update(
         theta[:, :] = new.T
     else:
         theta[:, :] = new
-    return descending_sqrt(s2)
-
-
-def _floor_update_and_command(
-    K: np.ndarray,
-    theta: np.ndarray,
-    h: float,
-    law: int,
-    floor2: float,
-    beta_dt: float,
-    v: np.ndarray,
-    z: np.ndarray,
-    use_z: bool,
-    modified: bool,
-    inv_speed: float = 0.0,
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_floor_update` (the demand floor reading ``v``, the mode-speed bound 1/ω =
-    ``inv_speed``), then u = Θ Θᵀ Kᵀ v (47) or Θ v, plus (I − Θ K) z (9) when ``use_z``.
-    Returns (u, singular values of K)."""
-    s = _floor_update(K, theta, h, law, floor2, beta_dt, v, inv_speed)
     u = np.empty(theta.shape[0])
     null_space_command(theta, K, task_vector(theta, K, v, modified), z, use_z, u)
-    return u, s
+    return u, descending_sqrt(s2)
 
 
 def _factor_wide(K: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -636,7 +621,6 @@ if AVAILABLE:  # pragma: no cover
     subtract_posture = njit_cached(subtract_posture)
     null_space_residual = njit_cached(null_space_residual)
     null_space_command = njit_cached(null_space_command)
-    _floor_update = njit_cached(_floor_update)
     _floor_update_and_command = njit_cached(_floor_update_and_command)
 
 
@@ -676,10 +660,9 @@ def _update_and_command(
 if AVAILABLE:  # pragma: no cover - exercised where numba is installed
     exact_update: Any = njit_cached(_exact_update)
     update_and_command: Any = njit_cached(_update_and_command)
-    floor_update: Any = _floor_update
     floor_update_and_command: Any = _floor_update_and_command
 else:  # pragma: no cover
-    exact_update = update_and_command = floor_update = floor_update_and_command = None
+    exact_update = update_and_command = floor_update_and_command = None
 
 
 def reraise_interrupt(exc: SystemError) -> None:

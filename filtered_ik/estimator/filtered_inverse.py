@@ -180,7 +180,7 @@ class FilteredInverse:
         self._jit: Any = None
         self._fused: Any = None  # the tick (update + command) in one compiled call
         if use_compiled and self.floor > 0.0:  # the leaky law (and demand floor): its own kernels
-            self._jit, self._fused = kernels.floor_update, kernels.floor_update_and_command
+            self._jit = self._fused = kernels.floor_update_and_command  # update(): its σ, v = 0
         elif use_compiled:
             self._jit = kernels.exact_update
             # the fused tick exists for the exact integrator and scalar Γ
@@ -372,8 +372,9 @@ class FilteredInverse:
         if self._jit is not None:
             if self.floor > 0.0:  # no task velocity here: no demand floor (as the numpy path)
                 self.singular_values = self._jit(
-                    K, self._theta, self._h(dt), self._law_code, self.floor**2, 0.0, self._no_v
-                )
+                    K, self._theta, self._h(dt), self._law_code, self.floor**2, 0.0, self._no_v, self._no_z, False,
+                    False,
+                )[1]  # fmt: skip
             else:
                 self.singular_values = self._jit(K, self._theta, self._h(dt), self._law_code)
             return
