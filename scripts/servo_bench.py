@@ -9,7 +9,9 @@ error and missed deadlines, and (optionally) the memory of a long session.
    twist every tick (built before the timer: the sender's work, in its own thread in real use),
    against the same number of bare public ``controller.tick`` calls on the same arm, controller,
    limits and task (q̇ = u integrated in both, outside the bare timer; inside the servo's, as the
-   ideal arm's ``write_command`` — timed alone too); medians and p99 and their ratio.
+   ideal arm's ``write_command`` — timed alone too); medians and p99 and their ratio, and the
+   same for ``step_once`` alone (the loop thread's share: ``submit`` runs in the sender's thread,
+   or in the loop only when a channel message arrives).
 2. **real time** — the servo's real-time loop at ``--rate`` on the wall-clock ideal arm for
    ``--seconds``, fed at 100 Hz by each ``--feeder`` (comma-separated; default
    ``process,thread``): ``process`` — a sender in another process through the servo's command
@@ -71,7 +73,8 @@ def compute(robot: fi.Robot, dt: float, ticks: int, block: int = 250) -> dict[st
     arm = KinematicRobot(robot, dt)  # the ideal arm's own share of a servo tick
     u = np.zeros(robot.dof)
     bare, full, plant = np.empty(ticks), np.empty(ticks), np.empty(ticks)
-    ratios = []
+    loop = np.empty(ticks)  # step_once alone: what the loop thread does (submit is the sender's)
+    ratios, loop_ratios = [], []
     perf = time.perf_counter_ns
     for b0 in range(0, ticks, block):
         b1 = min(ticks, b0 + block)
@@ -86,8 +89,11 @@ def compute(robot: fi.Robot, dt: float, ticks: int, block: int = 250) -> dict[st
             cmd = commands[k]
             t0 = perf()
             servo.submit(cmd)
+            t1 = perf()
             servo.step_once(clock[0])
-            full[k] = perf() - t0
+            t2 = perf()
+            full[k] = t2 - t0
+            loop[k] = t2 - t1
         for k in range(b0, b1):
             t0 = perf()
             arm.read_state()
@@ -95,9 +101,10 @@ def compute(robot: fi.Robot, dt: float, ticks: int, block: int = 250) -> dict[st
             plant[k] = perf() - t0
         if b0 >= block:  # the first block warms the caches
             ratios.append(float(np.median(full[b0:b1]) / np.median(bare[b0:b1])))
+            loop_ratios.append(float(np.median(loop[b0:b1]) / np.median(bare[b0:b1])))
     assert servo.status_counts[fi.servo.ServoStatus.FAULT] == 0
     warm = slice(min(block, ticks // 10), None)
-    b, f, a = bare[warm] * 1e-3, full[warm] * 1e-3, plant[warm] * 1e-3
+    b, f, a, lp = bare[warm] * 1e-3, full[warm] * 1e-3, plant[warm] * 1e-3, loop[warm] * 1e-3
     return {
         "bare_p50_us": float(np.median(b)),
         "bare_p99_us": float(np.percentile(b, 99)),
@@ -105,6 +112,10 @@ def compute(robot: fi.Robot, dt: float, ticks: int, block: int = 250) -> dict[st
         "servo_p99_us": float(np.percentile(f, 99)),
         "ratio_p50": float(np.median(f) / np.median(b)),
         "ratio_blocks_median": float(np.median(ratios)) if ratios else float("nan"),
+        "loop_p50_us": float(np.median(lp)),
+        "loop_p99_us": float(np.percentile(lp, 99)),
+        "loop_ratio_p50": float(np.median(lp) / np.median(b)),
+        "loop_ratio_blocks_median": float(np.median(loop_ratios)) if loop_ratios else float("nan"),
         "blocks": len(ratios),
         "arm_p50_us": float(np.median(a)),
         "backend": servo.backend,
@@ -387,6 +398,10 @@ def main() -> int:
         f"{c['ratio_p50']:.2f}× ({c['ratio_blocks_median']:.2f}×) |",
         f"| ... of which the ideal arm's read_state + write_command p50 [µs] | {c['arm_p50_us']:.1f} |",
         f"| (servo − ideal arm) / bare (p50) | {(c['servo_p50_us'] - c['arm_p50_us']) / c['bare_p50_us']:.2f}× |",
+        f"| the loop thread's tick alone (step_once; submit is the sender's) p50 / p99 [µs] | "
+        f"{c['loop_p50_us']:.1f} / {c['loop_p99_us']:.1f} |",
+        f"| loop tick / bare (p50; median of the blocks' ratios) | "
+        f"{c['loop_ratio_p50']:.2f}× ({c['loop_ratio_blocks_median']:.2f}×) |",
     ]
     for key in ("platform", "platform_fifo"):
         if key in results:
