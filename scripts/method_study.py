@@ -19,7 +19,7 @@ Judgement (issue 19) of each candidate on each scenario and limits setting:
   method's peak;
 * chatter ≤ 1 flip per joint per second.
 
-Run:  PYTHONPATH=. python scripts/method_study.py --out /tmp/study [--set tuning|heldout|both|third|all]
+Run:  PYTHONPATH=. python scripts/method_study.py --out /tmp/study [--set tuning|heldout|both|third|fourth|all]
       [--jobs 2] [--candidate NAME:key=value,key=value ...] [--methods filtered,sdls,...] [--quick]
 """
 
@@ -105,6 +105,29 @@ THIRD: tuple[Case, ...] = (
     Case("kinova:out-of-reach-s5", "kinova:out-of-reach", None, (("seed", 5.0),)),
     Case("ur5:elbow-pass-fast", "ur5:elbow-pass", None, (("amplitude", 0.1), ("period", 2.0))),
     Case("xarm7:step-out", f"{XARM7}:out-of-reach", None, (("move", 0.1), ("overshoot", 1.0))),
+)
+
+#: The fourth set (held out from every earlier choice; first run when the demand floor's β was
+#: reconsidered, round four session 5): new seeds of the stretch, pass and
+#: out-of-reach families, slower/faster passes and a shoulder pass variant, steps and pose tasks.
+FOURTH: tuple[Case, ...] = (
+    Case("ur5:out-of-reach", "ur5:out-of-reach"),
+    Case("ur5:stretch-s4", "ur5:stretch", None, (("seed", 4.0),)),
+    Case("ur10:step-out-s3", "ur10:out-of-reach", None, (("seed", 3.0), ("move", 0.1), ("overshoot", 0.6))),
+    Case("kinova:out-of-reach-pose-s9", "kinova:out-of-reach", "pose", (("seed", 9.0),)),
+    Case("kinova:stretch-s11", "kinova:stretch", None, (("seed", 11.0),)),
+    Case("panda:out-of-reach-s8", "panda:out-of-reach", None, (("seed", 8.0),)),
+    Case("panda:stretch-s9", "panda:stretch", None, (("seed", 9.0),)),
+    Case("ur5:wrist-pass-s13", "ur5:wrist-pass", None, (("seed", 13.0),)),
+    Case("ur10:wrist-pass-s21", "ur10:wrist-pass", None, (("seed", 21.0),)),
+    Case("ur5:elbow-pass-slow", "ur5:elbow-pass", None, (("amplitude", 0.07), ("period", 3.0))),
+    Case("ur5:shoulder-pass-wide", "ur5:shoulder-pass", None, (("amplitude", 0.07), ("period", 3.0))),
+    Case("ur10:stretch-s6", "ur10:stretch", None, (("seed", 6.0),)),
+    Case("z1:out-of-reach", f"{Z1}:out-of-reach"),
+    Case("so100:out-of-reach-pose", f"{SO100}:out-of-reach", "pose"),
+    Case("xarm7:step-pose", f"{XARM7}:out-of-reach", "pose", (("move", 0.1), ("overshoot", 0.5))),
+    Case("3R:out-of-reach", f"{ELBOW_3R}:out-of-reach"),
+    Case("2R:out-of-reach", f"{PLANAR_2R}:out-of-reach"),
 )
 
 #: The held-out cases run when CPU is short (``--core``).
@@ -262,7 +285,7 @@ def load_rows(folder: Path) -> list[dict[str, Any]]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="output folder (rows.json, verdicts.json, report.md)")
-    ap.add_argument("--set", choices=("tuning", "heldout", "both", "third", "all"), default="both")
+    ap.add_argument("--set", choices=("tuning", "heldout", "both", "third", "fourth", "all"), default="both")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (≤ 2 on a shared machine)")
     ap.add_argument("--candidate", action="append", default=[], help="NAME:key=value,... filtered options")
     ap.add_argument("--methods", default=",".join(BASELINES), help="baselines (registered names), comma-separated")
@@ -276,8 +299,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
 
-    sets = {"tuning": TUNING, "heldout": HELDOUT, "third": THIRD}
-    sets |= {"both": TUNING + HELDOUT, "all": TUNING + HELDOUT + THIRD}
+    sets = {"tuning": TUNING, "heldout": HELDOUT, "third": THIRD, "fourth": FOURTH}
+    sets |= {"both": TUNING + HELDOUT, "all": TUNING + HELDOUT + THIRD}  # "all": the sets before the fourth
     cases = sets[args.set]
     if args.core:
         cases = tuple(c for c in cases if c.label in CORE or c in TUNING or c in THIRD)
