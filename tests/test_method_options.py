@@ -373,21 +373,59 @@ def test_cli_takes_the_floor_law_options(capsys):
     assert "leak" in capsys.readouterr().err
 
 
-def test_escape_needs_the_leak_and_a_wide_task_and_is_recorded():
-    """The fold escape κ_e (docs/method.md §9) acts on the modes below the leak's floor of a
-    wide K: refused without the leak, on a tall K (the estimator) and with Euler; recorded in
-    ``config()``; 0 turns it off."""
+def test_escape_needs_the_leak_and_is_recorded():
+    """The fold escape κ_e (docs/method.md §9) acts on the modes below the leak's floor, on a
+    wide or a tall K: refused without the leak and with Euler; recorded in ``config()``; 0
+    turns it off."""
     robot = load_robot("ur5")
     assert FilteredInverseController(robot, escape=0.5).config()["escape"] == 0.5
     assert FilteredInverseController(robot, escape=0).escape is None
-    zebra = load_robot("zebra_zero")  # 3 joints: a pose task's K is tall, there is no fold to escape
+    zebra = load_robot("zebra_zero")  # 3 joints: a pose task's K is tall, and may still fold
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         tall = FilteredInverseController(zebra, task="pose", escape=0.5, sigma_floor=0.03, leak=True)
-    assert tall.escape is None
+    assert tall.escape == 0.5 and tall.estimator.escape == 0.5
+    assert FilteredInverse(6, 3, 1.0, floor=0.03, escape=0.5).escape == 0.5
     with pytest.raises(InvalidParameterError, match="leak"):
         FilteredInverseController(robot, escape=0.5, leak=False)
-    with pytest.raises(InvalidParameterError, match="m ≤ n"):
-        FilteredInverse(6, 3, 1.0, floor=0.03, escape=0.5)
     with pytest.raises(InvalidParameterError, match="integrator"):
         FilteredInverse(3, 6, 1.0, floor=0.03, escape=0.5, integrator="euler")
+
+
+PLANAR_2R = """<robot name="planar_2r">
+  <link name="base"/><link name="upper"/><link name="fore"/><link name="tool"/>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 0 1"/><limit lower="-3.0" upper="3.0" effort="10" velocity="3.0"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/><origin xyz="0.3 0 0"/>
+    <axis xyz="0 0 1"/><limit lower="-3.0" upper="3.0" effort="10" velocity="3.0"/></joint>
+  <joint name="tool_fixed" type="fixed"><parent link="fore"/><child link="tool"/><origin xyz="0.25 0 0"/></joint>
+</robot>"""
+
+
+@pytest.mark.slow
+def test_escape_leaves_the_fold_of_a_tall_task(tmp_path):
+    """A planar 2R arm on a position task (K 3×2, rank 2 at most: tall) driven to full stretch
+    by a target beyond reach, which then comes back inside: with the escape the arm follows it
+    back (recovered, error window RMS under 20 mm); without it the arm stays on the fold (the
+    stretched elbow's mode is damped to σ³/f⁴ and never leaves: not recovered). The compiled
+    update with the escape in numpy after it gives the numpy path's command on every tick."""
+    from filtered_ik.experiments.benchmark import metrics, scenarios
+    from filtered_ik.experiments.benchmark.loop import run_loop
+
+    urdf = tmp_path / "planar_2r.urdf"
+    urdf.write_text(PLANAR_2R)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sc = scenarios.build(f"{urdf}:out-of-reach", None, (("duration", 5.0),))
+        runs = {
+            name: FilteredInverseController(sc.robot, 1e-3, task=sc.task, **kw)
+            for name, kw in (("escape", {}), ("numpy", {"jit": False}), ("off", {"escape": 0}))
+        }
+        traces = {name: run_loop(ctrl, sc, 0.0, 0, 0) for name, ctrl in runs.items()}
+    assert runs["escape"].m > runs["escape"].n and runs["escape"].escape == 0.5
+    got = {name: metrics.compute(tr, sc, 1e-3) for name, tr in traces.items()}
+    assert np.isfinite(got["escape"]["recovery_s"]) and got["escape"]["rms_error_m"] < 0.02
+    assert got["off"]["recovery_s"] == np.inf and got["off"]["rms_error_m"] > 3 * got["escape"]["rms_error_m"]
+    u_fast, u_ref = np.asarray(traces["escape"].u), np.asarray(traces["numpy"].u)
+    scale = np.abs(u_ref).max(axis=1, keepdims=True) + 1e-300
+    assert (np.abs(u_fast - u_ref) <= 1e-9 * scale).all()

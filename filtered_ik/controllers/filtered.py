@@ -102,8 +102,8 @@ class FilteredInverseController(Controller):
             ũ_jᵀ W H[v_j, v_j] of the map along the mode, H the second-order kinematics read
             from the frame Jacobian — the command takes the plain law's gain σ/f² instead of
             (47)'s σ³/f⁴, blended in by clip(curvature·sign/κ_e, 0, 1) (docs/method.md §9;
-            needs ``leak``; off where m > n). ``None``: the profile's (0.5 on real arms with the
-            exact integrator); 0: off.
+            needs ``leak``; a tall K too: a planar arm in space, a 5-joint arm on a pose have
+            folds). ``None``: the profile's (0.5 on real arms with the exact integrator); 0: off.
         limit_demand: β_q [1]: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²]
             on the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the
             free joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
@@ -173,8 +173,6 @@ class FilteredInverseController(Controller):
         if escape is None:
             escape = profile.escape if leak and integrator == "exact" else None
         escape = None if escape is None else non_negative(escape, "escape (κ_e)", "1") or None
-        if self.m > self.n:  # a tall K̃ (more task rows than joints) has no fold to escape: off
-            escape = None
         if escape is not None and not leak:
             raise InvalidParameterError(
                 "escape (κ_e) acts on the modes below the leak's floor: it needs leak=True (and sigma_floor > 0)"

@@ -150,11 +150,10 @@ class FilteredInverse:
         if self.mode_speed is not None and self.demand is None:
             raise InvalidParameterError("mode_speed (ω) bounds the demand floor's speed: it needs demand (β)")
         self.escape = None if escape is None else positive(escape, "escape (κ_e of the fold escape)", "1")
-        if self.escape is not None and (self.floor == 0.0 or self.m > self.n or self.integrator != "exact"):
+        if self.escape is not None and (self.floor == 0.0 or self.integrator != "exact"):
             raise InvalidParameterError(
-                "escape (κ_e) acts on the modes below the leak's floor of a wide K (m ≤ n) with the exact "
-                f"integrator: it needs floor (σ_f) > 0, m ≤ n and integrator='exact' (got floor={self.floor}, "
-                f"m={self.m}, n={self.n}, integrator={self.integrator!r})"
+                "escape (κ_e) acts on the modes below the leak's floor with the exact integrator: it needs "
+                f"floor (σ_f) > 0 and integrator='exact' (got floor={self.floor}, integrator={self.integrator!r})"
             )
         self._mode_f2 = np.zeros(self._r)  # each mode's floor² f_j² of the last numpy step
         self._inv_speed = 0.0 if self.mode_speed is None else 1.0 / self.mode_speed  # [s/rad], 0: none
@@ -336,10 +335,11 @@ class FilteredInverse:
 
         ``fold`` = (J, w): with ``escape``, the world-aligned frame Jacobian J (6×n) whose rows
         ``w`` weights into K (K = diag(w) J[:m]); the fold escape (docs/method.md §9) reads the
-        reach map's curvature from it. This call then runs in numpy (the controller's fused
-        tick has its compiled copy).
+        reach map's curvature from it. Where the compiled update runs (a tall K: the controller's
+        fused tick has its own copy for a wide one), the escape runs in numpy after it, on the
+        ticks with a mode below σ_f only (f_j ≤ σ_f: on the others it has nothing to act on).
         """
-        if self.escape is not None and fold is not None:
+        if self.escape is not None and fold is not None and self._fused is None:
             return self._escape_command(K, dt, v, z, modified, fold)
         if self._fused is not None:
             zz = self._no_z if z is None else z
@@ -354,6 +354,12 @@ class FilteredInverse:
             except SystemError as exc:  # Ctrl-C inside numba arrives wrapped
                 kernels.reraise_interrupt(exc)
             self.singular_values = s
+            if self.escape is not None and fold is not None and s.shape[0] and s[-1] < self.floor:
+                # Θ has advanced; the escape reads this tick's factorisation and floors (numpy)
+                U, sv, V = svd_full(K)
+                self._U, self._V, self.singular_values = U, V, sv
+                self._mode_f2[:] = self._mode_floors(U, v, dt)
+                return self._escape(K, v, z, modified, fold)
             return u
         self._demand_v = v
         self._advance(K, dt)
@@ -389,14 +395,25 @@ class FilteredInverse:
         modified: bool,
         fold: tuple[np.ndarray, np.ndarray, float],
     ) -> np.ndarray:
-        """:meth:`update_and_command`'s numpy step, then the fold escape on the task vector
-        y of (47): for each mode j below its floor (σ_j² < f_j²) whose demand d_j = u_jᵀ v
-        points to the reachable side of the fold, d_j c_j > 0 with c_j = u_jᵀ diag(w)
-        H[v_j, v_j] (:func:`frame_hessian`), y ← y + α_j u_j (d_j − u_jᵀ y),
-        α_j = clip(sign(d_j) c_j / κ_e, 0, 1) (docs/method.md §9)."""
+        """:meth:`update_and_command`'s numpy step, then :meth:`_escape`."""
         self._demand_v = v
         self._exact_scalar_numpy(K, dt)
         self._demand_v = None
+        return self._escape(K, v, z, modified, fold)
+
+    def _escape(
+        self,
+        K: np.ndarray,
+        v: np.ndarray,
+        z: np.ndarray | None,
+        modified: bool,
+        fold: tuple[np.ndarray, np.ndarray, float],
+    ) -> np.ndarray:
+        """The command of the advanced Θ with the fold escape on the task vector y of (47),
+        from this tick's U, V, σ and floors f_j²: for each mode j below its floor (σ_j² < f_j²)
+        whose demand d_j = u_jᵀ v points to the reachable side of the fold, d_j c_j > 0 with c_j = u_jᵀ diag(w)
+        H[v_j, v_j] (:func:`frame_hessian`), y ← y + α_j u_j (d_j − u_jᵀ y),
+        α_j = clip(sign(d_j) c_j / κ_e, 0, 1) (docs/method.md §9)."""
         theta = self._theta
         y = theta.T @ (K.T @ v) if modified else v.copy()
         J, w, lam = fold
@@ -465,6 +482,19 @@ class FilteredInverse:
         theta_c = Vc @ ((Vc.T @ self._theta @ Uc) @ Uc.T)
         self._theta -= theta_c @ ((K - prev) @ theta_c)
 
+    def _mode_floors(self, U: np.ndarray, v: np.ndarray | None, dt: float) -> np.ndarray:
+        """Each mode's floor² f_i² (r,): σ_f², or the demand floor's min(σ_f², β |u_iᵀ v| dt)
+        (never above σ_f), raised to (|u_iᵀ v| / ω)² by the mode-speed bound (docs/method.md
+        §5, §8)."""
+        f2 = self.floor * self.floor
+        if self.demand is None or v is None:
+            return np.full(self._r, f2)
+        d = np.abs(U[:, : self._r].T @ v)
+        fi = np.minimum(f2, self.demand * d * dt)
+        if self.mode_speed is not None:  # and no mode faster than ω: f_i ≥ |u_iᵀ v| / ω
+            fi = np.maximum(fi, (d / self.mode_speed) ** 2)
+        return fi
+
     def _exact_scalar_numpy(self, K: np.ndarray, dt: float) -> None:
         U, s, V = svd_full(K)
         self.singular_values = s
@@ -483,17 +513,11 @@ class FilteredInverse:
             np.maximum(sn, f2, out=sn)
             np.maximum(sm, f2, out=sm)
             v = self._demand_v
+            fi = self._mode_floors(U, v, dt)
             if self.demand is not None and v is not None:
-                # demand floor: mode i's floor² is min(σ_f², β |u_iᵀ v| dt) (never above σ_f)
-                d = np.abs(U[:, :r].T @ v)
-                fi = np.minimum(f2, self.demand * d * dt)
-                if self.mode_speed is not None:  # and no mode faster than ω: f_i ≥ |u_iᵀ v| / ω
-                    fi = np.maximum(fi, (d / self.mode_speed) ** 2)
                 sn[:r] = np.maximum(s * s, fi)
                 sm[:r] = sn[:r]
-                self._mode_f2[:] = fi
-            else:
-                self._mode_f2[:] = f2
+            self._mode_f2[:] = fi
         x = self._x
         if self.law == "composite":
             np.add(sn[:, None], sm[None, :], out=x)
