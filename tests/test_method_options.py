@@ -408,7 +408,7 @@ def test_escape_leaves_the_fold_of_a_tall_task(tmp_path):
     by a target beyond reach, which then comes back inside: with the escape the arm follows it
     back (recovered, error window RMS under 20 mm); without it the arm stays on the fold (the
     stretched elbow's mode is damped to σ³/f⁴ and never leaves: not recovered). The compiled
-    update with the escape in numpy after it gives the numpy path's command on every tick."""
+    update with its compiled escape gives the numpy path's command on every tick."""
     from filtered_ik.experiments.benchmark import metrics, scenarios
     from filtered_ik.experiments.benchmark.loop import run_loop
 

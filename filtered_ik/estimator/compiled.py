@@ -427,7 +427,8 @@ def escape_vector(
     lam: float,
 ) -> None:
     """The fold escape (docs/method.md §9) on the task vector ``y`` (m,) of (47), in place, for
-    K̃ = diag(weights) J[:m] = ``K`` factorised as K̃ K̃ᵀ = U diag(s2) Uᵀ, W = K̃ᵀ U (m ≤ n), u0
+    K̃ = diag(weights) J[:m] = ``K`` with left singular vectors U (m×r), W = K̃ᵀ U (n×r) and
+    σ² = ``s2`` (r = min(m, n): K̃ K̃ᵀ = U diag(s2) Uᵀ for a wide K; a tall one's U = K̃ V / σ), u0
     the command (47) + (9) would give (Θ = ``theta``, posture velocity ``z`` where ``use_z``;
     formed only on a tick with an inward mode). For each mode j below its floor (σ_j² < f_j², σ_j > 0):
     d_j = u_jᵀ ṽ its demand, c_j = u_jᵀ W H[v_j, v_j] the curvature of the reach map along it
@@ -438,8 +439,9 @@ def escape_vector(
     α_j = clip(sign(d_j) c_j / κ, 0, 1) · clip(1 − ρ_j/λ, 0, 1)."""
     m = U.shape[0]
     n = W.shape[0]
+    r = s2.shape[0]  # the modes: m for a wide K, n for a tall one (U m×r, W n×r)
     below = False  # most ticks have no mode below its floor: no work, no allocation
-    for j in range(m):
+    for j in range(r):
         if s2[j] < f2[j] and s2[j] > 1e-300:
             below = True
     if not below:
@@ -449,7 +451,7 @@ def escape_vector(
     u0 = np.empty(n)
     y0 = y.copy()  # y before any mode's escape
     formed = False
-    for j in range(m):
+    for j in range(r):
         if s2[j] >= f2[j] or s2[j] <= 1e-300:
             continue
         d = 0.0
@@ -496,14 +498,20 @@ def _floor_update_and_command(
     z: np.ndarray,
     use_z: bool,
     modified: bool,
-    inv_speed: float = 0.0,
+    inv_speed: float,
+    J: np.ndarray,
+    weights: np.ndarray,
+    kappa: float,
+    lam: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`floor_step` on ``theta`` in place for any K (m×n), factorised by
     :func:`jacobi_svd` (of Kᵀ when m > n: Θᵀ then estimates (Kᵀ)⁺, the leaky composite law maps
     onto itself, right and left swap); ``beta_dt`` = β dt of the demand floor (0: none),
     ``v`` the task velocity it reads, ``inv_speed`` = 1/ω of the mode-speed bound [s/rad] (0:
     none; :func:`mode_floors`). Then u = Θ Θᵀ Kᵀ v (47) or Θ v, plus (I − Θ K) z (9) when
-    ``use_z``. Returns (u, the singular values of K, descending); the estimator's update alone
+    ``use_z``, with the fold escape on its task vector where ``kappa`` = κ_e > 0
+    (:func:`escape_vector`; ``J`` the 6×n frame Jacobian whose rows ``weights`` weight into
+    K, ``lam`` = λ). Returns (u, the singular values of K, descending); the estimator's update alone
     calls it with v = 0 (no demand floor) and reads only the singular values."""
     m, n = K.shape
     tall = m > n
@@ -522,7 +530,26 @@ def _floor_update_and_command(
     else:
         theta[:, :] = new
     u = np.empty(theta.shape[0])
-    null_space_command(theta, K, task_vector(theta, K, v, modified), z, use_z, u)
+    y = task_vector(theta, K, v, modified)
+    if kappa > 0.0:
+        if not tall:
+            escape_vector(Q, W, s2, f2, y, v, J, weights, kappa, theta, K, z, use_z, lam)
+        else:
+            below = False
+            for j in range(a):
+                if s2[j] < f2[j] and s2[j] > 1e-300:
+                    below = True
+            if below:  # K's left vectors u_j = K v_j / σ_j (W = K Q), and K̃ᵀ u_j = v_j σ_j
+                Uk = np.zeros((b, a))
+                Bk = np.empty((a, a))
+                for j in range(a):
+                    sj = math.sqrt(s2[j])
+                    for i in range(b):
+                        Uk[i, j] = W[i, j] / sj if sj > 0.0 else 0.0
+                    for k in range(a):
+                        Bk[k, j] = Q[k, j] * sj
+                escape_vector(Uk, Bk, s2, f2, y, v, J, weights, kappa, theta, K, z, use_z, lam)
+    null_space_command(theta, K, y, z, use_z, u)
     return u, descending_sqrt(s2)
 
 
@@ -728,8 +755,9 @@ def warm_up(m: int, n: int, floor: bool = False) -> bool:
             for modified in (True, False):
                 if floor:
                     floor_update_and_command(
-                        K, np.zeros((n, m)), 1.0, 0, 1.0, 1.0, np.zeros(m), np.zeros(n), False, modified, 0.0
-                    )
+                        K, np.zeros((n, m)), 1.0, 0, 1.0, 1.0, np.zeros(m), np.zeros(n), False, modified, 0.0,
+                        np.zeros((6, n)), np.ones(m), 0.0, 0.0,
+                    )  # fmt: skip
                 else:
                     update_and_command(K, np.zeros((n, m)), 1.0, 0, np.zeros(m), np.zeros(n), False, modified)
 

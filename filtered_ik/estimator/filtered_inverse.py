@@ -187,6 +187,8 @@ class FilteredInverse:
                 self._fused = kernels.update_and_command
         self._no_z = np.zeros(self.n)
         self._no_v = np.zeros(self.m)
+        self._no_J = np.zeros((6, self.n))  # the fold arguments of a call without the escape
+        self._no_w = np.ones(self.m)
         self.singular_values = np.zeros(self._r)
         """Singular values of the last K given to :meth:`update` (descending) [units of K]."""
 
@@ -335,9 +337,8 @@ class FilteredInverse:
 
         ``fold`` = (J, w): with ``escape``, the world-aligned frame Jacobian J (6×n) whose rows
         ``w`` weights into K (K = diag(w) J[:m]); the fold escape (docs/method.md §9) reads the
-        reach map's curvature from it. Where the compiled update runs (a tall K: the controller's
-        fused tick has its own copy for a wide one), the escape runs in numpy after it, on the
-        ticks with a mode below σ_f only (f_j ≤ σ_f: on the others it has nothing to act on).
+        reach map's curvature from it, in the compiled call (the controller's fused tick has
+        its own copy for a wide K) or in numpy.
         """
         if self.escape is not None and fold is not None and self._fused is None:
             return self._escape_command(K, dt, v, z, modified, fold)
@@ -345,21 +346,18 @@ class FilteredInverse:
             zz = self._no_z if z is None else z
             try:
                 if self.floor > 0.0:
+                    J, w, lam = (self._no_J, self._no_w, 0.0) if fold is None else fold
+                    kappa = (self.escape or 0.0) if fold is not None else 0.0
                     u, s = self._fused(
                         K, self._theta, self._h(dt), self._law_code, self.floor**2,
                         (self.demand or 0.0) * dt, v, zz, z is not None, modified, self._inv_speed,
+                        np.ascontiguousarray(J), w, kappa, lam,
                     )  # fmt: skip
                 else:
                     u, s = self._fused(K, self._theta, self._h(dt), self._law_code, v, zz, z is not None, modified)
             except SystemError as exc:  # Ctrl-C inside numba arrives wrapped
                 kernels.reraise_interrupt(exc)
             self.singular_values = s
-            if self.escape is not None and fold is not None and s.shape[0] and s[-1] < self.floor:
-                # Θ has advanced; the escape reads this tick's factorisation and floors (numpy)
-                U, sv, V = svd_full(K)
-                self._U, self._V, self.singular_values = U, V, sv
-                self._mode_f2[:] = self._mode_floors(U, v, dt)
-                return self._escape(K, v, z, modified, fold)
             return u
         self._demand_v = v
         self._advance(K, dt)
@@ -379,7 +377,7 @@ class FilteredInverse:
             if self.floor > 0.0:  # no task velocity here: no demand floor (as the numpy path)
                 self.singular_values = self._jit(
                     K, self._theta, self._h(dt), self._law_code, self.floor**2, 0.0, self._no_v, self._no_z, False,
-                    False,
+                    False, 0.0, self._no_J, self._no_w, 0.0, 0.0,
                 )[1]  # fmt: skip
             else:
                 self.singular_values = self._jit(K, self._theta, self._h(dt), self._law_code)
@@ -582,8 +580,17 @@ def frame_hessian(J: np.ndarray, a: np.ndarray, b: np.ndarray | None = None) -> 
     omega = np.cumsum(ang, axis=0) - ang  # Ω_i: the joints before i
     rest = np.cumsum(lin[::-1], axis=0)[::-1]  # S_i: joint i and after
     out = np.empty(6)
-    out[:3] = (a[:, None] * (np.cross(omega, J[:3].T) + np.cross(J[3:].T, rest))).sum(axis=0)
-    out[3:] = (a[:, None] * np.cross(omega, J[3:].T)).sum(axis=0)
+    out[:3] = a @ (_cross_rows(omega, J[:3].T) + _cross_rows(J[3:].T, rest))
+    out[3:] = a @ _cross_rows(omega, J[3:].T)
+    return out
+
+
+def _cross_rows(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Row-wise x_i × y_i of two (n, 3) arrays (np.cross's axis handling costs ~50 µs a call)."""
+    out = np.empty_like(x)
+    out[:, 0] = x[:, 1] * y[:, 2] - x[:, 2] * y[:, 1]
+    out[:, 1] = x[:, 2] * y[:, 0] - x[:, 0] * y[:, 2]
+    out[:, 2] = x[:, 0] * y[:, 1] - x[:, 1] * y[:, 0]
     return out
 
 
