@@ -248,3 +248,50 @@ def test_compiled_escape_gives_the_numpy_command(arm, task):
             q = q + 1e-3 * ub
     if (arm, task) == ("ur5", "pose"):  # the escape acted (the UR5 pose stretch leaves the fold inward)
         assert changed > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", ["position", "pose"])
+def test_estimator_compiled_escape_gives_the_numpy_command(task):
+    """The estimator's own compiled call with the fold escape (the path of a tall K, and of a
+    wide one outside the controller's fused tick) replays the numpy estimator's ticks of the
+    UR5 stretch with the target back inside reach: same command to 1e-9 relative, same Θ, and
+    (pose) the escape changed the command on some ticks."""
+    robot = load_robot("ur5")
+    ref = FilteredInverseController(robot, 1e-3, task=task, limits=[], escape=0.1, jit=False)
+    est = ref.estimator
+    fast = FilteredInverse(
+        est.m, est.n, est.gamma_scalar, floor=est.floor, demand=est.demand, escape=est.escape, jit=True
+    )
+    assert fast.backend == "compiled"
+    calls = []
+    numpy_call = est.update_and_command
+
+    def spy(K, dt, v, z=None, **kw):
+        theta = est.theta.copy()
+        u = numpy_call(K, dt, v, z, **kw)
+        calls.append(
+            (K.copy(), dt, v.copy(), None if z is None else z.copy(), kw, theta, u.copy(), est.theta.copy())
+        )
+        return u
+
+    est.update_and_command = spy
+    _, q_s, beyond = _states(robot, task, False)[1]  # the stretch, at the fold
+    far = beyond[:3, 3] if task == "pose" else beyond
+    p_s = robot.fk(q_s)
+    inside = p_s - 0.05 * (far - p_s) / np.linalg.norm(far - p_s)
+    q, v = q_s.copy(), np.zeros(ref.m)
+    for target in (beyond, _pose_target(robot, q_s, inside) if task == "pose" else inside):
+        for _ in range(60):
+            q = q + 1e-3 * ref.step(q, target, v)
+    assert len(calls) == 120 and all(c[4].get("fold") is not None for c in calls)
+    plain = FilteredInverse(est.m, est.n, est.gamma_scalar, floor=est.floor, demand=est.demand, jit=True)
+    changed = 0
+    for K, dt, vv, z, kw, theta, u, theta_after in calls:
+        fast.restore(theta)
+        assert _relative(fast.update_and_command(K, dt, vv, z, **kw), u) <= 1e-9
+        assert _relative(fast.theta, theta_after) <= 1e-9
+        plain.restore(theta)
+        changed += int(_relative(plain.update_and_command(K, dt, vv, z, modified=kw["modified"]), u) > 1e-6)
+    if task == "pose":  # the escape acted (the UR5 pose stretch leaves the fold inward)
+        assert changed > 0
