@@ -410,6 +410,14 @@ def frame_hessian(J: np.ndarray, a: np.ndarray, b: np.ndarray, out: np.ndarray) 
         o2 += bi * w2
 
 
+def any_below_floor(s2: np.ndarray, f2: np.ndarray) -> bool:
+    """Whether some mode is below its floor (0 < σ_j² < f_j²): the fold escape's work."""
+    for j in range(s2.shape[0]):  # noqa: SIM110 (numba: no generator in any())
+        if s2[j] < f2[j] and s2[j] > 1e-300:
+            return True
+    return False
+
+
 def escape_vector(
     U: np.ndarray,
     W: np.ndarray,
@@ -440,11 +448,7 @@ def escape_vector(
     m = U.shape[0]
     n = W.shape[0]
     r = s2.shape[0]  # the modes: m for a wide K, n for a tall one (U m×r, W n×r)
-    below = False  # most ticks have no mode below its floor: no work, no allocation
-    for j in range(r):
-        if s2[j] < f2[j] and s2[j] > 1e-300:
-            below = True
-    if not below:
+    if not any_below_floor(s2, f2):  # most ticks: no work, no allocation
         return
     hv = np.empty(6)
     vj = np.empty(n)
@@ -534,21 +538,17 @@ def _floor_update_and_command(
     if kappa > 0.0:
         if not tall:
             escape_vector(Q, W, s2, f2, y, v, J, weights, kappa, theta, K, z, use_z, lam)
-        else:
-            below = False
+        elif any_below_floor(s2, f2):
+            # a tall K's left vectors u_j = K v_j / σ_j (W = K Q), and K̃ᵀ u_j = v_j σ_j
+            Uk = np.zeros((b, a))
+            Bk = np.empty((a, a))
             for j in range(a):
-                if s2[j] < f2[j] and s2[j] > 1e-300:
-                    below = True
-            if below:  # K's left vectors u_j = K v_j / σ_j (W = K Q), and K̃ᵀ u_j = v_j σ_j
-                Uk = np.zeros((b, a))
-                Bk = np.empty((a, a))
-                for j in range(a):
-                    sj = math.sqrt(s2[j])
-                    for i in range(b):
-                        Uk[i, j] = W[i, j] / sj if sj > 0.0 else 0.0
-                    for k in range(a):
-                        Bk[k, j] = Q[k, j] * sj
-                escape_vector(Uk, Bk, s2, f2, y, v, J, weights, kappa, theta, K, z, use_z, lam)
+                sj = math.sqrt(s2[j])
+                for i in range(b):
+                    Uk[i, j] = W[i, j] / sj if sj > 0.0 else 0.0
+                for k in range(a):
+                    Bk[k, j] = Q[k, j] * sj
+            escape_vector(Uk, Bk, s2, f2, y, v, J, weights, kappa, theta, K, z, use_z, lam)
     null_space_command(theta, K, y, z, use_z, u)
     return u, descending_sqrt(s2)
 
@@ -641,6 +641,7 @@ if AVAILABLE:  # pragma: no cover
     mode_floors = njit_cached(mode_floors)
     floor_step = njit_cached(floor_step)
     frame_hessian = njit_cached(frame_hessian)
+    any_below_floor = njit_cached(any_below_floor)
     escape_vector = njit_cached(escape_vector)
     _factor_wide = njit_cached(_factor_wide)
     _exact_update_wide = njit_cached(_exact_update_wide)

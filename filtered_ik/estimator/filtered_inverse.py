@@ -393,25 +393,14 @@ class FilteredInverse:
         modified: bool,
         fold: tuple[np.ndarray, np.ndarray, float],
     ) -> np.ndarray:
-        """:meth:`update_and_command`'s numpy step, then :meth:`_escape`."""
+        """:meth:`update_and_command`'s numpy step, then the fold escape on the task vector
+        y of (47): for each mode j below its floor (σ_j² < f_j²) whose demand d_j = u_jᵀ v
+        points to the reachable side of the fold, d_j c_j > 0 with c_j = u_jᵀ diag(w)
+        H[v_j, v_j] (:func:`frame_hessian`), y ← y + α_j u_j (d_j − u_jᵀ y),
+        α_j = clip(sign(d_j) c_j / κ_e, 0, 1) (docs/method.md §9)."""
         self._demand_v = v
         self._exact_scalar_numpy(K, dt)
         self._demand_v = None
-        return self._escape(K, v, z, modified, fold)
-
-    def _escape(
-        self,
-        K: np.ndarray,
-        v: np.ndarray,
-        z: np.ndarray | None,
-        modified: bool,
-        fold: tuple[np.ndarray, np.ndarray, float],
-    ) -> np.ndarray:
-        """The command of the advanced Θ with the fold escape on the task vector y of (47),
-        from this tick's U, V, σ and floors f_j²: for each mode j below its floor (σ_j² < f_j²)
-        whose demand d_j = u_jᵀ v points to the reachable side of the fold, d_j c_j > 0 with c_j = u_jᵀ diag(w)
-        H[v_j, v_j] (:func:`frame_hessian`), y ← y + α_j u_j (d_j − u_jᵀ y),
-        α_j = clip(sign(d_j) c_j / κ_e, 0, 1) (docs/method.md §9)."""
         theta = self._theta
         y = theta.T @ (K.T @ v) if modified else v.copy()
         J, w, lam = fold
@@ -480,19 +469,6 @@ class FilteredInverse:
         theta_c = Vc @ ((Vc.T @ self._theta @ Uc) @ Uc.T)
         self._theta -= theta_c @ ((K - prev) @ theta_c)
 
-    def _mode_floors(self, U: np.ndarray, v: np.ndarray | None, dt: float) -> np.ndarray:
-        """Each mode's floor² f_i² (r,): σ_f², or the demand floor's min(σ_f², β |u_iᵀ v| dt)
-        (never above σ_f), raised to (|u_iᵀ v| / ω)² by the mode-speed bound (docs/method.md
-        §5, §8)."""
-        f2 = self.floor * self.floor
-        if self.demand is None or v is None:
-            return np.full(self._r, f2)
-        d = np.abs(U[:, : self._r].T @ v)
-        fi = np.minimum(f2, self.demand * d * dt)
-        if self.mode_speed is not None:  # and no mode faster than ω: f_i ≥ |u_iᵀ v| / ω
-            fi = np.maximum(fi, (d / self.mode_speed) ** 2)
-        return fi
-
     def _exact_scalar_numpy(self, K: np.ndarray, dt: float) -> None:
         U, s, V = svd_full(K)
         self.singular_values = s
@@ -511,11 +487,17 @@ class FilteredInverse:
             np.maximum(sn, f2, out=sn)
             np.maximum(sm, f2, out=sm)
             v = self._demand_v
-            fi = self._mode_floors(U, v, dt)
             if self.demand is not None and v is not None:
+                # demand floor: mode i's floor² is min(σ_f², β |u_iᵀ v| dt) (never above σ_f)
+                d = np.abs(U[:, :r].T @ v)
+                fi = np.minimum(f2, self.demand * d * dt)
+                if self.mode_speed is not None:  # and no mode faster than ω: f_i ≥ |u_iᵀ v| / ω
+                    fi = np.maximum(fi, (d / self.mode_speed) ** 2)
                 sn[:r] = np.maximum(s * s, fi)
                 sm[:r] = sn[:r]
-            self._mode_f2[:] = fi
+                self._mode_f2[:] = fi
+            else:
+                self._mode_f2[:] = f2
         x = self._x
         if self.law == "composite":
             np.add(sn[:, None], sm[None, :], out=x)
