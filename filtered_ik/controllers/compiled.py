@@ -50,17 +50,28 @@ OK, BAD_INPUT, NON_FINITE = 0, 1, 2
 C_LAM, C_K0, C_H, C_LAW, C_USE_Z, C_MOD, C_M, C_KIND, C_REST = 0, 1, 2, 3, 4, 5, 6, 7, 8
 FILTERED, DLS, PINV = 0.0, 1.0, 2.0  # const[C_KIND]: which inverse the tick runs
 # the floor law's constants, after the wrap flags
-F_FLOOR2, F_BETA_DT, F_WSCALE, F_INV_SPEED, F_ESCAPE, F_W = 0, 1, 2, 3, 4, 5
+F_FLOOR2, F_BETA_DT, F_WSCALE, F_INV_SPEED, F_ESCAPE, F_DEPART_DT, F_W = 0, 1, 2, 3, 4, 5, 6
 
 
 def floor_constants(
-    floor: float, beta_dt: float, w_scale: float, weights: np.ndarray, inv_speed: float = 0.0, escape: float = 0.0
+    floor: float,
+    beta_dt: float,
+    w_scale: float,
+    weights: np.ndarray,
+    inv_speed: float = 0.0,
+    escape: float = 0.0,
+    dt: float = 0.0,
+    vlim: np.ndarray | None = None,
 ) -> np.ndarray:
     """The filtered tick's floor-law constants, appended to ``const`` after the wrap flags:
     [σ_f² of the leak (0: none), β dt of the demand floor (0: none), ℓ³ (w of K from the σ̃
     of K̃), 1/ω of the mode-speed bound [s/rad] (0: none), κ_e of the fold escape [1] (0:
-    none), the row weights W (m)]."""
-    return np.concatenate(([floor * floor, beta_dt, w_scale, inv_speed, escape], weights))
+    none), dt [s] of the escape's departure under velocity limits (0: none), the row weights
+    W (m), then the velocity limits (n) [rad/s or m/s] where ``vlim`` is given (with dt > 0)]."""
+    if (vlim is None) != (dt == 0.0):
+        raise ValueError("the escape's departure needs both dt > 0 and the velocity limits")
+    tail = () if vlim is None else np.asarray(vlim, dtype=float)
+    return np.concatenate(([floor * floor, beta_dt, w_scale, inv_speed, escape, dt], weights, tail))
 
 
 def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray, kind: float = FILTERED, extra: int = 0) -> bool:
@@ -349,11 +360,17 @@ def _filtered_command(
         f2 = est_kernels.mode_floors(U, B, s2, floor2, const[at + F_BETA_DT], v, False, const[at + F_INV_SPEED])
         est_kernels.floor_step(U, B, s2, f2, theta, const[C_H], int(const[C_LAW]), floor2, new)
         y = est_kernels.task_vector(new, K, v, const[C_MOD] != 0.0)
-        if const[at + F_ESCAPE] > 0.0:  # the fold escape on the modes below their floor (§9)
+        kappa = const[at + F_ESCAPE]
+        weights = const[at + F_W : at + F_W + m]
+        if kappa > 0.0:  # the fold escape on the modes below their floor (§9)
             est_kernels.escape_vector(
-                U, B, s2, f2, y, v, J, const[at + F_W : at + F_W + m], const[at + F_ESCAPE],
-                new, K, z, const[C_USE_Z] != 0.0, const[C_LAM],
+                U, B, s2, f2, y, v, J, weights, kappa, new, K, z, const[C_USE_Z] != 0.0, const[C_LAM],
             )  # fmt: skip
+        est_kernels.null_space_command(new, K, y, z, const[C_USE_Z] != 0.0, out)
+        if kappa > 0.0 and const[at + F_DEPART_DT] > 0.0:  # its departure under velocity limits (§11)
+            vlim = const[at + F_W + m : at + F_W + m + n]
+            est_kernels.escape_departure(U, B, s2, f2, v, J, weights, kappa, const[at + F_DEPART_DT], vlim, out)
+        return U, s2, const[at + F_WSCALE]
     else:
         est_kernels.exact_step(U, B, s2, theta, const[C_H], int(const[C_LAW]), new)
         y = est_kernels.task_vector(new, K, v, const[C_MOD] != 0.0)

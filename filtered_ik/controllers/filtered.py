@@ -11,6 +11,7 @@ import numpy as np
 
 from ..errors import InvalidParameterError
 from ..estimator.filtered_inverse import FilteredInverse
+from ..limits import VelocityLimit
 from ..robot.model import Robot
 from ..settings import PAPER, REAL_ARM
 from ..tasks import PositionTask, Task
@@ -27,11 +28,13 @@ FLOOR_LAW: dict[str, object] = {
     "leak": REAL_ARM.leak,
     "demand": REAL_ARM.demand,
     "escape": REAL_ARM.escape,
+    "curvature_escape": REAL_ARM.curvature_escape,
     "limit_demand": REAL_ARM.limit_demand,
 }
 """The floor law the method study (docs/method.md) chose on its tuning set for real arms, as
 keyword options: the floor σ_f = 0.03 of K̃ = W K with ℓ = the arm's reach, the leak, the
-demand floor β = 4, the fold escape κ_e = 0.5 and the demand-scaled limit-QP damping β_q = 1. The real-arm default
+demand floor β = 4, the fold escape κ_e = 0.5 (its departure sized by the fold's curvature where
+the velocity limits are on) and the demand-scaled limit-QP damping β_q = 1. The real-arm default
 (:data:`filtered_ik.settings.REAL_ARM`); ``FilteredInverseController(robot, **FLOOR_LAW)`` is
 the same controller."""
 
@@ -41,8 +44,8 @@ REAL_ARM_GAMMA_DT = REAL_ARM.gamma_dt
 
 # held by the tick from construction on (the compiled constants, the estimator's law)
 @fixed_once_built(
-    "modified", "sigma_floor", "floor_rate", "length", "leak", "demand", "mode_speed", "escape", "jit",
-    "feedforward", "step_bound", "row_space",
+    "modified", "sigma_floor", "floor_rate", "length", "leak", "demand", "mode_speed", "escape",
+    "curvature_escape", "jit", "feedforward", "step_bound", "row_space",
 )  # fmt: skip
 class FilteredInverseController(Controller):
     """u = Θ_M v with Θ_M = Θ Θᵀ Kᵀ (47), Θ the filtered inverse of K = J(q) (34).
@@ -104,6 +107,14 @@ class FilteredInverseController(Controller):
             (47)'s σ³/f⁴, blended in by clip(curvature·sign/κ_e, 0, 1) (docs/method.md §9;
             needs ``leak``; a tall K too: a planar arm in space, a 5-joint arm on a pose have
             folds). ``None``: the profile's (0.5 on real arms with the exact integrator); 0: off.
+        curvature_escape: With the velocity limits on, the escape's departure from the fold is
+            sized by the fold's curvature: an inward mode below its floor moves at least at
+            α_j clip(2d_j/(σ̃_j + √(σ̃_j² + 2c_j d_j dt)), ±ω_j) — the speed that closes its
+            demand in one tick on the reach map's second-order model, capped at the fastest
+            the joints allow along the mode, ω_j = min_i v_max,i/|v_j,i| [rad/s]
+            (docs/method.md §11; needs ``escape``). It acts only where a velocity limit is
+            enforced: without one nothing caps the departure (measured, it overshoots) and the
+            escape keeps §9's rate gate. ``None``: the profile's (on for real arms); ``False``: off.
         limit_demand: β_q [1]: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²]
             on the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the
             free joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
@@ -136,6 +147,7 @@ class FilteredInverseController(Controller):
         demand: float | None = None,
         mode_speed: float | None = None,
         escape: float | None = None,
+        curvature_escape: bool | None = None,
         limit_demand: float | None = None,
         **kwargs: Any,
     ) -> None:
@@ -177,6 +189,19 @@ class FilteredInverseController(Controller):
             raise InvalidParameterError(
                 "escape (κ_e) acts on the modes below the leak's floor: it needs leak=True (and sigma_floor > 0)"
             )
+        if curvature_escape is None:
+            curvature_escape = profile.curvature_escape and escape is not None
+        elif not isinstance(curvature_escape, (bool, np.bool_)):
+            raise InvalidParameterError(f"curvature_escape must be True or False, got {curvature_escape!r}")
+        elif curvature_escape and escape is None:
+            raise InvalidParameterError(
+                "curvature_escape sizes the fold escape's departure: it needs escape (κ_e) > 0 and leak=True"
+            )
+        self.curvature_escape = bool(curvature_escape)
+        # the departure's cap (docs/method.md §11): the enforced velocity limits [rad/s or m/s];
+        # without them the departure is off (measured: with nothing to cap it, it overshoots)
+        caps = [np.asarray(lim.limit, dtype=float) for lim in self.limits if isinstance(lim, VelocityLimit)]
+        self._departure_vlim = np.min(caps, axis=0) if self.curvature_escape and caps else None
         if limit_demand is None:
             limit_demand = profile.limit_demand
         if length is None and on:
@@ -234,7 +259,11 @@ class FilteredInverseController(Controller):
                 w = np.ones(self.m) if self._w is None else self._w
                 scale = 1.0 if self.length is None else self.length**3
                 inv_speed = 0.0 if self.mode_speed is None else 1.0 / self.mode_speed
-                extra = compiled.floor_constants(floor, demand * self.dt, scale, w, inv_speed, escape or 0.0)
+                vlim = self._departure_vlim
+                extra = compiled.floor_constants(
+                    floor, demand * self.dt, scale, w, inv_speed, escape or 0.0,
+                    0.0 if vlim is None else self.dt, vlim,
+                )  # fmt: skip
             state = theta  # Θ's own array (n×m): the kernel's state, the same object after a copy
             kind = compiled.FILTERED
             if self._use_kernel(compiled.tick, state, h, law_code, float(self.modified), kind, extra):
@@ -311,7 +340,7 @@ class FilteredInverseController(Controller):
             v = v * w
         fold = None
         if self.escape is not None:  # the fold escape reads the tick's 6×n frame Jacobian (§9)
-            fold = (self._frame_J, np.ones(self.m) if w is None else w, self.lam)
+            fold = (self._frame_J, np.ones(self.m) if w is None else w, self.lam, self._departure_vlim)
         u = est.update_and_command(K, self.dt, v, z, modified=self.modified, fold=fold)
         if self._kernel is not None:  # keep σ where the compiled tick puts them
             self._sview[:] = est.singular_values

@@ -70,6 +70,7 @@ REGISTRY: dict[str, ControllerSpec] = {
                 "demand",
                 "mode_speed",
                 "escape",
+                "curvature_escape",
                 "limit_demand",
             ),
         ),

@@ -491,6 +491,75 @@ def escape_vector(
             y[i] += a * U[i, j] * (d - uy)
 
 
+def curvature_speed(sigma: float, c: float, d: float, dt: float) -> float:
+    """The mode speed ṡ [rad/s] that closes a demand ``d`` [1/s] along a fold in one tick ``dt``
+    [s] on the reach map's second-order model σ ṡ dt + ½ c (ṡ dt)² = d dt (d c > 0: an inward
+    demand; σ ≥ 0 the mode's singular value, c its curvature): ṡ = 2d / (σ + √(σ² + 2 c d dt)),
+    d/σ far from the fold, √(2d/(c dt)) on it (docs/method.md §11)."""
+    return 2.0 * d / (sigma + math.sqrt(sigma * sigma + 2.0 * c * d * dt))
+
+
+def escape_departure(
+    U: np.ndarray,
+    W: np.ndarray,
+    s2: np.ndarray,
+    f2: np.ndarray,
+    v: np.ndarray,
+    J: np.ndarray,
+    weights: np.ndarray,
+    kappa: float,
+    dt: float,
+    vlim: np.ndarray,
+    u: np.ndarray,
+) -> None:
+    """The fold escape's departure under velocity limits (docs/method.md §11), on the command
+    ``u`` (n,) in place, with :func:`escape_vector`'s factors and sign test: each mode j below
+    its floor whose demand d_j points to the reachable side of the fold moves along v_j at
+    least at ṡ_j = α_j · clip(:func:`curvature_speed`, ±ω_j), α_j = clip(sign(d_j) c_j/κ, 0, 1)
+    and ω_j = min_i vlim_i / |v_j,i| the fastest the joints allow along v_j [rad/s]: where
+    v_jᵀu is slower than ṡ_j or of the other sign, u ← u + (ṡ_j − v_jᵀu) v_j."""
+    m = U.shape[0]
+    n = W.shape[0]
+    r = s2.shape[0]
+    if not any_below_floor(s2, f2):
+        return
+    hv = np.empty(6)
+    vj = np.empty(n)
+    for j in range(r):
+        if s2[j] >= f2[j] or s2[j] <= 1e-300:
+            continue
+        d = 0.0
+        for i in range(m):
+            d += U[i, j] * v[i]
+        if d == 0.0:
+            continue
+        sj = math.sqrt(s2[j])
+        for k in range(n):
+            vj[k] = W[k, j] / sj
+        frame_hessian(J, vj, vj, hv)
+        c = 0.0
+        for i in range(m):
+            c += U[i, j] * weights[i] * hv[i]
+        a = (c if d > 0.0 else -c) / kappa
+        if a <= 0.0:
+            continue
+        a = min(a, 1.0)
+        sd = curvature_speed(sj, c, d, dt)
+        cap = math.inf
+        for k in range(n):
+            if vj[k] != 0.0:
+                cap = min(cap, vlim[k] / abs(vj[k]))
+        sd = a * max(-cap, min(cap, sd))
+        if sd == 0.0:
+            continue
+        cur = 0.0
+        for k in range(n):
+            cur += vj[k] * u[k]
+        if sd * cur <= 0.0 or abs(sd) > abs(cur):
+            for k in range(n):
+                u[k] += (sd - cur) * vj[k]
+
+
 def _floor_update_and_command(
     K: np.ndarray,
     theta: np.ndarray,
@@ -507,6 +576,8 @@ def _floor_update_and_command(
     weights: np.ndarray,
     kappa: float,
     lam: float,
+    dt: float,
+    vlim: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`floor_step` on ``theta`` in place for any K (m×n), factorised by
     :func:`jacobi_svd` (of Kᵀ when m > n: Θᵀ then estimates (Kᵀ)⁺, the leaky composite law maps
@@ -515,7 +586,9 @@ def _floor_update_and_command(
     none; :func:`mode_floors`). Then u = Θ Θᵀ Kᵀ v (47) or Θ v, plus (I − Θ K) z (9) when
     ``use_z``, with the fold escape on its task vector where ``kappa`` = κ_e > 0
     (:func:`escape_vector`; ``J`` the 6×n frame Jacobian whose rows ``weights`` weight into
-    K, ``lam`` = λ). Returns (u, the singular values of K, descending); the estimator's update alone
+    K, ``lam`` = λ), and the escape's departure under the velocity limits ``vlim`` (n,) [rad/s]
+    where it is not empty (:func:`escape_departure`, ``dt`` [s]). Returns (u, the singular
+    values of K, descending); the estimator's update alone
     calls it with v = 0 (no demand floor) and reads only the singular values."""
     m, n = K.shape
     tall = m > n
@@ -535,21 +608,23 @@ def _floor_update_and_command(
         theta[:, :] = new
     u = np.empty(theta.shape[0])
     y = task_vector(theta, K, v, modified)
-    if kappa > 0.0:
-        if not tall:
-            escape_vector(Q, W, s2, f2, y, v, J, weights, kappa, theta, K, z, use_z, lam)
-        elif any_below_floor(s2, f2):
-            # a tall K's left vectors u_j = K v_j / σ_j (W = K Q), and K̃ᵀ u_j = v_j σ_j
-            Uk = np.zeros((b, a))
-            Bk = np.empty((a, a))
-            for j in range(a):
-                sj = math.sqrt(s2[j])
-                for i in range(b):
-                    Uk[i, j] = W[i, j] / sj if sj > 0.0 else 0.0
-                for k in range(a):
-                    Bk[k, j] = Q[k, j] * sj
-            escape_vector(Uk, Bk, s2, f2, y, v, J, weights, kappa, theta, K, z, use_z, lam)
+    escaping = kappa > 0.0 and any_below_floor(s2, f2)
+    Uk, Bk = Q, W  # a wide K's factors: U and K̃ᵀ U
+    if escaping and tall:
+        # a tall K's left vectors u_j = K v_j / σ_j (W = K Q), and K̃ᵀ u_j = v_j σ_j
+        Uk = np.zeros((b, a))
+        Bk = np.empty((a, a))
+        for j in range(a):
+            sj = math.sqrt(s2[j])
+            for i in range(b):
+                Uk[i, j] = W[i, j] / sj if sj > 0.0 else 0.0
+            for k in range(a):
+                Bk[k, j] = Q[k, j] * sj
+    if escaping:
+        escape_vector(Uk, Bk, s2, f2, y, v, J, weights, kappa, theta, K, z, use_z, lam)
     null_space_command(theta, K, y, z, use_z, u)
+    if escaping and vlim.shape[0] > 0:
+        escape_departure(Uk, Bk, s2, f2, v, J, weights, kappa, dt, vlim, u)
     return u, descending_sqrt(s2)
 
 
@@ -643,6 +718,8 @@ if AVAILABLE:  # pragma: no cover
     frame_hessian = njit_cached(frame_hessian)
     any_below_floor = njit_cached(any_below_floor)
     escape_vector = njit_cached(escape_vector)
+    curvature_speed = njit_cached(curvature_speed)
+    escape_departure = njit_cached(escape_departure)
     _factor_wide = njit_cached(_factor_wide)
     _exact_update_wide = njit_cached(_exact_update_wide)
     task_vector = njit_cached(task_vector)
@@ -757,7 +834,7 @@ def warm_up(m: int, n: int, floor: bool = False) -> bool:
                 if floor:
                     floor_update_and_command(
                         K, np.zeros((n, m)), 1.0, 0, 1.0, 1.0, np.zeros(m), np.zeros(n), False, modified, 0.0,
-                        np.zeros((6, n)), np.ones(m), 0.0, 0.0,
+                        np.zeros((6, n)), np.ones(m), 0.0, 0.0, 0.0, np.zeros(0),
                     )  # fmt: skip
                 else:
                     update_and_command(K, np.zeros((n, m)), 1.0, 0, np.zeros(m), np.zeros(n), False, modified)
