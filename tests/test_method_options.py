@@ -3,6 +3,7 @@ the leak (σ_f² I − KᵀK)₊, the K̇ feed-forward, the per-mode step bound 
 and that with the options off the paper's law is unchanged bit for bit."""
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -429,3 +430,91 @@ def test_escape_leaves_the_fold_of_a_tall_task(tmp_path):
     u_fast, u_ref = np.asarray(traces["escape"].u), np.asarray(traces["numpy"].u)
     scale = np.abs(u_ref).max(axis=1, keepdims=True) + 1e-300
     assert (np.abs(u_fast - u_ref) <= 1e-9 * scale).all()
+
+
+ELBOW_3R = Path(__file__).resolve().parents[1] / "scripts" / "urdf" / "elbow_3r.urdf"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ["2r", "3r"])
+def test_curvature_escape_leaves_the_fold_at_what_the_joints_allow(tmp_path, arm):
+    """With the velocity limits on, the escape's departure sized by the fold's curvature
+    (docs/method.md §11) brings an arm back from full stretch when the target returns:
+    on a planar 2R (tall K, the estimator's compiled call) and a spatial 3R elbow arm (square K,
+    the controller's fused tick), the error-window RMS is under 0.6× and the recovery shorter
+    than with ``curvature_escape=False``, no joint exceeds its velocity limit, and the compiled
+    command equals the numpy one to 1e-9 relative on every tick."""
+    from filtered_ik.experiments.benchmark import metrics, scenarios
+    from filtered_ik.experiments.benchmark.loop import run_loop
+
+    if arm == "2r":
+        urdf = tmp_path / "planar_2r.urdf"
+        urdf.write_text(PLANAR_2R)
+    else:
+        urdf = ELBOW_3R
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sc = scenarios.build(f"{urdf}:out-of-reach", None, (("duration", 5.0),))
+        runs = {
+            name: FilteredInverseController(sc.robot, 1e-3, task=sc.task, **kw)
+            for name, kw in (("sized", {}), ("numpy", {"jit": False}), ("off", {"curvature_escape": False}))
+        }
+        traces = {name: run_loop(ctrl, sc, 0.0, 0, 0) for name, ctrl in runs.items()}
+    sized = runs["sized"]
+    assert sized.velocity_limits and sized.curvature_escape and sized.config()["curvature_escape"] is True
+    assert sized.backend == "compiled" and (sized.m > sized.n) == (arm == "2r")
+    got = {name: metrics.compute(tr, sc, 1e-3) for name, tr in traces.items()}
+    assert got["sized"]["rms_error_m"] < 0.6 * got["off"]["rms_error_m"]
+    assert got["sized"]["recovery_s"] < got["off"]["recovery_s"]
+    u_fast, u_ref = np.asarray(traces["sized"].u), np.asarray(traces["numpy"].u)
+    assert (np.abs(u_fast) <= sc.robot.velocity_limit * (1 + 1e-9)).all()
+    scale = np.abs(u_ref).max(axis=1, keepdims=True) + 1e-300
+    assert (np.abs(u_fast - u_ref) <= 1e-9 * scale).all()
+
+
+def test_curvature_speed_closes_the_demand_on_the_folds_second_order_model():
+    """ṡ = 2d/(σ + √(σ² + 2cd dt)) solves σ ṡ dt + ½ c (ṡ dt)² = d dt for inward demands (d c > 0),
+    tends to d/σ far from the fold and is √(2d/(c dt)) on it (σ = 0): generated values."""
+    from filtered_ik.estimator import compiled as kernels
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        sigma, c, dt = 10 ** rng.uniform(-6, 0), 10 ** rng.uniform(-3, 1), 10 ** rng.uniform(-4, -2)
+        d = np.sign(rng.standard_normal()) * 10 ** rng.uniform(-4, 1)
+        c *= np.sign(d)
+        sd = kernels.curvature_speed(sigma, c, d, dt)
+        assert np.sign(sd) == np.sign(d)
+        residual = sigma * sd * dt + 0.5 * c * (sd * dt) ** 2 - d * dt
+        assert abs(residual) <= 1e-9 * (abs(d) * dt + sigma * abs(sd) * dt)
+    assert kernels.curvature_speed(0.0, 2.0, 0.5, 1e-3) == pytest.approx(
+        np.sqrt(2 * 0.5 / (2.0 * 1e-3)), rel=1e-12
+    )
+    assert kernels.curvature_speed(1.0, 1e-6, 0.5, 1e-3) == pytest.approx(0.5, rel=1e-6)
+
+
+def test_curvature_escape_resolves_from_the_profile_and_refuses_what_it_cannot_do():
+    """On by default on a real arm (acting where a velocity limit is enforced: the same
+    commands as ``curvature_escape=False`` without one), off without the escape and on the
+    paper's profile; True without the escape or not a bool: a clear error that says what it
+    needs."""
+    robot = load_robot("ur5")
+    assert FilteredInverseController(robot).curvature_escape is True
+    assert FilteredInverseController(robot, escape=0).curvature_escape is False
+    assert FilteredInverseController(load_robot("zebra_zero")).curvature_escape is False
+    q0 = robot.default_q0.copy()
+    q0[2] = 0.0  # the UR5's elbow stretched: on the fold, with a target back inside
+    target = 0.9 * robot.fk(q0)
+    ticks = {}
+    for flag in (True, False):
+        ctrl = FilteredInverseController(robot, velocity_limits=False, curvature_escape=flag)
+        assert ctrl.curvature_escape is flag
+        q, us = q0.copy(), []
+        for _ in range(100):
+            us.append(ctrl.step(q, target, np.zeros(3)))
+            q = q + 1e-3 * us[-1]
+        ticks[flag] = np.array(us)
+    np.testing.assert_array_equal(ticks[True], ticks[False])
+    with pytest.raises(InvalidParameterError, match="needs escape"):
+        FilteredInverseController(robot, escape=0, curvature_escape=True)
+    with pytest.raises(InvalidParameterError, match="True or False"):
+        FilteredInverseController(robot, curvature_escape="yes")
