@@ -418,6 +418,41 @@ def any_below_floor(s2: np.ndarray, f2: np.ndarray) -> bool:
     return False
 
 
+def inward_mode(
+    U: np.ndarray,
+    W: np.ndarray,
+    s2: np.ndarray,
+    f2: np.ndarray,
+    j: int,
+    v: np.ndarray,
+    J: np.ndarray,
+    weights: np.ndarray,
+    kappa: float,
+    vj: np.ndarray,
+    hv: np.ndarray,
+) -> tuple[float, float, float, float]:
+    """The fold escape's sign test on mode j (docs/method.md §9): (d_j = u_jᵀṽ, c_j = u_jᵀ W
+    H[v_j, v_j], α_j = clip(sign(d_j) c_j/κ, 0, 1), σ_j), with v_j = W_j/σ_j written to ``vj``
+    and ``hv`` the 6-vector workspace; α_j = 0 where the mode is not below its floor
+    (0 < σ_j² < f_j²), has no demand, or its demand points away from the reachable side."""
+    if s2[j] >= f2[j] or s2[j] <= 1e-300:
+        return 0.0, 0.0, 0.0, 0.0
+    d = 0.0
+    for i in range(U.shape[0]):
+        d += U[i, j] * v[i]
+    if d == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    sj = math.sqrt(s2[j])
+    for k in range(W.shape[0]):
+        vj[k] = W[k, j] / sj
+    frame_hessian(J, vj, vj, hv)
+    c = 0.0
+    for i in range(U.shape[0]):
+        c += U[i, j] * weights[i] * hv[i]
+    a = (c if d > 0.0 else -c) / kappa
+    return d, c, min(max(a, 0.0), 1.0), sj
+
+
 def escape_vector(
     U: np.ndarray,
     W: np.ndarray,
@@ -456,24 +491,9 @@ def escape_vector(
     y0 = y.copy()  # y before any mode's escape
     formed = False
     for j in range(r):
-        if s2[j] >= f2[j] or s2[j] <= 1e-300:
-            continue
-        d = 0.0
-        for i in range(m):
-            d += U[i, j] * v[i]
-        if d == 0.0:
-            continue
-        sj = math.sqrt(s2[j])
-        for k in range(n):
-            vj[k] = W[k, j] / sj
-        frame_hessian(J, vj, vj, hv)
-        c = 0.0
-        for i in range(m):
-            c += U[i, j] * weights[i] * hv[i]
-        a = (c if d > 0.0 else -c) / kappa
+        d, _, a, sj = inward_mode(U, W, s2, f2, j, v, J, weights, kappa, vj, hv)
         if a <= 0.0:
             continue
-        a = min(a, 1.0)
         if not formed:
             null_space_command(theta, K, y0.copy(), z, use_z, u0)  # it consumes its y: a copy
             formed = True
@@ -518,7 +538,6 @@ def escape_departure(
     least at ṡ_j = α_j · clip(:func:`curvature_speed`, ±ω_j), α_j = clip(sign(d_j) c_j/κ, 0, 1)
     and ω_j = min_i vlim_i / |v_j,i| the fastest the joints allow along v_j [rad/s]: where
     v_jᵀu is slower than ṡ_j or of the other sign, u ← u + (ṡ_j − v_jᵀu) v_j."""
-    m = U.shape[0]
     n = W.shape[0]
     r = s2.shape[0]
     if not any_below_floor(s2, f2):
@@ -526,24 +545,9 @@ def escape_departure(
     hv = np.empty(6)
     vj = np.empty(n)
     for j in range(r):
-        if s2[j] >= f2[j] or s2[j] <= 1e-300:
-            continue
-        d = 0.0
-        for i in range(m):
-            d += U[i, j] * v[i]
-        if d == 0.0:
-            continue
-        sj = math.sqrt(s2[j])
-        for k in range(n):
-            vj[k] = W[k, j] / sj
-        frame_hessian(J, vj, vj, hv)
-        c = 0.0
-        for i in range(m):
-            c += U[i, j] * weights[i] * hv[i]
-        a = (c if d > 0.0 else -c) / kappa
+        d, c, a, sj = inward_mode(U, W, s2, f2, j, v, J, weights, kappa, vj, hv)
         if a <= 0.0:
             continue
-        a = min(a, 1.0)
         sd = curvature_speed(sj, c, d, dt)
         cap = math.inf
         for k in range(n):
@@ -717,6 +721,7 @@ if AVAILABLE:  # pragma: no cover
     floor_step = njit_cached(floor_step)
     frame_hessian = njit_cached(frame_hessian)
     any_below_floor = njit_cached(any_below_floor)
+    inward_mode = njit_cached(inward_mode)
     escape_vector = njit_cached(escape_vector)
     curvature_speed = njit_cached(curvature_speed)
     escape_departure = njit_cached(escape_departure)
