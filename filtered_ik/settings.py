@@ -40,9 +40,9 @@ class Profile:
             ``None`` (off on both profiles; docs/method.md §8).
         escape: κ_e of the fold escape [1] (needs ``leak``; docs/method.md §9), or ``None``
             (0.5 on real arms, off on the paper's profile).
-        curvature_escape: Size the escape's departure by the fold's curvature, capped by the
-            joints' velocity limits, where those are enforced (docs/method.md §11; needs
-            ``escape``): on real arms, off on the paper's profile.
+        curvature_escape: Size the escape's departure by the fold's curvature where velocity
+            limits are enforced (they cap it; docs/method.md §11; needs ``escape``): on real
+            arms, off on the paper's profile.
         limit_demand: β_q of the demand-scaled limits-QP damping [1], or ``None``.
         dls_alpha0: DLS damping scale α₀ of Eq. (11) [m²].
         dls_w0: DLS singular-neighbourhood bound w₀ of Eq. (11) [m³].

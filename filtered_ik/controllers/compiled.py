@@ -61,17 +61,13 @@ def floor_constants(
     inv_speed: float = 0.0,
     escape: float = 0.0,
     dt: float = 0.0,
-    vlim: np.ndarray | None = None,
 ) -> np.ndarray:
     """The filtered tick's floor-law constants, appended to ``const`` after the wrap flags:
     [σ_f² of the leak (0: none), β dt of the demand floor (0: none), ℓ³ (w of K from the σ̃
     of K̃), 1/ω of the mode-speed bound [s/rad] (0: none), κ_e of the fold escape [1] (0:
-    none), dt [s] of the escape's departure under velocity limits (0: none), the row weights
-    W (m), then the velocity limits (n) [rad/s or m/s] where ``vlim`` is given (with dt > 0)]."""
-    if (vlim is None) != (dt == 0.0):
-        raise ValueError("the escape's departure needs both dt > 0 and the velocity limits")
-    tail = () if vlim is None else np.asarray(vlim, dtype=float)
-    return np.concatenate(([floor * floor, beta_dt, w_scale, inv_speed, escape, dt], weights, tail))
+    none), dt [s] of the escape's departure where velocity limits are enforced (0: none), the
+    row weights W (m)]."""
+    return np.concatenate(([floor * floor, beta_dt, w_scale, inv_speed, escape, dt], weights))
 
 
 def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray, kind: float = FILTERED, extra: int = 0) -> bool:
@@ -368,8 +364,7 @@ def _filtered_command(
             )  # fmt: skip
         est_kernels.null_space_command(new, K, y, z, const[C_USE_Z] != 0.0, out)
         if kappa > 0.0 and const[at + F_DEPART_DT] > 0.0:  # its departure under velocity limits (§11)
-            vlim = const[at + F_W + m : at + F_W + m + n]
-            est_kernels.escape_departure(U, B, s2, f2, v, J, weights, kappa, const[at + F_DEPART_DT], vlim, out)
+            est_kernels.escape_departure(U, B, s2, f2, v, J, weights, kappa, const[at + F_DEPART_DT], out)
         return U, s2, const[at + F_WSCALE]
     else:
         est_kernels.exact_step(U, B, s2, theta, const[C_H], int(const[C_LAW]), new)

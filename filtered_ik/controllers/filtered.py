@@ -109,12 +109,12 @@ class FilteredInverseController(Controller):
             folds). ``None``: the profile's (0.5 on real arms with the exact integrator); 0: off.
         curvature_escape: With the velocity limits on, the escape's departure from the fold is
             sized by the fold's curvature: an inward mode below its floor moves at least at
-            α_j clip(2d_j/(σ̃_j + √(σ̃_j² + 2c_j d_j dt)), ±ω_j) — the speed that closes its
-            demand in one tick on the reach map's second-order model, capped at the fastest
-            the joints allow along the mode, ω_j = min_i v_max,i/|v_j,i| [rad/s]
-            (docs/method.md §11; needs ``escape``). It acts only where a velocity limit is
-            enforced: without one nothing caps the departure (measured, it overshoots) and the
-            escape keeps §9's rate gate. ``None``: the profile's (on for real arms); ``False``: off.
+            α_j 2d_j/(σ̃_j + √(σ̃_j² + 2c_j d_j dt)) [rad/s] — the speed that closes its demand
+            in one tick on the reach map's second-order model — and the velocity limits step
+            after it holds the joints to their limits (docs/method.md §11; needs ``escape``).
+            It acts only where a velocity limit is enforced: without one nothing caps the
+            departure (measured, it overshoots) and the escape keeps §9's rate gate. ``None``:
+            the profile's (on for real arms); ``False``: off.
         limit_demand: β_q [1]: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²]
             on the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the
             free joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
@@ -198,10 +198,9 @@ class FilteredInverseController(Controller):
                 "curvature_escape sizes the fold escape's departure: it needs escape (κ_e) > 0 and leak=True"
             )
         self.curvature_escape = bool(curvature_escape)
-        # the departure's cap (docs/method.md §11): the enforced velocity limits [rad/s or m/s];
-        # without them the departure is off (measured: with nothing to cap it, it overshoots)
-        caps = [np.asarray(lim.limit, dtype=float) for lim in self.limits if isinstance(lim, VelocityLimit)]
-        self._departure_vlim = np.min(caps, axis=0) if self.curvature_escape and caps else None
+        # the departure acts where a velocity limit holds the joints after it (docs/method.md
+        # §11); without one it is off (measured: with nothing to cap it, it overshoots)
+        self._departure = self.curvature_escape and any(isinstance(lim, VelocityLimit) for lim in self.limits)
         if limit_demand is None:
             limit_demand = profile.limit_demand
         if length is None and on:
@@ -259,11 +258,10 @@ class FilteredInverseController(Controller):
                 w = np.ones(self.m) if self._w is None else self._w
                 scale = 1.0 if self.length is None else self.length**3
                 inv_speed = 0.0 if self.mode_speed is None else 1.0 / self.mode_speed
-                vlim = self._departure_vlim
+                depart_dt = self.dt if self._departure else 0.0  # the escape's departure (§11)
                 extra = compiled.floor_constants(
-                    floor, demand * self.dt, scale, w, inv_speed, escape or 0.0,
-                    0.0 if vlim is None else self.dt, vlim,
-                )  # fmt: skip
+                    floor, demand * self.dt, scale, w, inv_speed, escape or 0.0, depart_dt
+                )
             state = theta  # Θ's own array (n×m): the kernel's state, the same object after a copy
             kind = compiled.FILTERED
             if self._use_kernel(compiled.tick, state, h, law_code, float(self.modified), kind, extra):
@@ -340,7 +338,7 @@ class FilteredInverseController(Controller):
             v = v * w
         fold = None
         if self.escape is not None:  # the fold escape reads the tick's 6×n frame Jacobian (§9)
-            fold = (self._frame_J, np.ones(self.m) if w is None else w, self.lam, self._departure_vlim)
+            fold = (self._frame_J, np.ones(self.m) if w is None else w, self.lam, self._departure)
         u = est.update_and_command(K, self.dt, v, z, modified=self.modified, fold=fold)
         if self._kernel is not None:  # keep σ where the compiled tick puts them
             self._sview[:] = est.singular_values

@@ -529,15 +529,14 @@ def escape_departure(
     weights: np.ndarray,
     kappa: float,
     dt: float,
-    vlim: np.ndarray,
     u: np.ndarray,
 ) -> None:
-    """The fold escape's departure under velocity limits (docs/method.md §11), on the command
-    ``u`` (n,) in place, with :func:`escape_vector`'s factors and sign test: each mode j below
-    its floor whose demand d_j points to the reachable side of the fold moves along v_j at
-    least at ṡ_j = α_j · clip(:func:`curvature_speed`, ±ω_j), α_j = clip(sign(d_j) c_j/κ, 0, 1)
-    and ω_j = min_i vlim_i / |v_j,i| the fastest the joints allow along v_j [rad/s]: where
-    v_jᵀu is slower than ṡ_j or of the other sign, u ← u + (ṡ_j − v_jᵀu) v_j."""
+    """The fold escape's departure where velocity limits are enforced (docs/method.md §11), on
+    the command ``u`` (n,) in place, with :func:`escape_vector`'s factors and sign test
+    (:func:`inward_mode`): each mode j below its floor whose demand d_j points to the reachable
+    side of the fold moves along v_j at least at ṡ_j = α_j · :func:`curvature_speed`: where
+    v_jᵀu is slower than ṡ_j or of the other sign, u ← u + (ṡ_j − v_jᵀu) v_j. The velocity
+    limits step after it holds every joint to its limit (it picks the box's best corner)."""
     n = W.shape[0]
     r = s2.shape[0]
     if not any_below_floor(s2, f2):
@@ -548,14 +547,7 @@ def escape_departure(
         d, c, a, sj = inward_mode(U, W, s2, f2, j, v, J, weights, kappa, vj, hv)
         if a <= 0.0:
             continue
-        sd = curvature_speed(sj, c, d, dt)
-        cap = math.inf
-        for k in range(n):
-            if vj[k] != 0.0:
-                cap = min(cap, vlim[k] / abs(vj[k]))
-        sd = a * max(-cap, min(cap, sd))
-        if sd == 0.0:
-            continue
+        sd = a * curvature_speed(sj, c, d, dt)
         cur = 0.0
         for k in range(n):
             cur += vj[k] * u[k]
@@ -581,7 +573,7 @@ def _floor_update_and_command(
     kappa: float,
     lam: float,
     dt: float,
-    vlim: np.ndarray,
+    depart: bool,
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`floor_step` on ``theta`` in place for any K (m×n), factorised by
     :func:`jacobi_svd` (of Kᵀ when m > n: Θᵀ then estimates (Kᵀ)⁺, the leaky composite law maps
@@ -590,8 +582,8 @@ def _floor_update_and_command(
     none; :func:`mode_floors`). Then u = Θ Θᵀ Kᵀ v (47) or Θ v, plus (I − Θ K) z (9) when
     ``use_z``, with the fold escape on its task vector where ``kappa`` = κ_e > 0
     (:func:`escape_vector`; ``J`` the 6×n frame Jacobian whose rows ``weights`` weight into
-    K, ``lam`` = λ), and the escape's departure under the velocity limits ``vlim`` (n,) [rad/s]
-    where it is not empty (:func:`escape_departure`, ``dt`` [s]). Returns (u, the singular
+    K, ``lam`` = λ), and the escape's departure where ``depart`` (velocity limits enforced;
+    :func:`escape_departure`, ``dt`` [s]). Returns (u, the singular
     values of K, descending); the estimator's update alone
     calls it with v = 0 (no demand floor) and reads only the singular values."""
     m, n = K.shape
@@ -627,8 +619,8 @@ def _floor_update_and_command(
     if escaping:
         escape_vector(Uk, Bk, s2, f2, y, v, J, weights, kappa, theta, K, z, use_z, lam)
     null_space_command(theta, K, y, z, use_z, u)
-    if escaping and vlim.shape[0] > 0:
-        escape_departure(Uk, Bk, s2, f2, v, J, weights, kappa, dt, vlim, u)
+    if escaping and depart:
+        escape_departure(Uk, Bk, s2, f2, v, J, weights, kappa, dt, u)
     return u, descending_sqrt(s2)
 
 
@@ -839,7 +831,7 @@ def warm_up(m: int, n: int, floor: bool = False) -> bool:
                 if floor:
                     floor_update_and_command(
                         K, np.zeros((n, m)), 1.0, 0, 1.0, 1.0, np.zeros(m), np.zeros(n), False, modified, 0.0,
-                        np.zeros((6, n)), np.ones(m), 0.0, 0.0, 0.0, np.zeros(0),
+                        np.zeros((6, n)), np.ones(m), 0.0, 0.0, 0.0, False,
                     )  # fmt: skip
                 else:
                     update_and_command(K, np.zeros((n, m)), 1.0, 0, np.zeros(m), np.zeros(n), False, modified)

@@ -190,7 +190,6 @@ class FilteredInverse:
         self._no_v = np.zeros(self.m)
         self._no_J = np.zeros((6, self.n))  # the fold arguments of a call without the escape
         self._no_w = np.ones(self.m)
-        self._no_vlim = np.zeros(0)  # no velocity limits: no departure (docs/method.md §11)
         self.singular_values = np.zeros(self._r)
         """Singular values of the last K given to :meth:`update` (descending) [units of K]."""
 
@@ -326,7 +325,7 @@ class FilteredInverse:
         z: np.ndarray | None = None,
         *,
         modified: bool = True,
-        fold: tuple[np.ndarray, np.ndarray, float, np.ndarray | None] | None = None,
+        fold: tuple[np.ndarray, np.ndarray, float, bool] | None = None,
     ) -> np.ndarray:
         """One controller tick of the estimator: advance Θ over ``dt`` [s] with K frozen, then
         return u = Θ Θᵀ Kᵀ v (47) (``modified``) or u = Θ v, plus (I − Θ K) z (9) when the
@@ -337,12 +336,12 @@ class FilteredInverse:
         checked input. Runs as one compiled call where numba is available (exact integrator,
         scalar Γ), else in numpy with the same results to rounding.
 
-        ``fold`` = (J, w, λ, vlim): with ``escape``, the world-aligned frame Jacobian J (6×n)
+        ``fold`` = (J, w, λ, depart): with ``escape``, the world-aligned frame Jacobian J (6×n)
         whose rows ``w`` weights into K (K = diag(w) J[:m]) and the task gain λ [1/s]; the fold
         escape (docs/method.md §9) reads the reach map's curvature from it, in the compiled call
-        (the controller's fused tick has its own copy for a wide K) or in numpy. ``vlim`` (n,)
-        [rad/s or m/s], the joints' velocity limits where they are enforced, else ``None``: the
-        escape's departure sized by the fold's curvature and capped by them (§11).
+        (the controller's fused tick has its own copy for a wide K) or in numpy. ``depart``: the
+        velocity limits are enforced after this command, and the escape's departure is sized by
+        the fold's curvature (§11).
         """
         if self.escape is not None and fold is not None and self._fused is None:
             return self._escape_command(K, dt, v, z, modified, fold)
@@ -350,12 +349,12 @@ class FilteredInverse:
             zz = self._no_z if z is None else z
             try:
                 if self.floor > 0.0:
-                    J, w, lam, vlim = (self._no_J, self._no_w, 0.0, None) if fold is None else fold
+                    J, w, lam, depart = (self._no_J, self._no_w, 0.0, False) if fold is None else fold
                     kappa = (self.escape or 0.0) if fold is not None else 0.0
                     u, s = self._fused(
                         K, self._theta, self._h(dt), self._law_code, self.floor**2,
                         (self.demand or 0.0) * dt, v, zz, z is not None, modified, self._inv_speed,
-                        np.ascontiguousarray(J), w, kappa, lam, dt, self._no_vlim if vlim is None else vlim,
+                        np.ascontiguousarray(J), w, kappa, lam, dt, depart,
                     )  # fmt: skip
                 else:
                     u, s = self._fused(K, self._theta, self._h(dt), self._law_code, v, zz, z is not None, modified)
@@ -381,7 +380,7 @@ class FilteredInverse:
             if self.floor > 0.0:  # no task velocity here: no demand floor (as the numpy path)
                 self.singular_values = self._jit(
                     K, self._theta, self._h(dt), self._law_code, self.floor**2, 0.0, self._no_v, self._no_z, False,
-                    False, 0.0, self._no_J, self._no_w, 0.0, 0.0, 0.0, self._no_vlim,
+                    False, 0.0, self._no_J, self._no_w, 0.0, 0.0, 0.0, False,
                 )[1]  # fmt: skip
             else:
                 self.singular_values = self._jit(K, self._theta, self._h(dt), self._law_code)
@@ -395,7 +394,7 @@ class FilteredInverse:
         v: np.ndarray,
         z: np.ndarray | None,
         modified: bool,
-        fold: tuple[np.ndarray, np.ndarray, float, np.ndarray | None],
+        fold: tuple[np.ndarray, np.ndarray, float, bool],
     ) -> np.ndarray:
         """:meth:`update_and_command`'s numpy step, then the fold escape on the task vector
         y of (47): for each mode j below its floor (σ_j² < f_j²) whose demand d_j = u_jᵀ v
@@ -407,7 +406,7 @@ class FilteredInverse:
         self._demand_v = None
         theta = self._theta
         y = theta.T @ (K.T @ v) if modified else v.copy()
-        J, w, lam, vlim = fold
+        J, w, lam, depart = fold
         U, V, s = self._U, self._V, self.singular_values
         kappa = self.escape
         assert kappa is not None
@@ -431,17 +430,15 @@ class FilteredInverse:
         u = theta @ y
         if z is not None:
             add_null_space(u, theta, K, z)
-        if vlim is not None:
-            self._departure(u, v, J, w, dt, vlim)
+        if depart:
+            self._departure(u, v, J, w, dt)
         return u
 
-    def _departure(
-        self, u: np.ndarray, v: np.ndarray, J: np.ndarray, w: np.ndarray, dt: float, vlim: np.ndarray
-    ) -> None:
-        """The escape's departure under velocity limits (docs/method.md §11), on ``u`` in place:
-        each mode j below its floor with an inward demand (α_j > 0 as in the escape) moves along
-        v_j at least at α_j clip(ṡ_j, ±ω_j), ṡ_j = 2d_j/(σ_j + √(σ_j² + 2c_j d_j dt)) (one tick
-        of the fold's second-order model) and ω_j = min_i vlim_i/|v_j,i| [rad/s]."""
+    def _departure(self, u: np.ndarray, v: np.ndarray, J: np.ndarray, w: np.ndarray, dt: float) -> None:
+        """The escape's departure where velocity limits are enforced (docs/method.md §11), on
+        ``u`` in place: each mode j below its floor with an inward demand (α_j > 0 as in the
+        escape) moves along v_j at least at α_j ṡ_j, ṡ_j = 2d_j/(σ_j + √(σ_j² + 2c_j d_j dt))
+        (one tick of the fold's second-order model); the limits step after it caps the joints."""
         U, V, s = self._U, self._V, self.singular_values
         kappa = self.escape
         assert kappa is not None
@@ -454,11 +451,9 @@ class FilteredInverse:
             a = min(max(float(np.sign(d)) * c / kappa, 0.0), 1.0)
             if a <= 0.0:
                 continue
-            moving = np.abs(vj) > 0.0
-            cap = float(np.min(vlim[moving] / np.abs(vj[moving]))) if moving.any() else math.inf
-            sd = a * min(max(2.0 * d / (s[j] + math.sqrt(s[j] * s[j] + 2.0 * c * d * dt)), -cap), cap)
+            sd = a * 2.0 * d / (s[j] + math.sqrt(s[j] * s[j] + 2.0 * c * d * dt))
             cur = float(vj @ u)
-            if sd != 0.0 and (sd * cur <= 0.0 or abs(sd) > abs(cur)):
+            if sd * cur <= 0.0 or abs(sd) > abs(cur):
                 u += (sd - cur) * vj
 
     def _bounded(self, u: np.ndarray, dt: float) -> np.ndarray:
