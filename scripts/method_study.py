@@ -19,7 +19,8 @@ Judgement (issue 19) of each candidate on each scenario and limits setting:
   method's peak;
 * chatter ≤ 1 flip per joint per second.
 
-Run:  PYTHONPATH=. python scripts/method_study.py --out /tmp/study [--set tuning|heldout|both|third|fourth|all]
+Run:  PYTHONPATH=. python scripts/method_study.py --out /tmp/study
+      [--set tuning|heldout|both|third|fourth|fifth|all]
       [--jobs 2] [--candidate NAME:key=value,key=value ...] [--methods filtered,sdls,...] [--quick]
 """
 
@@ -128,6 +129,31 @@ FOURTH: tuple[Case, ...] = (
     Case("xarm7:step-pose", f"{XARM7}:out-of-reach", "pose", (("move", 0.1), ("overshoot", 0.5))),
     Case("3R:out-of-reach", f"{ELBOW_3R}:out-of-reach"),
     Case("2R:out-of-reach", f"{PLANAR_2R}:out-of-reach"),
+)
+
+#: A fifth held-out set, run once after the curvature-sized departure (docs/method.md §11) was
+#: chosen: new seeds of the families (the xArm7, Z1 and SO-100 among them), a quicker elbow pass
+#: and a gentler shoulder pass, and steps.
+FIFTH: tuple[Case, ...] = (
+    Case("ur5:stretch-s17", "ur5:stretch", None, (("seed", 17.0),)),
+    Case("ur10:out-of-reach-s12", "ur10:out-of-reach", None, (("seed", 12.0),)),
+    Case("kinova:out-of-reach-s23", "kinova:out-of-reach", None, (("seed", 23.0),)),
+    Case("panda:stretch-pose-s14", "panda:stretch", "pose", (("seed", 14.0),)),
+    Case("ur10:wrist-pass-s30", "ur10:wrist-pass", None, (("seed", 30.0),)),
+    Case("ur5:wrist-pass-s31", "ur5:wrist-pass", None, (("seed", 31.0),)),
+    Case("ur10:elbow-pass-quick", "ur10:elbow-pass", None, (("amplitude", 0.09), ("period", 2.5))),
+    Case("ur5:shoulder-pass-gentle", "ur5:shoulder-pass", None, (("amplitude", 0.04), ("period", 5.0))),
+    Case("xarm7:stretch-s3", f"{XARM7}:stretch", None, (("seed", 3.0),)),
+    Case("xarm7:out-of-reach-s7", f"{XARM7}:out-of-reach", None, (("seed", 7.0),)),
+    Case("z1:stretch-s5", f"{Z1}:stretch", None, (("seed", 5.0),)),
+    Case("so100:stretch-s2", f"{SO100}:stretch", None, (("seed", 2.0),)),
+    Case("z1:out-of-reach-pose-s3", f"{Z1}:out-of-reach", "pose", (("seed", 3.0),)),
+    Case("so100:out-of-reach-s4", f"{SO100}:out-of-reach", None, (("seed", 4.0),)),
+    Case("3R:stretch-s8", f"{ELBOW_3R}:stretch", None, (("seed", 8.0),)),
+    Case("3R:out-of-reach-s4", f"{ELBOW_3R}:out-of-reach", None, (("seed", 4.0),)),
+    Case("2R:out-of-reach-s6", f"{PLANAR_2R}:out-of-reach", None, (("seed", 6.0),)),
+    Case("panda:step-out", "panda:out-of-reach", None, (("move", 0.1), ("overshoot", 0.5))),
+    Case("kinova:step-pose-s", "kinova:out-of-reach", "pose", (("move", 0.1), ("overshoot", 0.4))),
 )
 
 #: The held-out cases run when CPU is short (``--core``).
@@ -285,7 +311,8 @@ def load_rows(folder: Path) -> list[dict[str, Any]]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="output folder (rows.json, verdicts.json, report.md)")
-    ap.add_argument("--set", choices=("tuning", "heldout", "both", "third", "fourth", "all"), default="both")
+    sets_named = ("tuning", "heldout", "both", "third", "fourth", "fifth", "all")
+    ap.add_argument("--set", choices=sets_named, default="both")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (≤ 2 on a shared machine)")
     ap.add_argument("--candidate", action="append", default=[], help="NAME:key=value,... filtered options")
     ap.add_argument("--methods", default=",".join(BASELINES), help="baselines (registered names), comma-separated")
@@ -299,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
 
-    sets = {"tuning": TUNING, "heldout": HELDOUT, "third": THIRD, "fourth": FOURTH}
+    sets = {"tuning": TUNING, "heldout": HELDOUT, "third": THIRD, "fourth": FOURTH, "fifth": FIFTH}
     sets |= {"both": TUNING + HELDOUT, "all": TUNING + HELDOUT + THIRD}  # "all": the sets before the fourth
     cases = sets[args.set]
     if args.core:
