@@ -437,13 +437,14 @@ ELBOW_3R = Path(__file__).resolve().parents[1] / "scripts" / "urdf" / "elbow_3r.
 
 @pytest.mark.slow
 @pytest.mark.parametrize("arm", ["2r", "3r"])
-def test_curvature_escape_leaves_the_fold_at_what_the_joints_allow(tmp_path, arm):
+def test_curvature_escape_leaves_the_fold_within_the_velocity_limits(tmp_path, arm):
     """With the velocity limits on, the escape's departure sized by the fold's curvature
     (docs/method.md §11) brings an arm back from full stretch when the target returns:
     on a planar 2R (tall K, the estimator's compiled call) and a spatial 3R elbow arm (square K,
     the controller's fused tick), the error-window RMS is under 0.6× and the recovery shorter
-    than with ``curvature_escape=False``, no joint exceeds its velocity limit, and the compiled
-    command equals the numpy one to 1e-9 relative on every tick."""
+    than with ``curvature_escape=False``, the limits step after it keeps every joint within
+    its velocity limit, and the compiled command equals the numpy one to 1e-9 relative on
+    every tick."""
     from filtered_ik.experiments.benchmark import metrics, scenarios
     from filtered_ik.experiments.benchmark.loop import run_loop
 
