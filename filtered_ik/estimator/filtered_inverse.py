@@ -59,7 +59,6 @@ dt·λ_max ≥ 2 (λ_max the fastest rate of the law at this K), which would div
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -400,7 +399,9 @@ class FilteredInverse:
         y of (47): for each mode j below its floor (σ_j² < f_j²) whose demand d_j = u_jᵀ v
         points to the reachable side of the fold, d_j c_j > 0 with c_j = u_jᵀ diag(w)
         H[v_j, v_j] (:func:`frame_hessian`), y ← y + α_j u_j (d_j − u_jᵀ y),
-        α_j = clip(sign(d_j) c_j / κ_e, 0, 1) (docs/method.md §9)."""
+        α_j = clip(sign(d_j) c_j / κ_e, 0, 1) (docs/method.md §9); with ``depart`` (velocity
+        limits enforced after it) each such mode then moves along v_j at least at α_j ṡ_j,
+        ṡ_j = :func:`~filtered_ik.estimator.compiled.curvature_speed` (§11)."""
         self._demand_v = v
         self._exact_scalar_numpy(K, dt)
         self._demand_v = None
@@ -408,21 +409,13 @@ class FilteredInverse:
         y = theta.T @ (K.T @ v) if modified else v.copy()
         J, w, lam, depart = fold
         U, V, s = self._U, self._V, self.singular_values
-        kappa = self.escape
-        assert kappa is not None
         u0 = theta @ y
         if z is not None:
             add_null_space(u0, theta, K, z)
         y0 = y.copy()
-        for j in range(self._r):
-            if s[j] == 0.0 or s[j] * s[j] >= self._mode_f2[j]:
-                continue
+        inward = self._inward_modes(v, J, w)
+        for j, d, _, a in inward:
             uj = U[:, j]
-            d = float(uj @ v)
-            c = float(uj @ (w * frame_hessian(J, V[:, j])[: self.m]))
-            a = min(max(float(np.sign(d)) * c / kappa, 0.0), 1.0)
-            if a <= 0.0:
-                continue
             rate = float(uj @ (w * frame_hessian(J, V[:, j], u0)[: self.m])) / s[j]  # σ̇_j/σ_j under u0
             a *= min(max(1.0 - rate / lam, 0.0), 1.0)
             if a > 0.0:
@@ -430,31 +423,34 @@ class FilteredInverse:
         u = theta @ y
         if z is not None:
             add_null_space(u, theta, K, z)
-        if depart:
-            self._departure(u, v, J, w, dt)
+        if depart:  # the escape's departure where velocity limits are enforced (§11)
+            for j, d, c, a in inward:
+                vj = V[:, j]
+                sd = a * kernels.curvature_speed(float(s[j]), c, d, dt)
+                cur = float(vj @ u)
+                if sd * cur <= 0.0 or abs(sd) > abs(cur):
+                    u += (sd - cur) * vj
         return u
 
-    def _departure(self, u: np.ndarray, v: np.ndarray, J: np.ndarray, w: np.ndarray, dt: float) -> None:
-        """The escape's departure where velocity limits are enforced (docs/method.md §11), on
-        ``u`` in place: each mode j below its floor with an inward demand (α_j > 0 as in the
-        escape) moves along v_j at least at α_j ṡ_j, ṡ_j = 2d_j/(σ_j + √(σ_j² + 2c_j d_j dt))
-        (one tick of the fold's second-order model); the limits step after it caps the joints."""
+    def _inward_modes(self, v: np.ndarray, J: np.ndarray, w: np.ndarray) -> list[tuple[int, float, float, float]]:
+        """The fold escape's sign test on the last numpy step's modes (docs/method.md §9; the
+        compiled twin is :func:`~filtered_ik.estimator.compiled.inward_mode`): (j, d_j = u_jᵀv,
+        c_j = u_jᵀ diag(w) H[v_j, v_j], α_j = clip(sign(d_j) c_j/κ_e, 0, 1)) for each mode below
+        its floor (0 < σ_j² < f_j²) with α_j > 0."""
         U, V, s = self._U, self._V, self.singular_values
         kappa = self.escape
         assert kappa is not None
+        out = []
         for j in range(self._r):
             if s[j] == 0.0 or s[j] * s[j] >= self._mode_f2[j]:
                 continue
-            uj, vj = U[:, j], V[:, j]
+            uj = U[:, j]
             d = float(uj @ v)
-            c = float(uj @ (w * frame_hessian(J, vj)[: self.m]))
+            c = float(uj @ (w * frame_hessian(J, V[:, j])[: self.m]))
             a = min(max(float(np.sign(d)) * c / kappa, 0.0), 1.0)
-            if a <= 0.0:
-                continue
-            sd = a * 2.0 * d / (s[j] + math.sqrt(s[j] * s[j] + 2.0 * c * d * dt))
-            cur = float(vj @ u)
-            if sd * cur <= 0.0 or abs(sd) > abs(cur):
-                u += (sd - cur) * vj
+            if a > 0.0:
+                out.append((j, d, c, a))
+        return out
 
     def _bounded(self, u: np.ndarray, dt: float) -> np.ndarray:
         """u with each mode's joint step bounded: |v_iᵀ u| dt ≤ η σ_i (i ≤ r, σ_i of the last K;
