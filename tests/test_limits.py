@@ -238,6 +238,61 @@ def test_damped_enforcement_is_the_bounded_least_squares_solution(seed):
             assert np.linalg.norm(K @ u - b) <= 1e-2 * (1 + np.linalg.norm(b))
 
 
+@pytest.mark.parametrize("rows", [False, True])
+def test_demand_damping_applies_only_where_it_holds_the_command(rows):
+    """``demand_damping`` = (μ_d, ρ): the QP with μ where its correction ‖u_μ − u_ref‖ is within
+    ρ of the μ_d QP's and its free joints' Jacobian has σ_min(K_F)² ≥ G μ_d, else the μ_d QP.
+    Oracle: both QPs by scipy's bounded least squares, σ by scipy; the property behind the
+    ratio, ‖u_μ − u_ref‖ ≥ ‖u_μd − u_ref‖ and ‖K(u_μ − u_ref)‖ ≤ ‖K(u_μd − u_ref)‖ for μ < μ_d;
+    both branches occur; ρ < 1 is always μ_d."""
+    from scipy.linalg import svdvals
+    from scipy.optimize import lsq_linear
+
+    from filtered_ik.limits.enforcement import FREE_CONDITIONING
+
+    def oracle(K, u_ref, lo, hi, mu):
+        A = np.vstack([K, np.sqrt(mu) * np.eye(K.shape[1])])
+        return lsq_linear(A, A @ u_ref, bounds=(lo, hi), tol=1e-14, lsmr_tol="auto").x
+
+    rng = np.random.default_rng(7)
+    mu = 1e-5
+    branches = {"light": 0, "damped": 0, "conditioning": 0}  # the last: only the σ test damps
+    for _ in range(60):
+        n = int(rng.integers(3, 8))
+        m = int(rng.integers(2, n + 1))
+        K, u_ref, lo, hi = _random_problem(rng, n, m)
+        kw = {"G": np.zeros((1, n)), "h": np.array([1.0])} if rows else {}  # a row that never binds
+        mu_d = float(10.0 ** rng.uniform(-4, -1))
+        if enforce(K, u_ref, lo, hi, damping=mu, **kw)[2] is LimitStatus.FREE:
+            continue
+        light, damped = oracle(K, u_ref, lo, hi, mu), oracle(K, u_ref, lo, hi, mu_d)
+        d_light, d_damped = np.linalg.norm(light - u_ref), np.linalg.norm(damped - u_ref)
+        scale = 1.0 + float(np.abs(u_ref).max())
+        assert d_light >= d_damped * (1 - 1e-6) - 1e-9 * scale  # less damping: never closer to u_ref
+        e_light, e_damped = np.linalg.norm(K @ (light - u_ref)), np.linalg.norm(K @ (damped - u_ref))
+        assert e_light <= e_damped * (1 + 1e-6) + 1e-9 * scale  # and never a larger task error
+        ratio = d_light / max(d_damped, 1e-300)
+        if ratio < 1 + 1e-6:
+            continue  # the two coincide: nothing to tell apart
+        rho = float(ratio * 10.0 ** rng.uniform(-0.3, 0.3))  # on either side of the measured ratio
+        if abs(rho / ratio - 1) < 1e-3:
+            continue
+        got, _, _ = enforce(K, u_ref, lo, hi, damping=mu, demand_damping=(mu_d, max(rho, 1.0)), **kw)
+        free = (light > lo + 1e-7 * scale) & (light < hi - 1e-7 * scale)
+        smin2 = svdvals(K[:, free])[-1] ** 2 if free.any() else np.inf
+        if abs(smin2 / (FREE_CONDITIONING * mu_d) - 1) < 1e-6:
+            continue  # on the conditioning test's edge: rounding decides
+        keep_light = max(rho, 1.0) >= ratio and smin2 >= FREE_CONDITIONING * mu_d
+        branches["light" if keep_light else "damped"] += 1
+        branches["conditioning"] += max(rho, 1.0) >= ratio and not keep_light
+        assert_close(got, light if keep_light else damped, rtol=1e-6, scale=scale)
+        always, _, _ = enforce(K, u_ref, lo, hi, damping=mu, demand_damping=(mu_d, 0.0), **kw)
+        assert_close(always, damped, rtol=1e-6, scale=scale)
+        small, _, _ = enforce(K, u_ref, lo, hi, damping=mu, demand_damping=(mu / 2, 10.0), **kw)
+        assert_close(small, light, rtol=1e-6, scale=scale)  # μ_d ≤ μ: the QP with μ
+    assert branches["light"] >= 5 and branches["damped"] >= 5 and branches["conditioning"] >= 2, branches
+
+
 def test_compiled_box_matches_combine_bounds(panda):
     from filtered_ik.limits.compiled import fused_box, limit_bit
 

@@ -25,6 +25,17 @@ inside the box (``FREE``, no solve: the common case). Otherwise it solves one of
   max s ∈ [0, 1] then min ½‖u − s·u_ref‖² s.t. K u = s·K u_ref and the box (``TASK_SCALED``,
   one QP in (u, s) with weight ρ on (1 − s)², s maximal to ~1e-6).
 
+**Demand damping where it holds the command** (``demand_damping = (μ_d, ρ)``, the filtered
+inverse's ``limit_demand`` and ``limit_gate``, docs/method.md §5 and §12): the QP is solved
+with μ_d and with μ < μ_d. Less damping never brings the solution closer to u_ref (the
+penalty's value is monotone in its weight) and never leaves a larger task error, so the two
+tell what the damping does on this tick: where the lightly damped correction ‖u_μ − u_ref‖ is
+within the factor ρ of the damped one's, the damping only costs task accuracy and u_μ is
+returned; where it is longer, μ_d is what holds the command — against a fold of the free
+joints' Jacobian, or a redundant arm's null space, which only μ weighs, letting the solution
+jump between corners of the box from tick to tick — and u_{μ_d} is returned. ρ < 1 returns
+u_{μ_d} on every call (one solve).
+
 ``CLAMPED`` (u_ref clipped joint by joint) only if the solver reports the problem infeasible
 (an exact-mode box that excludes u = 0, e.g. an acceleration limit).
 
@@ -72,6 +83,7 @@ def enforce(
     known_outside: bool = False,
     G: np.ndarray | None = None,
     h: np.ndarray | None = None,
+    demand_damping: tuple[float, float] | None = None,
 ) -> tuple[np.ndarray, float, LimitStatus]:
     """The command closest to ``u_ref`` inside ``lo ≤ u ≤ hi`` that keeps the task (see module).
 
@@ -84,18 +96,27 @@ def enforce(
         known_outside: Skip the in-box test (the caller has done it).
         G, h: Extra linear constraints G u ≤ h (k×n, k) from limits that are not boxes
             (:meth:`~filtered_ik.limits.Limit.constraint`), solved by DAQP with the box.
+        demand_damping: (μ_d [σ² units], ρ [1]) with ``damping`` > 0: the damping becomes
+            μ_d where it holds the command, i.e. where the QP with μ would move it further from
+            u_ref than ρ times the QP with μ_d does (see module).
 
     Returns:
         (u, s, status): the command, the task scale s (1 unless ``TASK_SCALED``, where
         K u = s·K u_ref with the largest feasible s), and the :class:`LimitStatus`.
     """
     outside = bool((u_ref < lo - tol).any() or (u_ref > hi + tol).any())
-    if G is not None and h is not None and G.shape[0] > 0:
+    rows = G is not None and h is not None and G.shape[0] > 0
+    if rows:
+        assert G is not None and h is not None
         if not (known_outside or outside or (G @ u_ref > h + tol * (1.0 + np.abs(h))).any()):
             return u_ref, 1.0, LimitStatus.FREE
-        return _enforce_general(K, u_ref, lo, hi, damping, G, h)
-    if not known_outside and not outside:
+    elif not known_outside and not outside:
         return u_ref, 1.0, LimitStatus.FREE
+    if damping > 0.0 and demand_damping is not None:
+        return _demand_damped(K, u_ref, lo, hi, damping, demand_damping, G if rows else None, h)
+    if rows:
+        assert G is not None and h is not None
+        return _enforce_general(K, u_ref, lo, hi, damping, G, h)
     if damping > 0.0:
         return _enforce_damped(K, u_ref, lo, hi, damping)
     n = K.shape[1]
@@ -164,6 +185,56 @@ def _enforce_damped(
         np.clip(x, lo, hi, out=x)
         return x, 1.0, LimitStatus.TASK_KEPT
     return np.clip(u_ref, lo, hi), 0.0, LimitStatus.CLAMPED
+
+
+def _demand_damped(
+    K: np.ndarray,
+    u_ref: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    mu: float,
+    demand: tuple[float, float],
+    G: np.ndarray | None,
+    h: np.ndarray | None,
+) -> tuple[np.ndarray, float, LimitStatus]:
+    """The damped QP with μ_d = ``demand[0]`` unless the one with μ moves the command no further
+    from u_ref, to the factor ρ = ``demand[1]`` (see module); G u ≤ h rows when given."""
+    mu_d, rho = demand
+
+    def solve(damping: float) -> tuple[np.ndarray, float, LimitStatus]:
+        if G is not None and h is not None:
+            return _enforce_general(K, u_ref, lo, hi, damping, G, h)
+        return _enforce_damped(K, u_ref, lo, hi, damping)
+
+    if mu_d <= mu:
+        return solve(mu)
+    damped = solve(mu_d)
+    if rho < 1.0:
+        return damped
+    light = solve(mu)
+    if (
+        light[2] is damped[2]
+        and np.linalg.norm(light[0] - u_ref) <= rho * np.linalg.norm(damped[0] - u_ref)
+        and free_conditioning(K, light[0], lo, hi) >= FREE_CONDITIONING * mu_d
+    ):
+        return light
+    return damped
+
+
+FREE_CONDITIONING = 16.0
+"""G of the demand damping's second test: the lightly damped solution is kept only where its
+free joints' Jacobian has σ_min(K_F)² ≥ G μ_d [1] (no fold within reach of the step)."""
+
+
+def free_conditioning(K: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """σ_min(K_F)² [σ² units], K_F the columns of K (m×n) whose joints ``u`` leaves strictly
+    inside [lo, hi] (by 1e-9 relative), σ_min the smallest of its min(m, |F|) singular values;
+    ``inf`` when no joint is free (nothing is inverted)."""
+    tol = 1e-9 * (1.0 + np.abs(u))
+    free = (u > lo + tol) & (u < hi - tol)
+    if not free.any():
+        return float("inf")
+    return float(np.linalg.svd(K[:, free], compute_uv=False)[-1] ** 2)
 
 
 def _enforce_general(
