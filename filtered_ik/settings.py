@@ -7,7 +7,7 @@ controller, the CLI, the benchmark and the timing code.
   position and velocity limits on, and the filtered inverse's *floor law* (docs/method.md):
   the task weighting by the arm's reach, the singular-value floor σ_f = 0.03 of the weighted
   Jacobian (Γ = c/(dt σ_f²)), the leak, the demand floor β = 4 and the demand-scaled limits-QP
-  damping β_q = 1.
+  damping β_q = 1 on the ticks where it holds the command (ρ = 1.05).
 
 :func:`profile_for` picks the profile of a robot. A controller argument left at ``None`` takes
 the profile's value; every value used is recorded in the controller's ``config()``.
@@ -44,6 +44,9 @@ class Profile:
             limits are enforced (they cap it; docs/method.md §11; needs ``escape``): on real
             arms, off on the paper's profile.
         limit_demand: β_q of the demand-scaled limits-QP damping [1], or ``None``.
+        limit_gate: ρ [1] ≥ 1: the demand damping applies only where it holds the command
+            (the QP with μ would move it further from u_ref than ρ × the QP with μ_d does;
+            docs/method.md §12; needs ``limit_demand``), or ``None`` for every tick a limit binds.
         dls_alpha0: DLS damping scale α₀ of Eq. (11) [m²].
         dls_w0: DLS singular-neighbourhood bound w₀ of Eq. (11) [m³].
     """
@@ -66,6 +69,7 @@ class Profile:
     escape: float | None = None
     curvature_escape: bool = False
     limit_demand: float | None = None
+    limit_gate: float | None = None
 
     def filter_gain(self, dt: float) -> float:
         """Γ [1/(m²·s)] at control period ``dt`` [s]."""
@@ -87,6 +91,7 @@ REAL_ARM = Profile(
     escape=0.5,
     curvature_escape=True,
     limit_demand=1.0,
+    limit_gate=1.05,
 )
 """The defaults on every real arm: URDF limits on and the floor law of docs/method.md (chosen
 on the benchmark suite's real-arm scenarios, judged on held-out ones). ``gamma_dt`` = 10 is the

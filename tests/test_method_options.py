@@ -2,6 +2,7 @@
 the leak (σ_f² I − KᵀK)₊, the K̇ feed-forward, the per-mode step bound and the row-space split;
 and that with the options off the paper's law is unchanged bit for bit."""
 
+import math
 import warnings
 from pathlib import Path
 
@@ -323,19 +324,41 @@ def test_limit_demand_sets_the_qp_damping_from_the_commanded_task_speed(monkeypa
     real = base.enforce
 
     def spy(K, u, lo, hi, **kw):
-        seen.append((float(np.linalg.norm(K @ u)), kw["damping"]))
+        seen.append((float(np.linalg.norm(K @ u)), kw["damping"], kw["demand_damping"]))
         return real(K, u, lo, hi, **kw)
 
     monkeypatch.setattr(base, "enforce", spy)
     robot = load_robot("ur5")
-    ctrl = FilteredInverseController(robot, sigma_floor=0.03, leak=True, length="reach", limit_demand=1.0)
     q = robot.default_q0
     target = robot.pose(q).translation + np.array([0.5, 0.0, 0.0])  # far: the velocity limits bind
-    ctrl.step(q, target, np.zeros(3))
-    assert seen, "the limits did not bind"
-    speed, mu = seen[-1]
-    assert mu == pytest.approx(max(ctrl.limit_damping, 1.0 * ctrl.length * speed * ctrl.dt), rel=1e-12)
-    assert ctrl.limit_damping == 1e-5  # the configured μ is not changed
+    for gate, expected_gate in ((None, 1.05), (2.0, 2.0), (0, 0.0)):
+        seen.clear()
+        ctrl = FilteredInverseController(
+            robot, sigma_floor=0.03, leak=True, length="reach", limit_demand=1.0, limit_gate=gate
+        )
+        ctrl.step(q, target, np.zeros(3))
+        assert seen, "the limits did not bind"
+        speed, mu, (mu_d, g) = seen[-1]
+        assert mu == ctrl.limit_damping == 1e-5  # the configured μ is passed, and not changed
+        assert mu_d == pytest.approx(1.0 * ctrl.length * speed * ctrl.dt, rel=1e-12)
+        assert g == expected_gate and ctrl.config()["limit_gate"] == (g or None)
+    seen.clear()
+    FilteredInverseController(robot, limit_demand=0).step(q, target, np.zeros(3))
+    assert seen and seen[-1][2] is None  # no demand damping: the plain QP
+
+
+def test_limit_gate_resolves_from_the_profile_and_refuses_what_it_cannot_do():
+    robot = load_robot("ur5")
+    assert FilteredInverseController(robot).limit_gate == 1.05
+    assert FilteredInverseController(robot, limit_demand=0).limit_gate is None
+    assert FilteredInverseController(load_robot("zebra_zero")).limit_gate is None  # the paper: no QP damping
+    with pytest.raises(InvalidParameterError, match="needs limit_demand"):
+        FilteredInverseController(robot, limit_demand=0, limit_gate=2.0)
+    with pytest.raises(InvalidParameterError, match="must be >= 1"):
+        FilteredInverseController(robot, limit_gate=0.5)
+    for bad in (-1.0, math.nan, math.inf, "1.05", True):
+        with pytest.raises(InvalidParameterError, match="limit_gate"):
+            FilteredInverseController(robot, limit_gate=bad)
 
 
 def test_floor_law_config_records_every_gain_and_the_numpy_only_options_refuse_jit():

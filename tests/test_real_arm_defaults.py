@@ -93,9 +93,13 @@ def test_redundant_arm_on_a_lift_keeps_the_task_within_its_limits():
     assert np.all(log.q >= arm.lower - slack) and np.all(log.q <= arm.upper + slack)
     assert np.all(np.abs(log.dq) <= arm.velocity_limit * (1 + 1e-9))
     assert log.position_limited.any()  # the lift did hit its limit ...
-    # ... and the arm kept the tip on the line (measured 0.33 mm peak when the lift stops: the
-    # floor law's demand-scaled QP damping, limit_demand; 0.028 mm with limit_demand=0)
-    assert log.error.max() < 5e-4 and log.error[-1] < 5e-5
+    # ... and the arm kept the tip on the line: measured 0.028 mm peak when the lift stops. The
+    # limits QP's demand damping (limit_demand) is gated to ill-conditioned free joints
+    # (limit_gate, docs/method.md §12); here they are well conditioned, and applied on every
+    # binding tick (limit_gate=0) it costs 0.33 mm
+    assert log.error.max() < 1e-4 and log.error[-1] < 5e-5
+    ungated = fi.simulate(arm, fi.FilteredInverseController(arm, 1e-3, task="pose", limit_gate=0), up, q0, 2.5)
+    assert ungated.error.max() > 2e-4
     free = fi.simulate(arm, fi.FilteredInverseController(arm, 1e-3, task="pose", limits=[]), up, q0, 2.5)
     assert free.q[:, 0].max() > arm.upper[0] + 0.05  # measured: 8 cm past the top without limits
 

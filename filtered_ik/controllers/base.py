@@ -733,13 +733,19 @@ class Controller(ABC):
             np.copyto(self._u_prev, u)  # a copy: u may be a buffer the next tick reuses
         return u, pl, vl, ol
 
+    def _qp_demand(self, K: np.ndarray, u: np.ndarray) -> tuple[float, float] | None:
+        """(μ_d, G) of the limits QP's demand damping for the command ``u`` (see
+        :func:`~filtered_ik.limits.enforce`), or ``None`` for the plain damping μ (every
+        controller but the filtered inverse's ``limit_demand``)."""
+        return None
+
     def _enforce(
         self, K: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray, code: int
     ) -> tuple[np.ndarray, bool, bool, bool]:
         """The task-keeping QP for a command ``u`` outside the box [lo, hi] (``code``: which
         limits' own boxes it left, from the compiled box)."""
         u_new, self.task_scale, self.limit_status = enforce(
-            K, u, lo, hi, damping=self.limit_damping, known_outside=True
+            K, u, lo, hi, damping=self.limit_damping, known_outside=True, demand_damping=self._qp_demand(K, u)
         )
         return self._qp_outcome(u, u_new, [lim for k, lim in enumerate(self.limits) if code & limit_bit(k)])
 
@@ -763,7 +769,7 @@ class Controller(ABC):
                 hit.append(lim)
         G_all, h_all = rows if rows is not None else (None, None)
         u_new, self.task_scale, self.limit_status = enforce(
-            K, u, lo, hi, damping=self.limit_damping, G=G_all, h=h_all
+            K, u, lo, hi, damping=self.limit_damping, G=G_all, h=h_all, demand_damping=self._qp_demand(K, u)
         )
         return self._qp_outcome(u, u_new, hit)
 

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import contextlib
 import itertools
-from collections.abc import Iterator
 from typing import Any, ClassVar
 
 import numpy as np
@@ -30,11 +28,13 @@ FLOOR_LAW: dict[str, object] = {
     "escape": REAL_ARM.escape,
     "curvature_escape": REAL_ARM.curvature_escape,
     "limit_demand": REAL_ARM.limit_demand,
+    "limit_gate": REAL_ARM.limit_gate,
 }
 """The floor law the method study (docs/method.md) chose on its tuning set for real arms, as
 keyword options: the floor σ_f = 0.03 of K̃ = W K with ℓ = the arm's reach, the leak, the
 demand floor β = 4, the fold escape κ_e = 0.5 (its departure sized by the fold's curvature where
-the velocity limits are on) and the demand-scaled limit-QP damping β_q = 1. The real-arm default
+the velocity limits are on) and the demand-scaled limit-QP damping β_q = 1 on the ticks where
+it holds the command (ρ = 1.05). The real-arm default
 (:data:`filtered_ik.settings.REAL_ARM`); ``FilteredInverseController(robot, **FLOOR_LAW)`` is
 the same controller."""
 
@@ -119,6 +119,12 @@ class FilteredInverseController(Controller):
             on the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the
             free joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
             (docs/method.md §3). ``None``: the profile's (1 on real arms); 0: off.
+        limit_gate: ρ [1] ≥ 1: ``limit_demand``'s damping applies only on the ticks where it
+            holds the command: where the QP with the configured μ would move the command
+            further from u_ref than ρ times the QP with μ_d does (a fold of the free joints'
+            Jacobian, a null space the box cuts); elsewhere it would only cost task accuracy
+            (docs/method.md §12; needs ``limit_demand``). ``None``: the profile's (1.05 on real
+            arms); 0: off (μ_d on every tick a limit binds).
         row_space: Command Θ's part on K's row space only, the posture term's null-space part
             by the exact projector (numpy path only; docs/method.md).
         **kwargs: Task, λ, posture and limit options of :class:`Controller`.
@@ -149,6 +155,7 @@ class FilteredInverseController(Controller):
         escape: float | None = None,
         curvature_escape: bool | None = None,
         limit_demand: float | None = None,
+        limit_gate: float | None = None,
         **kwargs: Any,
     ) -> None:
         super().__init__(robot, dt, **kwargs)
@@ -211,6 +218,19 @@ class FilteredInverseController(Controller):
         self.limit_demand = (
             None if limit_demand is None else non_negative(limit_demand, "limit_demand (β_q)", "1") or None
         )
+        if limit_gate is None:
+            limit_gate = profile.limit_gate if self.limit_demand is not None else None
+        limit_gate = None if limit_gate is None else non_negative(limit_gate, "limit_gate (ρ)", "1") or None
+        if limit_gate is not None and limit_gate < 1.0:
+            raise InvalidParameterError(
+                f"limit_gate (ρ) compares two corrections' lengths, so it must be >= 1 (1.05 on real "
+                f"arms), or 0 to apply limit_demand's damping on every tick; got {limit_gate!r}"
+            )
+        if limit_gate is not None and self.limit_demand is None:
+            raise InvalidParameterError(
+                "limit_gate (ρ) gates limit_demand's QP damping: it needs limit_demand (β_q) > 0"
+            )
+        self.limit_gate = limit_gate
         self.modified = bool(modified)
         if leak and self.sigma_floor is None:
             raise InvalidParameterError("leak needs sigma_floor (σ_f): the leak is (σ_f² I − KᵀK)₊")
@@ -290,27 +310,14 @@ class FilteredInverseController(Controller):
     integrator: Forwarded[str] = Forwarded("estimator", '``"exact"`` (zero-order hold) or ``"euler"``.')
     theta0: Forwarded[np.ndarray] = Forwarded("estimator", "Θ(0), the value :meth:`reset` restores (n×m).")
 
-    @contextlib.contextmanager
-    def _demand_damping(self, K: np.ndarray, u: np.ndarray) -> Iterator[None]:
-        """The limits QP's μ raised to max(μ, β_q ℓ ‖K u‖ dt) for one call (``limit_demand``)."""
-        base = self.limit_damping
-        if self.limit_demand is not None:
-            scale = self.length if self.length is not None else 1.0
-            self.limit_damping = max(base, self.limit_demand * scale * float(np.linalg.norm(K @ u)) * self.dt)
-        try:
-            yield
-        finally:
-            self.limit_damping = base
-
-    def _enforce(
-        self, K: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray, code: int
-    ) -> tuple[np.ndarray, bool, bool, bool]:
-        with self._demand_damping(K, u):
-            return super()._enforce(K, u, lo, hi, code)
-
-    def _apply_limits(self, q: np.ndarray, u: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, bool, bool, bool]:
-        with self._demand_damping(K, u):
-            return super()._apply_limits(q, u, K)
+    def _qp_demand(self, K: np.ndarray, u: np.ndarray) -> tuple[float, float] | None:
+        """(μ_d = β_q ℓ ‖K u‖ dt [m²], ρ) of ``limit_demand`` and ``limit_gate`` (ρ = 0 without
+        the gate: μ_d on every tick a limit binds), or ``None`` without ``limit_demand``."""
+        if self.limit_demand is None:
+            return None
+        scale = self.length if self.length is not None else 1.0
+        mu_d = self.limit_demand * scale * float(np.linalg.norm(K @ u)) * self.dt
+        return mu_d, 0.0 if self.limit_gate is None else self.limit_gate
 
     def _reset_state(self) -> None:
         self.estimator.reset()

@@ -72,6 +72,7 @@ REGISTRY: dict[str, ControllerSpec] = {
                 "escape",
                 "curvature_escape",
                 "limit_demand",
+                "limit_gate",
             ),
         ),
         ControllerSpec("dls", DLSController, "DLS", "#ff2619", "--", ("alpha0", "w0")),
