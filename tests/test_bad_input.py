@@ -112,6 +112,18 @@ CASES = {
     ),
     "dls-w0": (lambda t: fi.DLSController(zebra(), w0=-1), E.InvalidParameterError, r"w0 .* > 0"),
     "posture-gain": (lambda t: fi.DLSController(zebra(), posture_gain=-1), E.InvalidParameterError, r">= 0"),
+    "limit-gate": (
+        lambda t: fi.FilteredInverseController(fi.load_robot("ur5"), limit_gate=0.5),
+        E.InvalidParameterError,
+        r"limit_gate \(ρ\) .* must be >= 1 .* or 0",
+    ),
+    "demand-damping": (
+        lambda t: fi.limits.enforce(
+            np.eye(2), np.array([2.0, 0.0]), -np.ones(2), np.ones(2), damping=1e-5, demand_damping=(math.nan, 1.05)
+        ),
+        E.InvalidParameterError,
+        r"demand_damping must be \(mu_d, rho\): two finite numbers >= 0",
+    ),
     "task-unknown": (
         lambda t: fi.DLSController(zebra(), task="wrench"),
         E.InvalidParameterError,

@@ -5,6 +5,8 @@ largest task scale; quadprog solves the task-keeping QP in another formulation (
 over an orthonormal null-space basis N of K, inequality-only).
 """
 
+import math
+
 import numpy as np
 import pytest
 import quadprog
@@ -291,6 +293,15 @@ def test_demand_damping_applies_only_where_it_holds_the_command(rows):
         small, _, _ = enforce(K, u_ref, lo, hi, damping=mu, demand_damping=(mu / 2, 10.0), **kw)
         assert_close(small, light, rtol=1e-6, scale=scale)  # μ_d ≤ μ: the QP with μ
     assert branches["light"] >= 5 and branches["damped"] >= 5 and branches["conditioning"] >= 2, branches
+
+
+@pytest.mark.parametrize(
+    "bad", [(math.nan, 1.05), (1e-4, math.inf), (-1e-4, 1.05), (1e-4, -1.0), (1e-4,), "ab", 3.0, (1e-4, "x")]
+)
+def test_demand_damping_refuses_what_is_not_two_finite_non_negative_numbers(bad):
+    K, u_ref = np.eye(2), np.array([2.0, 0.0])
+    with pytest.raises(InvalidParameterError, match="demand_damping must be"):
+        enforce(K, u_ref, -np.ones(2), np.ones(2), damping=1e-5, demand_damping=bad)
 
 
 def test_compiled_box_matches_combine_bounds(panda):

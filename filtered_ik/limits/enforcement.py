@@ -54,10 +54,13 @@ in-box test is compiled too, :mod:`filtered_ik.limits.compiled`).
 from __future__ import annotations
 
 import enum
+import math
 from typing import Any
 
 import daqp
 import numpy as np
+
+from ..errors import InvalidParameterError
 
 _EQ = 5  # DAQP sense flag: equality constraint
 _RHO = 1e6  # weight on (1 − s)², relative to ‖u_ref‖² + 1
@@ -199,7 +202,7 @@ def _demand_damped(
 ) -> tuple[np.ndarray, float, LimitStatus]:
     """The damped QP with μ_d = ``demand[0]`` unless the one with μ moves the command no further
     from u_ref, to the factor ρ = ``demand[1]`` (see module); G u ≤ h rows when given."""
-    mu_d, rho = demand
+    mu_d, rho = _checked_demand(demand)
 
     def solve(damping: float) -> tuple[np.ndarray, float, LimitStatus]:
         if G is not None and h is not None:
@@ -219,6 +222,20 @@ def _demand_damped(
     ):
         return light
     return damped
+
+
+def _checked_demand(demand: object) -> tuple[float, float]:
+    """``demand_damping`` as (μ_d, ρ), two finite numbers ≥ 0, else :class:`InvalidParameterError`."""
+    try:
+        mu_d, rho = (float(x) for x in demand)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        mu_d = rho = math.nan
+    if not (math.isfinite(mu_d) and math.isfinite(rho) and mu_d >= 0.0 and rho >= 0.0):
+        raise InvalidParameterError(
+            f"demand_damping must be (mu_d, rho): two finite numbers >= 0 (the damping [σ² units] and the "
+            f"ratio of the two QPs' corrections, e.g. (1e-4, 1.05)), got {demand!r}"
+        )
+    return mu_d, rho
 
 
 FREE_CONDITIONING = 16.0
