@@ -6,8 +6,10 @@ controller, the CLI, the benchmark and the timing code.
 * :data:`REAL_ARM` — every other arm (``robot.real_arm``): the same λ and DLS gains, the URDF
   position and velocity limits on, and the filtered inverse's *floor law* (docs/method.md):
   the task weighting by the arm's reach, the singular-value floor σ_f = 0.03 of the weighted
-  Jacobian (Γ = c/(dt σ_f²)), the leak, the demand floor β = 4 and the demand-scaled limits-QP
-  damping β_q = 1 on the ticks where it holds the command (ρ = 1.05).
+  Jacobian (Γ = c/(dt σ_f²)), the leak, the demand floor β = 4 (over the fold's own
+  curvature where velocity limits are enforced, c_min = 0.25), the fold escape κ_e = 0.5 and
+  the demand-scaled limits-QP damping β_q = 1 on the ticks where it holds the command
+  (ρ = 1.05).
 
 :func:`profile_for` picks the profile of a robot. A controller argument left at ``None`` takes
 the profile's value; every value used is recorded in the controller's ``config()``.
@@ -43,6 +45,9 @@ class Profile:
         curvature_escape: Size the escape's departure by the fold's curvature where velocity
             limits are enforced (they cap it; docs/method.md §11; needs ``escape``): on real
             arms, off on the paper's profile.
+        curvature_floor: c_min [1] of the curvature floor: the demand floor reads the fold's
+            curvature where velocity limits are enforced (docs/method.md §13; needs
+            ``escape``), or ``None`` (0.25 on real arms, off on the paper's profile).
         limit_demand: β_q of the demand-scaled limits-QP damping [1], or ``None``.
         limit_gate: ρ [1] ≥ 1: the demand damping applies only where it holds the command
             (the QP with μ would move it further from u_ref than ρ × the QP with μ_d does;
@@ -68,6 +73,7 @@ class Profile:
     mode_speed: float | None = None
     escape: float | None = None
     curvature_escape: bool = False
+    curvature_floor: float | None = None
     limit_demand: float | None = None
     limit_gate: float | None = None
 
@@ -90,6 +96,7 @@ REAL_ARM = Profile(
     demand=4.0,
     escape=0.5,
     curvature_escape=True,
+    curvature_floor=0.25,
     limit_demand=1.0,
     limit_gate=1.05,
 )

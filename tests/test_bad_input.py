@@ -117,6 +117,11 @@ CASES = {
         E.InvalidParameterError,
         r"limit_gate \(ρ\) .* must be >= 1 .* or 0",
     ),
+    "curvature-floor": (
+        lambda t: fi.FilteredInverseController(fi.load_robot("ur5"), escape=0, curvature_floor=0.25),
+        E.InvalidParameterError,
+        r"curvature_floor \(c_min\) reads the fold's curvature the escape computes: it needs escape",
+    ),
     "demand-damping": (
         lambda t: fi.limits.enforce(
             np.eye(2), np.array([2.0, 0.0]), -np.ones(2), np.ones(2), damping=1e-5, demand_damping=(math.nan, 1.05)

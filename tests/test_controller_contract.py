@@ -197,6 +197,8 @@ def test_dt_is_fixed_once_built(panda, name):
         ("leak", False),
         ("demand", 2.0),
         ("escape", 0.1),
+        ("curvature_escape", False),
+        ("curvature_floor", 1.0),
         ("jit", False),
     ],
 )

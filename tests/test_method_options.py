@@ -465,7 +465,7 @@ def test_curvature_escape_leaves_the_fold_within_the_velocity_limits(tmp_path, a
     (docs/method.md §11) brings an arm back from full stretch when the target returns:
     on a planar 2R (tall K, the estimator's compiled call) and a spatial 3R elbow arm (square K,
     the controller's fused tick), the error-window RMS is under 0.6× and the recovery shorter
-    than with ``curvature_escape=False``, the limits step after it keeps every joint within
+    than with §10's law (``curvature_escape=False``, ``curvature_floor=0``), the limits step after it keeps every joint within
     its velocity limit, and the compiled command equals the numpy one to 1e-9 relative on
     every tick."""
     from filtered_ik.experiments.benchmark import metrics, scenarios
@@ -481,7 +481,11 @@ def test_curvature_escape_leaves_the_fold_within_the_velocity_limits(tmp_path, a
         sc = scenarios.build(f"{urdf}:out-of-reach", None, (("duration", 5.0),))
         runs = {
             name: FilteredInverseController(sc.robot, 1e-3, task=sc.task, **kw)
-            for name, kw in (("sized", {}), ("numpy", {"jit": False}), ("off", {"curvature_escape": False}))
+            for name, kw in (
+                ("sized", {}),
+                ("numpy", {"jit": False}),
+                ("off", {"curvature_escape": False, "curvature_floor": 0}),  # §10's law
+            )
         }
         traces = {name: run_loop(ctrl, sc, 0.0, 0, 0) for name, ctrl in runs.items()}
     sized = runs["sized"]
@@ -494,6 +498,94 @@ def test_curvature_escape_leaves_the_fold_within_the_velocity_limits(tmp_path, a
     assert (np.abs(u_fast) <= sc.robot.velocity_limit * (1 + 1e-9)).all()
     scale = np.abs(u_ref).max(axis=1, keepdims=True) + 1e-300
     assert (np.abs(u_fast - u_ref) <= 1e-9 * scale).all()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["3r", "ur5-pose"])
+def test_curvature_floor_tracks_closer_to_a_gently_curved_fold(case):
+    """With the velocity limits on, the demand floor that reads the fold's curvature
+    (docs/method.md §13) tracks a stretch closer to the fold: the 3R elbow arm (square K) and
+    the UR5 pose task (the controller's fused tick) are more accurate than with
+    ``curvature_floor=0`` (measured 0.111 → 0.100 mm and 0.332 → 0.288 mm), every joint stays
+    within its velocity limit, the compiled command equals the numpy one to 1e-9 relative on
+    every tick, and with the velocity limits off the option changes nothing, bit for bit."""
+    from filtered_ik.experiments.benchmark import metrics, scenarios
+    from filtered_ik.experiments.benchmark.loop import run_loop
+
+    arm, task = (str(ELBOW_3R), None) if case == "3r" else ("ur5", "pose")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sc = scenarios.build(f"{arm}:stretch", task, (("duration", 5.0),))
+
+        def run(**kw):
+            ctrl = FilteredInverseController(sc.robot, 1e-3, task=sc.task, **kw)
+            return ctrl, run_loop(ctrl, sc, 0.0, 0, 0)
+
+        (ctrl, curved), (_, numpy_path), (_, flat) = run(), run(jit=False), run(curvature_floor=0)
+        (_, free), (_, free_flat) = run(limits=[]), run(limits=[], curvature_floor=0)
+    assert ctrl.backend == "compiled" and ctrl.curvature_floor == 0.25 and ctrl.config()["curvature_floor"] == 0.25
+    got = {name: metrics.compute(tr, sc, 1e-3)["rms_error_m"] for name, tr in (("curved", curved), ("flat", flat))}
+    assert got["curved"] < 0.95 * got["flat"]
+    u, u_ref = np.asarray(curved.u), np.asarray(numpy_path.u)
+    assert (np.abs(u) <= sc.robot.velocity_limit * (1 + 1e-9)).all()
+    # relative to each tick's command, and to the run's where a tick's is at rounding level (the start)
+    scale = np.abs(u_ref).max(axis=1, keepdims=True) + 1e-12 * np.abs(u_ref).max()
+    assert (np.abs(u - u_ref) <= 1e-9 * scale).all()
+    assert np.array_equal(np.asarray(free.u), np.asarray(free_flat.u))  # no velocity limit: off
+
+
+def test_curvature_floor_is_the_demand_floor_over_the_folds_own_curvature():
+    """The numpy step's floors on the 3R elbow arm near full stretch: f_j² = min(σ_f², β
+    max(|c_j|, c_min) |ũ_jᵀṽ| dt) for the modes below σ_f, c_j = ũ_jᵀ W H[v_j, v_j] from
+    central finite differences of Pinocchio's frame Jacobian (an independent oracle); the modes
+    above σ_f and c_min = 0 keep the demand floor min(σ_f², β |ũ_jᵀṽ| dt)."""
+    import pinocchio as pin
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        robot = load_robot(ELBOW_3R)
+    ell = arm_reach(robot)
+    data = robot.create_data()
+
+    def frame_jacobian(qq):
+        return pin.computeFrameJacobian(
+            robot.model, data, robot.to_pinocchio(qq), robot.tip_frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+
+    q = robot.default_q0.copy()
+    q[2] = 0.05  # the elbow nearly straight: σ̃ ≈ 0.01, below the floor
+    J = frame_jacobian(q)
+    weights = np.full(3, 1.0 / ell)
+    K = weights[:, None] * J[:3]
+    v = np.array([0.05, -0.02, 0.03]) * weights
+    beta, floor, dt = 4.0, 0.03, 1e-3
+    for c_min in (0.25, 0.0):
+        est = FilteredInverse(3, 3, 2.5 / (dt * floor**2), floor=floor, demand=beta, escape=0.5, jit=False)
+        est.update_and_command(K, dt, v, None, fold=(np.ascontiguousarray(J), weights, 5.0, True, c_min))
+        U, s, Vt = np.linalg.svd(K)
+        assert s[-1] < floor  # the case has a mode below the floor
+        for j in range(3):
+            d = abs(U[:, j] @ v)
+            scale = 1.0
+            if c_min > 0 and s[j] < floor:
+                vj, eps = Vt[j], 1e-6
+                H = (frame_jacobian(q + eps * vj) - frame_jacobian(q - eps * vj)) @ vj / (2 * eps)
+                scale = max(abs(U[:, j] @ (weights * H[:3])), c_min)
+            expected = min(floor**2, beta * scale * d * dt)
+            assert est._mode_f2[j] == pytest.approx(expected, rel=1e-6)
+
+
+def test_curvature_floor_resolves_from_the_profile_and_refuses_what_it_cannot_do():
+    robot = load_robot("ur5")
+    assert FilteredInverseController(robot).curvature_floor == 0.25
+    assert FilteredInverseController(robot, escape=0).curvature_floor is None
+    assert FilteredInverseController(robot, curvature_floor=0).config()["curvature_floor"] is None
+    assert FilteredInverseController(load_robot("zebra_zero")).curvature_floor is None  # the paper's law
+    with pytest.raises(InvalidParameterError, match="needs escape"):
+        FilteredInverseController(robot, escape=0, curvature_floor=0.25)
+    for bad in (-0.25, math.nan, math.inf, "0.25", True):
+        with pytest.raises(InvalidParameterError, match="curvature_floor"):
+            FilteredInverseController(robot, curvature_floor=bad)
 
 
 def test_curvature_speed_closes_the_demand_on_the_folds_second_order_model():

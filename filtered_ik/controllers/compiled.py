@@ -50,7 +50,7 @@ OK, BAD_INPUT, NON_FINITE = 0, 1, 2
 C_LAM, C_K0, C_H, C_LAW, C_USE_Z, C_MOD, C_M, C_KIND, C_REST = 0, 1, 2, 3, 4, 5, 6, 7, 8
 FILTERED, DLS, PINV = 0.0, 1.0, 2.0  # const[C_KIND]: which inverse the tick runs
 # the floor law's constants, after the wrap flags
-F_FLOOR2, F_BETA_DT, F_WSCALE, F_INV_SPEED, F_ESCAPE, F_DEPART_DT, F_W = 0, 1, 2, 3, 4, 5, 6
+F_FLOOR2, F_BETA_DT, F_WSCALE, F_INV_SPEED, F_ESCAPE, F_DEPART_DT, F_CURV, F_W = 0, 1, 2, 3, 4, 5, 6, 7
 
 
 def floor_constants(
@@ -61,13 +61,14 @@ def floor_constants(
     inv_speed: float = 0.0,
     escape: float = 0.0,
     dt: float = 0.0,
+    curv_floor: float = 0.0,
 ) -> np.ndarray:
     """The filtered tick's floor-law constants, appended to ``const`` after the wrap flags:
     [σ_f² of the leak (0: none), β dt of the demand floor (0: none), ℓ³ (w of K from the σ̃
     of K̃), 1/ω of the mode-speed bound [s/rad] (0: none), κ_e of the fold escape [1] (0:
-    none), dt [s] of the escape's departure where velocity limits are enforced (0: none), the
-    row weights W (m)]."""
-    return np.concatenate(([floor * floor, beta_dt, w_scale, inv_speed, escape, dt], weights))
+    none), dt [s] of the escape's departure where velocity limits are enforced (0: none), c_min
+    of the curvature floor [1] (0: none), the row weights W (m)]."""
+    return np.concatenate(([floor * floor, beta_dt, w_scale, inv_speed, escape, dt, curv_floor], weights))
 
 
 def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray, kind: float = FILTERED, extra: int = 0) -> bool:
@@ -353,11 +354,14 @@ def _filtered_command(
     U, B, s2 = _factor(K, out, m)
     if weighted and const[at + F_FLOOR2] > 0.0:
         floor2 = const[at + F_FLOOR2]
-        f2 = est_kernels.mode_floors(U, B, s2, floor2, const[at + F_BETA_DT], v, False, const[at + F_INV_SPEED])
+        weights = const[at + F_W : at + F_W + m]
+        f2 = est_kernels.mode_floors(
+            U, B, s2, floor2, const[at + F_BETA_DT], v, False, const[at + F_INV_SPEED], J, weights,
+            const[at + F_CURV],
+        )  # fmt: skip
         est_kernels.floor_step(U, B, s2, f2, theta, const[C_H], int(const[C_LAW]), floor2, new)
         y = est_kernels.task_vector(new, K, v, const[C_MOD] != 0.0)
         kappa = const[at + F_ESCAPE]
-        weights = const[at + F_W : at + F_W + m]
         if kappa > 0.0:  # the fold escape on the modes below their floor (§9)
             est_kernels.escape_vector(
                 U, B, s2, f2, y, v, J, weights, kappa, new, K, z, const[C_USE_Z] != 0.0, const[C_LAM],

@@ -27,13 +27,15 @@ FLOOR_LAW: dict[str, object] = {
     "demand": REAL_ARM.demand,
     "escape": REAL_ARM.escape,
     "curvature_escape": REAL_ARM.curvature_escape,
+    "curvature_floor": REAL_ARM.curvature_floor,
     "limit_demand": REAL_ARM.limit_demand,
     "limit_gate": REAL_ARM.limit_gate,
 }
 """The floor law the method study (docs/method.md) chose on its tuning set for real arms, as
 keyword options: the floor σ_f = 0.03 of K̃ = W K with ℓ = the arm's reach, the leak, the
 demand floor β = 4, the fold escape κ_e = 0.5 (its departure sized by the fold's curvature where
-the velocity limits are on) and the demand-scaled limit-QP damping β_q = 1 on the ticks where
+the velocity limits are on, where the demand floor also reads the fold's curvature) and the
+demand-scaled limit-QP damping β_q = 1 on the ticks where
 it holds the command (ρ = 1.05). The real-arm default
 (:data:`filtered_ik.settings.REAL_ARM`); ``FilteredInverseController(robot, **FLOOR_LAW)`` is
 the same controller."""
@@ -45,7 +47,7 @@ REAL_ARM_GAMMA_DT = REAL_ARM.gamma_dt
 # held by the tick from construction on (the compiled constants, the estimator's law)
 @fixed_once_built(
     "modified", "sigma_floor", "floor_rate", "length", "leak", "demand", "mode_speed", "escape",
-    "curvature_escape", "jit", "feedforward", "step_bound", "row_space",
+    "curvature_escape", "curvature_floor", "jit", "feedforward", "step_bound", "row_space",
 )  # fmt: skip
 class FilteredInverseController(Controller):
     """u = Θ_M v with Θ_M = Θ Θᵀ Kᵀ (47), Θ the filtered inverse of K = J(q) (34).
@@ -115,6 +117,13 @@ class FilteredInverseController(Controller):
             It acts only where a velocity limit is enforced: without one nothing caps the
             departure (measured, it overshoots) and the escape keeps §9's rate gate. ``None``:
             the profile's (on for real arms); ``False``: off.
+        curvature_floor: c_min [1]: with the velocity limits on, the demand floor of a mode below
+            σ_f reads the reach map's curvature c_j along it (the escape's, from the frame
+            Jacobian): f_j² = min(σ_f², β max(|c_j|, c_min) |ũ_jᵀṽ| dt) — β is a margin over
+            the fold's own curvature instead of over its bound 1, so the arm tracks closer to
+            a gently curved fold (docs/method.md §13; needs ``escape``). Like the departure it
+            acts only where a velocity limit is enforced: closer to the fold, the arm needs
+            the departure to come back. ``None``: the profile's (0.25 on real arms); 0: off.
         limit_demand: β_q [1]: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²]
             on the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the
             free joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
@@ -154,6 +163,7 @@ class FilteredInverseController(Controller):
         mode_speed: float | None = None,
         escape: float | None = None,
         curvature_escape: bool | None = None,
+        curvature_floor: float | None = None,
         limit_demand: float | None = None,
         limit_gate: float | None = None,
         **kwargs: Any,
@@ -207,7 +217,20 @@ class FilteredInverseController(Controller):
         self.curvature_escape = bool(curvature_escape)
         # the departure acts where a velocity limit holds the joints after it (docs/method.md
         # §11); without one it is off (measured: with nothing to cap it, it overshoots)
-        self._departure = self.curvature_escape and any(isinstance(lim, VelocityLimit) for lim in self.limits)
+        velocity_limited = any(isinstance(lim, VelocityLimit) for lim in self.limits)
+        self._departure = self.curvature_escape and velocity_limited
+        if curvature_floor is None:
+            curvature_floor = profile.curvature_floor if escape is not None else None
+        if curvature_floor is not None:
+            curvature_floor = non_negative(curvature_floor, "curvature_floor (c_min)", "1") or None
+        if curvature_floor is not None and escape is None:
+            raise InvalidParameterError(
+                "curvature_floor (c_min) reads the fold's curvature the escape computes: it needs "
+                "escape (κ_e) > 0 and leak=True"
+            )
+        self.curvature_floor = curvature_floor
+        # like the departure, it acts where a velocity limit holds the joints (docs/method.md §13)
+        self._curv_floor = (curvature_floor or 0.0) if velocity_limited else 0.0
         if limit_demand is None:
             limit_demand = profile.limit_demand
         if length is None and on:
@@ -280,7 +303,7 @@ class FilteredInverseController(Controller):
                 inv_speed = 0.0 if self.mode_speed is None else 1.0 / self.mode_speed
                 depart_dt = self.dt if self._departure else 0.0  # the escape's departure (§11)
                 extra = compiled.floor_constants(
-                    floor, demand * self.dt, scale, w, inv_speed, escape or 0.0, depart_dt
+                    floor, demand * self.dt, scale, w, inv_speed, escape or 0.0, depart_dt, self._curv_floor
                 )
             state = theta  # Θ's own array (n×m): the kernel's state, the same object after a copy
             kind = compiled.FILTERED
@@ -345,7 +368,8 @@ class FilteredInverseController(Controller):
             v = v * w
         fold = None
         if self.escape is not None:  # the fold escape reads the tick's 6×n frame Jacobian (§9)
-            fold = (self._frame_J, np.ones(self.m) if w is None else w, self.lam, self._departure)
+            weights = np.ones(self.m) if w is None else w
+            fold = (self._frame_J, weights, self.lam, self._departure, self._curv_floor)
         u = est.update_and_command(K, self.dt, v, z, modified=self.modified, fold=fold)
         if self._kernel is not None:  # keep σ where the compiled tick puts them
             self._sview[:] = est.singular_values

@@ -71,6 +71,7 @@ REGISTRY: dict[str, ControllerSpec] = {
                 "mode_speed",
                 "escape",
                 "curvature_escape",
+                "curvature_floor",
                 "limit_demand",
                 "limit_gate",
             ),

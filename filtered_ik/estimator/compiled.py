@@ -293,16 +293,25 @@ def mode_floors(
     beta_dt: float,
     v: np.ndarray,
     tall: bool,
-    inv_speed: float = 0.0,
+    inv_speed: float,
+    J: np.ndarray,
+    weights: np.ndarray,
+    curv_floor: float,
 ) -> np.ndarray:
     """Each mode's floor² f_j² = min(σ_f², β |u_jᵀ v| dt) of the demand floor (docs/method.md
     §5), u_j the left singular vectors of K: the columns of U (K wide, factorised as
     K Kᵀ = U diag(s2) Uᵀ) or W_j/σ_j (``tall``: the factorisation is of Kᵀ, W = K U); σ_f²
-    for every mode where ``beta_dt`` = β dt is 0 (no demand). With ``inv_speed`` = 1/ω > 0
-    [s/rad] (the mode-speed bound, docs/method.md §8) f_j² is raised to at least
-    (|u_jᵀ v| / ω)², above σ_f² too: no mode's command exceeds ω [rad/s]."""
+    for every mode where ``beta_dt`` = β dt is 0 (no demand). With ``curv_floor`` = c_min > 0
+    (the curvature floor, §13; ``J`` the 6×n frame Jacobian whose rows ``weights`` weight into
+    K; unread where c_min = 0) a mode below σ_f reads the fold's curvature c_j = u_jᵀ W H[v_j, v_j]
+    (:func:`frame_hessian`): f_j² = min(σ_f², β max(|c_j|, c_min) |u_jᵀ v| dt). With
+    ``inv_speed`` = 1/ω > 0 [s/rad] (the mode-speed bound, docs/method.md §8) f_j² is raised
+    to at least (|u_jᵀ v| / ω)², above σ_f² too: no mode's command exceeds ω [rad/s]."""
     a = s2.shape[0]
     f2 = np.empty(a)
+    curved = curv_floor > 0.0
+    vj = np.empty(J.shape[1])
+    hv = np.empty(6)
     for j in range(a):
         if beta_dt == 0.0:
             f2[j] = floor2
@@ -316,11 +325,46 @@ def mode_floors(
         else:
             for i in range(U.shape[0]):
                 acc += U[i, j] * v[i]
-        f2[j] = min(floor2, beta_dt * abs(acc))
+        scale = 1.0
+        if curved and s2[j] < floor2 and s2[j] > 1e-300:
+            scale = max(abs(fold_curvature(U, W, s2, j, tall, J, weights, vj, hv)), curv_floor)
+        f2[j] = min(floor2, beta_dt * scale * abs(acc))
         if inv_speed > 0.0:
             bound = abs(acc) * inv_speed
             f2[j] = max(f2[j], bound * bound)
     return f2
+
+
+def fold_curvature(
+    U: np.ndarray,
+    W: np.ndarray,
+    s2: np.ndarray,
+    j: int,
+    tall: bool,
+    J: np.ndarray,
+    weights: np.ndarray,
+    vj: np.ndarray,
+    hv: np.ndarray,
+) -> float:
+    """c_j = u_jᵀ W H[v_j, v_j] [1/rad² of K̃]: the reach map's curvature along mode j
+    (docs/method.md §9), from the factors of :func:`mode_floors` (K wide: u_j = U_j,
+    v_j = W_j/σ_j; ``tall``: v_j = U_j, u_j = W_j/σ_j); ``vj`` (n) and ``hv`` (6) workspaces."""
+    sj = math.sqrt(s2[j])
+    if tall:
+        for k in range(U.shape[0]):
+            vj[k] = U[k, j]
+    else:
+        for k in range(W.shape[0]):
+            vj[k] = W[k, j] / sj
+    frame_hessian(J, vj, vj, hv)
+    c = 0.0
+    if tall:
+        for i in range(W.shape[0]):
+            c += W[i, j] / sj * weights[i] * hv[i]
+    else:
+        for i in range(U.shape[0]):
+            c += U[i, j] * weights[i] * hv[i]
+    return c
 
 
 def floor_step(
@@ -574,12 +618,14 @@ def _floor_update_and_command(
     lam: float,
     dt: float,
     depart: bool,
+    curv_floor: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`floor_step` on ``theta`` in place for any K (m×n), factorised by
     :func:`jacobi_svd` (of Kᵀ when m > n: Θᵀ then estimates (Kᵀ)⁺, the leaky composite law maps
     onto itself, right and left swap); ``beta_dt`` = β dt of the demand floor (0: none),
     ``v`` the task velocity it reads, ``inv_speed`` = 1/ω of the mode-speed bound [s/rad] (0:
-    none; :func:`mode_floors`). Then u = Θ Θᵀ Kᵀ v (47) or Θ v, plus (I − Θ K) z (9) when
+    none; :func:`mode_floors`), ``curv_floor`` = c_min of the curvature floor (0: none;
+    :func:`mode_floors`). Then u = Θ Θᵀ Kᵀ v (47) or Θ v, plus (I − Θ K) z (9) when
     ``use_z``, with the fold escape on its task vector where ``kappa`` = κ_e > 0
     (:func:`escape_vector`; ``J`` the 6×n frame Jacobian whose rows ``weights`` weight into
     K, ``lam`` = λ), and the escape's departure where ``depart`` (velocity limits enforced;
@@ -594,7 +640,7 @@ def _floor_update_and_command(
     W = np.empty((b, a))
     s2 = np.empty(a)
     jacobi_svd(A, a, Q, W, s2)
-    f2 = mode_floors(Q, W, s2, floor2, beta_dt, v, tall, inv_speed)
+    f2 = mode_floors(Q, W, s2, floor2, beta_dt, v, tall, inv_speed, J, weights, curv_floor)
     th = np.ascontiguousarray(theta.T) if tall else theta
     new = np.empty_like(th)
     floor_step(Q, W, s2, f2, th, h, (2 if law == 1 else (1 if law == 2 else 0)) if tall else law, floor2, new)
@@ -712,6 +758,7 @@ if AVAILABLE:  # pragma: no cover
     mode_floors = njit_cached(mode_floors)
     floor_step = njit_cached(floor_step)
     frame_hessian = njit_cached(frame_hessian)
+    fold_curvature = njit_cached(fold_curvature)
     any_below_floor = njit_cached(any_below_floor)
     inward_mode = njit_cached(inward_mode)
     escape_vector = njit_cached(escape_vector)
@@ -831,7 +878,7 @@ def warm_up(m: int, n: int, floor: bool = False) -> bool:
                 if floor:
                     floor_update_and_command(
                         K, np.zeros((n, m)), 1.0, 0, 1.0, 1.0, np.zeros(m), np.zeros(n), False, modified, 0.0,
-                        np.zeros((6, n)), np.ones(m), 0.0, 0.0, 0.0, False,
+                        np.zeros((6, n)), np.ones(m), 0.0, 0.0, 0.0, False, 0.0,
                     )  # fmt: skip
                 else:
                     update_and_command(K, np.zeros((n, m)), 1.0, 0, np.zeros(m), np.zeros(n), False, modified)

@@ -158,6 +158,8 @@ class FilteredInverse:
         self._mode_f2 = np.zeros(self._r)  # each mode's floor² f_j² of the last numpy step
         self._inv_speed = 0.0 if self.mode_speed is None else 1.0 / self.mode_speed  # [s/rad], 0: none
         self._demand_v: np.ndarray | None = None
+        # (J, w, c_min) of the curvature floor for the numpy step that reads it (§13)
+        self._demand_fold: tuple[np.ndarray, np.ndarray, float] | None = None
         self.options = self.feedforward or self.step_bound is not None or self.row_space or self.floor > 0.0
         """True when a study option is on (the leak and the demand floor have compiled kernels;
         feedforward, step_bound and row_space run on numpy only)."""
@@ -324,7 +326,7 @@ class FilteredInverse:
         z: np.ndarray | None = None,
         *,
         modified: bool = True,
-        fold: tuple[np.ndarray, np.ndarray, float, bool] | None = None,
+        fold: tuple[np.ndarray, np.ndarray, float, bool, float] | None = None,
     ) -> np.ndarray:
         """One controller tick of the estimator: advance Θ over ``dt`` [s] with K frozen, then
         return u = Θ Θᵀ Kᵀ v (47) (``modified``) or u = Θ v, plus (I − Θ K) z (9) when the
@@ -335,12 +337,14 @@ class FilteredInverse:
         checked input. Runs as one compiled call where numba is available (exact integrator,
         scalar Γ), else in numpy with the same results to rounding.
 
-        ``fold`` = (J, w, λ, depart): with ``escape``, the world-aligned frame Jacobian J (6×n)
+        ``fold`` = (J, w, λ, depart, c_min): with ``escape``, the world-aligned frame Jacobian J (6×n)
         whose rows ``w`` weights into K (K = diag(w) J[:m]) and the task gain λ [1/s]; the fold
         escape (docs/method.md §9) reads the reach map's curvature from it, in the compiled call
         (the controller's fused tick has its own copy for a wide K) or in numpy. ``depart``: the
         velocity limits are enforced after this command, and the escape's departure is sized by
-        the fold's curvature (§11).
+        the fold's curvature (§11). ``c_min`` > 0: the demand floor reads the fold's curvature
+        c_j of each mode below σ_f, f_j² = min(σ_f², β max(|c_j|, c_min) |ũ_jᵀṽ| dt) (the
+        curvature floor, §13); 0: off.
         """
         if self.escape is not None and fold is not None and self._fused is None:
             return self._escape_command(K, dt, v, z, modified, fold)
@@ -348,12 +352,12 @@ class FilteredInverse:
             zz = self._no_z if z is None else z
             try:
                 if self.floor > 0.0:
-                    J, w, lam, depart = (self._no_J, self._no_w, 0.0, False) if fold is None else fold
+                    J, w, lam, depart, c_min = (self._no_J, self._no_w, 0.0, False, 0.0) if fold is None else fold
                     kappa = (self.escape or 0.0) if fold is not None else 0.0
                     u, s = self._fused(
                         K, self._theta, self._h(dt), self._law_code, self.floor**2,
                         (self.demand or 0.0) * dt, v, zz, z is not None, modified, self._inv_speed,
-                        np.ascontiguousarray(J), w, kappa, lam, dt, depart,
+                        np.ascontiguousarray(J), w, kappa, lam, dt, depart, c_min,
                     )  # fmt: skip
                 else:
                     u, s = self._fused(K, self._theta, self._h(dt), self._law_code, v, zz, z is not None, modified)
@@ -379,7 +383,7 @@ class FilteredInverse:
             if self.floor > 0.0:  # no task velocity here: no demand floor (as the numpy path)
                 self.singular_values = self._jit(
                     K, self._theta, self._h(dt), self._law_code, self.floor**2, 0.0, self._no_v, self._no_z, False,
-                    False, 0.0, self._no_J, self._no_w, 0.0, 0.0, 0.0, False,
+                    False, 0.0, self._no_J, self._no_w, 0.0, 0.0, 0.0, False, 0.0,
                 )[1]  # fmt: skip
             else:
                 self.singular_values = self._jit(K, self._theta, self._h(dt), self._law_code)
@@ -393,7 +397,7 @@ class FilteredInverse:
         v: np.ndarray,
         z: np.ndarray | None,
         modified: bool,
-        fold: tuple[np.ndarray, np.ndarray, float, bool],
+        fold: tuple[np.ndarray, np.ndarray, float, bool, float],
     ) -> np.ndarray:
         """:meth:`update_and_command`'s numpy step, then the fold escape on the task vector
         y of (47): for each mode j below its floor (σ_j² < f_j²) whose demand d_j = u_jᵀ v
@@ -402,12 +406,13 @@ class FilteredInverse:
         α_j = clip(sign(d_j) c_j / κ_e, 0, 1) (docs/method.md §9); with ``depart`` (velocity
         limits enforced after it) each such mode then moves along v_j at least at α_j ṡ_j,
         ṡ_j = :func:`~filtered_ik.estimator.compiled.curvature_speed` (§11)."""
+        J, w, lam, depart, c_min = fold
         self._demand_v = v
+        self._demand_fold = (J, w, c_min) if c_min > 0.0 else None
         self._exact_scalar_numpy(K, dt)
-        self._demand_v = None
+        self._demand_v = self._demand_fold = None
         theta = self._theta
         y = theta.T @ (K.T @ v) if modified else v.copy()
-        J, w, lam, depart = fold
         U, V, s = self._U, self._V, self.singular_values
         u0 = theta @ y
         if z is not None:
@@ -513,7 +518,13 @@ class FilteredInverse:
             if self.demand is not None and v is not None:
                 # demand floor: mode i's floor² is min(σ_f², β |u_iᵀ v| dt) (never above σ_f)
                 d = np.abs(U[:, :r].T @ v)
-                fi = np.minimum(f2, self.demand * d * dt)
+                scale = np.ones(r)
+                if self._demand_fold is not None:  # the curvature floor: β over the fold's own c_j
+                    J, w, c_min = self._demand_fold
+                    for j in np.flatnonzero((s * s < f2) & (s > 0.0)):
+                        c = float(U[:, j] @ (w * frame_hessian(J, V[:, j])[: self.m]))
+                        scale[j] = max(abs(c), c_min)
+                fi = np.minimum(f2, self.demand * scale * d * dt)
                 if self.mode_speed is not None:  # and no mode faster than ω: f_i ≥ |u_iᵀ v| / ω
                     fi = np.maximum(fi, (d / self.mode_speed) ** 2)
                 sn[:r] = np.maximum(s * s, fi)
