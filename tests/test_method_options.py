@@ -465,9 +465,9 @@ def test_curvature_escape_leaves_the_fold_within_the_velocity_limits(tmp_path, a
     (docs/method.md §11) brings an arm back from full stretch when the target returns:
     on a planar 2R (tall K, the estimator's compiled call) and a spatial 3R elbow arm (square K,
     the controller's fused tick), the error-window RMS is under 0.6× and the recovery shorter
-    than with §10's law (``curvature_escape=False``, ``curvature_floor=0``), the limits step after it keeps every joint within
-    its velocity limit, and the compiled command equals the numpy one to 1e-9 relative on
-    every tick."""
+    than with §10's law (``curvature_escape=False``, ``curvature_floor=0``), the limits step
+    after it keeps every joint within its velocity limit, and the compiled command equals the
+    numpy one to 1e-9 relative on every tick."""
     from filtered_ik.experiments.benchmark import metrics, scenarios
     from filtered_ik.experiments.benchmark.loop import run_loop
 
