@@ -486,15 +486,9 @@ def inward_mode(
         d += U[i, j] * v[i]
     if d == 0.0:
         return 0.0, 0.0, 0.0, 0.0
-    sj = math.sqrt(s2[j])
-    for k in range(W.shape[0]):
-        vj[k] = W[k, j] / sj
-    frame_hessian(J, vj, vj, hv)
-    c = 0.0
-    for i in range(U.shape[0]):
-        c += U[i, j] * weights[i] * hv[i]
+    c = fold_curvature(U, W, s2, j, False, J, weights, vj, hv)  # writes v_j = W_j/σ_j to vj
     a = (c if d > 0.0 else -c) / kappa
-    return d, c, min(max(a, 0.0), 1.0), sj
+    return d, c, min(max(a, 0.0), 1.0), math.sqrt(s2[j])
 
 
 def escape_vector(

@@ -449,13 +449,17 @@ class FilteredInverse:
         for j in range(self._r):
             if s[j] == 0.0 or s[j] * s[j] >= self._mode_f2[j]:
                 continue
-            uj = U[:, j]
-            d = float(uj @ v)
-            c = float(uj @ (w * frame_hessian(J, V[:, j])[: self.m]))
+            d = float(U[:, j] @ v)
+            c = self._fold_curvature(U, V, j, J, w)
             a = min(max(float(np.sign(d)) * c / kappa, 0.0), 1.0)
             if a > 0.0:
                 out.append((j, d, c, a))
         return out
+
+    def _fold_curvature(self, U: np.ndarray, V: np.ndarray, j: int, J: np.ndarray, w: np.ndarray) -> float:
+        """c_j = u_jᵀ diag(w) H[v_j, v_j] of mode j of the factors U, V (docs/method.md §9; the
+        compiled twin is :func:`~filtered_ik.estimator.compiled.fold_curvature`)."""
+        return float(U[:, j] @ (w * frame_hessian(J, V[:, j])[: self.m]))
 
     def _bounded(self, u: np.ndarray, dt: float) -> np.ndarray:
         """u with each mode's joint step bounded: |v_iᵀ u| dt ≤ η σ_i (i ≤ r, σ_i of the last K;
@@ -522,8 +526,7 @@ class FilteredInverse:
                 if self._demand_fold is not None:  # the curvature floor: β over the fold's own c_j
                     J, w, c_min = self._demand_fold
                     for j in np.flatnonzero((s * s < f2) & (s > 0.0)):
-                        c = float(U[:, j] @ (w * frame_hessian(J, V[:, j])[: self.m]))
-                        scale[j] = max(abs(c), c_min)
+                        scale[j] = max(abs(self._fold_curvature(U, V, int(j), J, w)), c_min)
                 fi = np.minimum(f2, self.demand * scale * d * dt)
                 if self.mode_speed is not None:  # and no mode faster than ω: f_i ≥ |u_iᵀ v| / ω
                     fi = np.maximum(fi, (d / self.mode_speed) ** 2)
