@@ -122,6 +122,11 @@ CASES = {
         E.InvalidParameterError,
         r"curvature_floor \(c_min\) reads the fold's curvature the escape computes: it needs escape",
     ),
+    "crossing-hold": (
+        lambda t: fi.FilteredInverseController(fi.load_robot("ur5"), escape=0, crossing_hold=0.01),
+        E.InvalidParameterError,
+        r"crossing_hold \(c_max\) reads the reach map's curvature the escape computes: it needs escape",
+    ),
     "demand-damping": (
         lambda t: fi.limits.enforce(
             np.eye(2), np.array([2.0, 0.0]), -np.ones(2), np.ones(2), damping=1e-5, demand_damping=(math.nan, 1.05)

@@ -199,6 +199,7 @@ def test_dt_is_fixed_once_built(panda, name):
         ("escape", 0.1),
         ("curvature_escape", False),
         ("curvature_floor", 1.0),
+        ("crossing_hold", 0.05),
         ("jit", False),
     ],
 )

@@ -561,7 +561,9 @@ def test_curvature_floor_is_the_demand_floor_over_the_folds_own_curvature():
     beta, floor, dt = 4.0, 0.03, 1e-3
     for c_min in (0.25, 0.0):
         est = FilteredInverse(3, 3, 2.5 / (dt * floor**2), floor=floor, demand=beta, escape=0.5, jit=False)
-        est.update_and_command(K, dt, v, None, fold=(np.ascontiguousarray(J), weights, 5.0, True, c_min))
+        est.update_and_command(
+            K, dt, v, None, fold=(np.ascontiguousarray(J), weights, 5.0, True, c_min, 0.0, np.zeros(3))
+        )
         U, s, Vt = np.linalg.svd(K)
         assert s[-1] < floor  # the case has a mode below the floor
         for j in range(3):
@@ -586,6 +588,181 @@ def test_curvature_floor_resolves_from_the_profile_and_refuses_what_it_cannot_do
     for bad in (-0.25, math.nan, math.inf, "0.25", True):
         with pytest.raises(InvalidParameterError, match="curvature_floor"):
             FilteredInverseController(robot, curvature_floor=bad)
+
+
+def _crossing_case(rng, m, n):
+    """A random frame Jacobian J (6×n) whose weighted task rows K̃ = diag(w) J[:m] have one
+    singular value far below σ_f/2 = 0.015, and K̃'s factors in the kernels' wide form."""
+    J = rng.normal(size=(6, n))
+    w = rng.uniform(0.5, 2.0, size=m)
+    U, s, Vt = np.linalg.svd(w[:, None] * J[:m], full_matrices=False)
+    s[-1] = rng.uniform(1e-4, 1e-2)  # a mode close to a singularity
+    s[:-1] = np.maximum(s[:-1], 0.1)
+    J[:m] = (U * s) @ Vt / w[:, None]
+    return J, w
+
+
+def test_crossing_hold_keeps_each_flat_modes_speed_and_nothing_else():
+    """The crossing hold's kernel (docs/method.md §14) on generated cases, wide and tall K̃:
+    every mode with σ_j < σ_f/2 and |c_j| < c_max ends with |v_jᵀu| ≥ e^{−λdt}|v_jᵀu_last|
+    (exactly that where it was slower, unchanged where it was faster), the command moves only
+    along those v_j, and with c_max = 0 (no mode flat) or every σ_j ≥ σ_f/2 nothing moves."""
+    from filtered_ik.estimator import compiled as kernels
+
+    rng = np.random.default_rng(14)
+    floor2, decay = 0.03**2, float(np.exp(-5.0 * 1e-3))
+    for m, n in [(6, 6), (3, 6), (6, 7), (3, 3)]:
+        for _ in range(25):
+            J, w = _crossing_case(rng, m, n)
+            K = w[:, None] * J[:m]
+            U, s, Vt = np.linalg.svd(K, full_matrices=False)
+            B = K.T @ U  # the kernels' W = K̃ᵀU: v_j = W_j / σ_j
+            u, u_last = rng.normal(size=n), rng.normal(size=n) * rng.uniform(0.1, 10.0)
+            u_last[:] += 5.0 * rng.normal() * Vt[-1]  # a fast last command along the near-singular mode
+            tol = 1e-9 * (np.abs(u).max() + np.abs(u_last).max())  # v_j = W_j/σ_j rounds to ~ε‖K‖/σ_j
+            for c_max in (1e9, 0.0):
+                got = u.copy()
+                kernels.crossing_hold(U, B, s * s, floor2, np.ascontiguousarray(J), w, c_max, decay, u_last, got)
+                held = [j for j in range(len(s)) if s[j] ** 2 < floor2 / 4 and c_max > 0]
+                assert held == ([len(s) - 1] if c_max > 0 else [])
+                for j in range(len(s)):
+                    vj = Vt[j]
+                    want = decay * (vj @ u_last)
+                    if j in held and abs(want) > abs(vj @ u):
+                        assert abs(vj @ got - want) <= tol
+                    else:
+                        assert abs(vj @ got - vj @ u) <= tol
+                rest = got - u - sum(((got - u) @ Vt[j]) * Vt[j] for j in held)
+                assert np.abs(rest).max() <= tol  # only along the held v_j
+            got = u.copy()  # no mode that close to a singularity: nothing to hold
+            kernels.crossing_hold(
+                U, B, np.maximum(s, 0.02) ** 2, floor2, np.ascontiguousarray(J), w, 1e9, decay, u_last, got
+            )
+            assert np.array_equal(got, u)
+
+
+@pytest.mark.parametrize("m, n", [(6, 6), (3, 2), (6, 5)])
+def test_crossing_hold_is_the_same_in_the_estimators_compiled_call_and_numpy(m, n):
+    """The estimator's own compiled call (the path of a tall K) and its numpy step apply the
+    crossing hold alike: 20 generated ticks with a mode below σ_f/2, every mode taken as flat
+    (c_max = 1e9), commands equal to 1e-9 relative, and the hold acted (the command differs
+    from the one without it)."""
+    rng = np.random.default_rng(m * 10 + n)
+    dt, floor = 1e-3, 0.03
+    kw = dict(floor=floor, demand=4.0, escape=0.5)
+    fast = FilteredInverse(m, n, 2.5 / (dt * floor**2), jit=True, **kw)
+    ref = FilteredInverse(m, n, 2.5 / (dt * floor**2), jit=False, **kw)
+    off = FilteredInverse(m, n, 2.5 / (dt * floor**2), jit=False, **kw)
+    if fast.backend != "compiled":
+        pytest.skip("numba is not installed")
+    moved = 0.0
+    for _ in range(20):
+        J, w = _crossing_case(rng, min(m, 6), n) if m <= n else _crossing_case_tall(rng, m, n)
+        K = w[:, None] * J[:m]
+        v, last = rng.normal(size=m) * 0.1, rng.normal(size=n)
+        fold = (np.ascontiguousarray(J), w, 5.0, False, 0.0, 1e9, last)
+        u_fast = fast.update_and_command(K, dt, v, None, fold=fold)
+        u_ref = ref.update_and_command(K, dt, v, None, fold=fold)
+        u_off = off.update_and_command(K, dt, v, None, fold=(*fold[:5], 0.0, last))
+        assert np.abs(u_fast - u_ref).max() <= 1e-9 * np.abs(u_ref).max()
+        moved = max(moved, float(np.abs(u_ref - u_off).max() / np.abs(u_ref).max()))
+    assert moved > 1e-3
+
+
+def _crossing_case_tall(rng, m, n):
+    """As :func:`_crossing_case` for a tall K̃ (m > n): one of its n singular values small."""
+    J = rng.normal(size=(6, n))
+    w = rng.uniform(0.5, 2.0, size=m)
+    U, s, Vt = np.linalg.svd(w[:, None] * J[:m], full_matrices=False)
+    s[-1] = rng.uniform(1e-4, 1e-2)
+    s[:-1] = np.maximum(s[:-1], 0.1)
+    J[:m] = (U * s) @ Vt / w[:, None]
+    return J, w
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("limits", [True, False])
+def test_crossing_hold_carries_a_wrist_pass_through_without_extra_flips(limits):
+    """The UR5's fast wrist pass (docs/method.md §14): the hold keeps the wrist joints from
+    reversing twice per crossing — chatter ≤ 1 flip/s where it is ≥ 1.5 without the hold
+    (measured 1.00 vs 1.67) — at the same accuracy (within 1e-3 relative); on the approach,
+    whose target stops at the wrist singularity, it costs no accuracy (within 1 %); the fused
+    tick's commands equal the numpy path's to 1e-9 relative on every tick."""
+    from filtered_ik.experiments.benchmark import metrics, scenarios
+    from filtered_ik.experiments.benchmark.loop import run_loop
+
+    lim = {} if limits else {"limits": []}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        passing = scenarios.build("ur5:wrist-pass", None, (("amplitude", 0.1), ("cycles", 1.0), ("period", 2.0)))
+        approach = scenarios.build("ur5:approach", None, ())
+
+        def run(sc, **kw):
+            ctrl = FilteredInverseController(sc.robot, 1e-3, task=sc.task, **lim, **kw)
+            tr = run_loop(ctrl, sc, 0.0, 0, 0)
+            return ctrl, tr, metrics.compute(tr, sc, 1e-3)
+
+        (ctrl, held, m_held), (_, ref, _), (_, _, m_free) = (
+            run(passing),
+            run(passing, jit=False),
+            run(passing, crossing_hold=0),
+        )
+        (_, _, a_held), (_, _, a_free) = run(approach), run(approach, crossing_hold=0)
+    assert ctrl.backend == "compiled" and ctrl.crossing_hold == 0.01
+    assert m_held["chatter_hz"] <= 1.0 < 1.5 <= m_free["chatter_hz"]
+    assert m_held["rms_error_m"] == pytest.approx(m_free["rms_error_m"], rel=1e-3)
+    assert a_held["rms_error_m"] <= 1.01 * a_free["rms_error_m"]
+    u, u_ref = np.asarray(held.u), np.asarray(ref.u)
+    # relative to each tick's command, and to the run's where a tick's is at rounding level (the start)
+    scale = np.maximum(np.abs(u_ref).max(axis=1, keepdims=True), 1e-6 * np.abs(u_ref).max())
+    assert (np.abs(u - u_ref) <= 1e-9 * scale).all()
+
+
+def test_crossing_hold_resolves_from_the_profile_and_refuses_what_it_cannot_do():
+    robot = load_robot("ur5")
+    assert FilteredInverseController(robot).crossing_hold == 0.01
+    assert FilteredInverseController(robot, limits=[]).crossing_hold == 0.01  # with or without limits
+    assert FilteredInverseController(robot, escape=0).crossing_hold is None
+    assert FilteredInverseController(robot, crossing_hold=0).config()["crossing_hold"] is None
+    assert FilteredInverseController(load_robot("zebra_zero")).crossing_hold is None  # the paper's law
+    with pytest.raises(InvalidParameterError, match="needs escape"):
+        FilteredInverseController(robot, escape=0, crossing_hold=0.01)
+    for bad in (-0.01, math.nan, math.inf, "0.01", True):
+        with pytest.raises(InvalidParameterError, match="crossing_hold"):
+            FilteredInverseController(robot, crossing_hold=bad)
+
+
+def test_crossing_hold_state_is_reset_and_copied():
+    """The last command the hold reads is the controller's state: after reset() a run repeats
+    bit for bit, and a copy made mid-run continues exactly as the original."""
+    import copy
+
+    robot = load_robot("ur5")
+    ctrl = FilteredInverseController(robot, task="pose")
+    q0 = robot.default_q0.copy()
+    q0[4] = 0.004  # next to the wrist singularity: the hold acts
+    target = robot.pose(q0).homogeneous
+    target[:3, 3] += 0.01
+    twist = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.3])  # a rotation the wrist crossing serves
+
+    def run(c, q, k):
+        out = []
+        for _ in range(k):
+            u = c.step(q, target, twist)
+            q = q + 1e-3 * u
+            out.append(u.copy())
+        return q, np.array(out)
+
+    ctrl.reset(q0)
+    _, first = run(ctrl, q0.copy(), 30)
+    ctrl.reset(q0)
+    q_mid, again = run(ctrl, q0.copy(), 15)
+    twin = copy.deepcopy(ctrl)
+    _, rest = run(ctrl, q_mid.copy(), 15)
+    _, rest_twin = run(twin, q_mid.copy(), 15)
+    assert np.array_equal(first[:15], again)
+    assert np.array_equal(first[15:], rest)
+    assert np.array_equal(rest, rest_twin)
 
 
 def test_curvature_speed_closes_the_demand_on_the_folds_second_order_model():

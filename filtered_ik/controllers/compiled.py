@@ -50,7 +50,7 @@ OK, BAD_INPUT, NON_FINITE = 0, 1, 2
 C_LAM, C_K0, C_H, C_LAW, C_USE_Z, C_MOD, C_M, C_KIND, C_REST = 0, 1, 2, 3, 4, 5, 6, 7, 8
 FILTERED, DLS, PINV = 0.0, 1.0, 2.0  # const[C_KIND]: which inverse the tick runs
 # the floor law's constants, after the wrap flags
-F_FLOOR2, F_BETA_DT, F_WSCALE, F_INV_SPEED, F_ESCAPE, F_DEPART_DT, F_CURV, F_W = 0, 1, 2, 3, 4, 5, 6, 7
+F_FLOOR2, F_BETA_DT, F_WSCALE, F_INV_SPEED, F_ESCAPE, F_DEPART_DT, F_CURV, F_HOLD, F_HOLD_DT, F_W = range(10)
 
 
 def floor_constants(
@@ -62,13 +62,17 @@ def floor_constants(
     escape: float = 0.0,
     dt: float = 0.0,
     curv_floor: float = 0.0,
+    hold: float = 0.0,
+    hold_dt: float = 0.0,
 ) -> np.ndarray:
     """The filtered tick's floor-law constants, appended to ``const`` after the wrap flags:
     [σ_f² of the leak (0: none), β dt of the demand floor (0: none), ℓ³ (w of K from the σ̃
     of K̃), 1/ω of the mode-speed bound [s/rad] (0: none), κ_e of the fold escape [1] (0:
     none), dt [s] of the escape's departure where velocity limits are enforced (0: none), c_min
-    of the curvature floor [1] (0: none), the row weights W (m)]."""
-    return np.concatenate(([floor * floor, beta_dt, w_scale, inv_speed, escape, dt, curv_floor], weights))
+    of the curvature floor [1] (0: none), c_max of the crossing hold [1] (0: none) and its dt
+    [s], the row weights W (m)]."""
+    head = [floor * floor, beta_dt, w_scale, inv_speed, escape, dt, curv_floor, hold, hold_dt]
+    return np.concatenate((head, weights))
 
 
 def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray, kind: float = FILTERED, extra: int = 0) -> bool:
@@ -103,14 +107,17 @@ def load(kernel: Any, m: int, J: np.ndarray, state: np.ndarray, kind: float = FI
     return True
 
 
-def layout(m: int, n: int) -> tuple[int, int, int, int, int]:
-    """Offsets in ``out`` for an m×n task: (‖e_p‖ at, e at, σ at, Q at, total length); u is
-    out[:n], then ‖e_p‖, the rotation angle and w. The one description of the buffer."""
+def layout(m: int, n: int) -> tuple[int, int, int, int, int, int]:
+    """Offsets in ``out`` for an m×n task: (‖e_p‖ at, e at, σ at, Q at, the last command at,
+    total length); u is out[:n], then ‖e_p‖, the rotation angle and w; the last command (n)
+    is the command of the last tick that succeeded (the crossing hold's, docs/method.md §14).
+    The one description of the buffer."""
     at_norms = n
     at_e = at_norms + 3
     at_sigma = at_e + m
     at_q = at_sigma + min(m, n)
-    return at_norms, at_e, at_sigma, at_q, at_q + m * m
+    at_last = at_q + m * m
+    return at_norms, at_e, at_sigma, at_q, at_last, at_last + n
 
 
 _layout = layout  # what the kernels call (compiled below where numba is available)
@@ -118,7 +125,7 @@ _layout = layout  # what the kernels call (compiled below where numba is availab
 
 def out_size(m: int, n: int) -> int:
     """Length of the ``out`` buffer for an m×n task."""
-    return layout(m, n)[4]
+    return layout(m, n)[5]
 
 
 class TickBuffer(NamedTuple):
@@ -130,6 +137,7 @@ class TickBuffer(NamedTuple):
     error: np.ndarray  # (m,) the task error e [m, rad]
     sigma: np.ndarray  # (min(m, n),) σ of K, descending
     warm_start: np.ndarray  # (m, m) Q of the last factorisation
+    last: np.ndarray  # (n,) the command of the last tick that succeeded [rad/s]
 
     @classmethod
     def allocate(cls, m: int, n: int) -> TickBuffer:
@@ -141,9 +149,9 @@ class TickBuffer(NamedTuple):
     @classmethod
     def views(cls, out: np.ndarray, m: int, n: int) -> TickBuffer:
         """The named views of an existing ``out`` buffer (e.g. after a copy of the controller)."""
-        at_norms, at_e, at_sigma, at_q, _ = layout(m, n)
+        at_norms, at_e, at_sigma, at_q, at_last, size = layout(m, n)
         return cls(out, out[:n], out[at_norms:at_e], out[at_e:at_sigma], out[at_sigma:at_q],
-                   out[at_q:].reshape(m, m))  # fmt: skip
+                   out[at_q:at_last].reshape(m, m), out[at_last:size])  # fmt: skip
 
 
 def _rotation_ok(T: np.ndarray) -> bool:
@@ -249,9 +257,9 @@ def _factor(J: np.ndarray, out: np.ndarray, m: int) -> tuple[np.ndarray, np.ndar
     return Q, W, s2
 
 
-def _commit(out: np.ndarray, Q: np.ndarray, m: int) -> None:
-    """Store the factorisation's Q (the last m·m entries of ``out``) as the next warm start."""
-    at = out.shape[0] - m * m
+def _commit(out: np.ndarray, Q: np.ndarray, m: int, n: int) -> None:
+    """Store the factorisation's Q (``out``'s Q slot, :func:`layout`) as the next warm start."""
+    at = _layout(m, n)[3]
     for i in range(m):
         for j in range(m):
             out[at + i * m + j] = Q[i, j]
@@ -369,6 +377,12 @@ def _filtered_command(
         est_kernels.null_space_command(new, K, y, z, const[C_USE_Z] != 0.0, out)
         if kappa > 0.0 and const[at + F_DEPART_DT] > 0.0:  # its departure under velocity limits (§11)
             est_kernels.escape_departure(U, B, s2, f2, v, J, weights, kappa, const[at + F_DEPART_DT], out)
+        if const[at + F_HOLD] > 0.0:  # the crossing hold on the last command (§14)
+            at_last = _layout(m, n)[4]
+            decay = math.exp(-const[C_LAM] * const[at + F_HOLD_DT])
+            est_kernels.crossing_hold(
+                U, B, s2, floor2, J, weights, const[at + F_HOLD], decay, out[at_last : at_last + n], out,
+            )  # fmt: skip
         return U, s2, const[at + F_WSCALE]
     else:
         est_kernels.exact_step(U, B, s2, theta, const[C_H], int(const[C_LAW]), new)
@@ -440,7 +454,10 @@ def _tick(
     if not _finite(out, n):
         return NON_FINITE
     state[:] = new
-    _commit(out, Q, m)
+    at_last = _layout(m, n)[4]
+    for i in range(n):  # the command of this tick, the next one's last (the crossing hold's)
+        out[at_last + i] = out[i]
+    _commit(out, Q, m, n)
     status = _finish(out, s2, m, n)
     out[n + 2] *= scale  # w of K from the σ̃ of a weighted K̃: Π σ̃ × ℓ³
     return status

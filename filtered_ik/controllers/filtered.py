@@ -28,13 +28,15 @@ FLOOR_LAW: dict[str, object] = {
     "escape": REAL_ARM.escape,
     "curvature_escape": REAL_ARM.curvature_escape,
     "curvature_floor": REAL_ARM.curvature_floor,
+    "crossing_hold": REAL_ARM.crossing_hold,
     "limit_demand": REAL_ARM.limit_demand,
     "limit_gate": REAL_ARM.limit_gate,
 }
 """The floor law the method study (docs/method.md) chose on its tuning set for real arms, as
 keyword options: the floor σ_f = 0.03 of K̃ = W K with ℓ = the arm's reach, the leak, the
 demand floor β = 4, the fold escape κ_e = 0.5 (its departure sized by the fold's curvature where
-the velocity limits are on, where the demand floor also reads the fold's curvature) and the
+the velocity limits are on, where the demand floor also reads the fold's curvature), the
+crossing hold c_max = 0.01 through singularities the arm passes (not folds) and the
 demand-scaled limit-QP damping β_q = 1 on the ticks where
 it holds the command (ρ = 1.05). The real-arm default
 (:data:`filtered_ik.settings.REAL_ARM`); ``FilteredInverseController(robot, **FLOOR_LAW)`` is
@@ -47,7 +49,7 @@ REAL_ARM_GAMMA_DT = REAL_ARM.gamma_dt
 # held by the tick from construction on (the compiled constants, the estimator's law)
 @fixed_once_built(
     "modified", "sigma_floor", "floor_rate", "length", "leak", "demand", "mode_speed", "escape",
-    "curvature_escape", "curvature_floor", "jit", "feedforward", "step_bound", "row_space",
+    "curvature_escape", "curvature_floor", "crossing_hold", "jit", "feedforward", "step_bound", "row_space",
 )  # fmt: skip
 class FilteredInverseController(Controller):
     """u = Θ_M v with Θ_M = Θ Θᵀ Kᵀ (47), Θ the filtered inverse of K = J(q) (34).
@@ -124,6 +126,14 @@ class FilteredInverseController(Controller):
             a gently curved fold (docs/method.md §13; needs ``escape``). Like the departure it
             acts only where a velocity limit is enforced: closer to the fold, the arm needs
             the departure to come back. ``None``: the profile's (0.25 on real arms); 0: off.
+        crossing_hold: c_max [1]: through a singularity the arm passes rather than a fold —
+            a mode with σ̃_j < σ_f/2 along which the reach map is flat, |c_j| < c_max (the
+            escape's curvature) — the command keeps at least the last command's speed along
+            v_j, decayed by e^{−λ dt} per tick: there a motion along v_j moves the task at
+            neither first nor second order, and the exact inverse carries the arm through at a
+            finite mode speed, where the filter's bounded gain would drop it and let the slow
+            joints reverse twice per crossing (docs/method.md §14; needs ``escape``). With or
+            without limits. ``None``: the profile's (0.01 on real arms); 0: off.
         limit_demand: β_q [1]: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²]
             on the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the
             free joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
@@ -164,6 +174,7 @@ class FilteredInverseController(Controller):
         escape: float | None = None,
         curvature_escape: bool | None = None,
         curvature_floor: float | None = None,
+        crossing_hold: float | None = None,
         limit_demand: float | None = None,
         limit_gate: float | None = None,
         **kwargs: Any,
@@ -231,6 +242,17 @@ class FilteredInverseController(Controller):
         self.curvature_floor = curvature_floor
         # like the departure, it acts where a velocity limit holds the joints (docs/method.md §13)
         self._curv_floor = (curvature_floor or 0.0) if velocity_limited else 0.0
+        if crossing_hold is None:
+            crossing_hold = profile.crossing_hold if escape is not None else None
+        if crossing_hold is not None:
+            crossing_hold = non_negative(crossing_hold, "crossing_hold (c_max)", "1") or None
+        if crossing_hold is not None and escape is None:
+            raise InvalidParameterError(
+                "crossing_hold (c_max) reads the reach map's curvature the escape computes: it needs "
+                "escape (κ_e) > 0 and leak=True"
+            )
+        self.crossing_hold = crossing_hold
+        self._last = np.zeros(self.n)  # the last command (the crossing hold's; the tick's buffer when compiled)
         if limit_demand is None:
             limit_demand = profile.limit_demand
         if length is None and on:
@@ -303,14 +325,16 @@ class FilteredInverseController(Controller):
                 inv_speed = 0.0 if self.mode_speed is None else 1.0 / self.mode_speed
                 depart_dt = self.dt if self._departure else 0.0  # the escape's departure (§11)
                 extra = compiled.floor_constants(
-                    floor, demand * self.dt, scale, w, inv_speed, escape or 0.0, depart_dt, self._curv_floor
-                )
+                    floor, demand * self.dt, scale, w, inv_speed, escape or 0.0, depart_dt, self._curv_floor,
+                    self.crossing_hold or 0.0, self.dt,
+                )  # fmt: skip
             state = theta  # Θ's own array (n×m): the kernel's state, the same object after a copy
             kind = compiled.FILTERED
             if self._use_kernel(compiled.tick, state, h, law_code, float(self.modified), kind, extra):
                 # σ of each tick's K: the compiled tick writes them here (a view, rewritten each tick)
                 self._sview = self._buf.sigma
                 self.estimator.singular_values = self._sview
+                self._last = self._buf.last  # the kernel writes the last command there
         if self._kernel is None:
             self.estimator.warm_up()  # compile/load the estimator's tick now, not inside the first tick
 
@@ -344,6 +368,7 @@ class FilteredInverseController(Controller):
 
     def _reset_state(self) -> None:
         self.estimator.reset()
+        self._last[:] = 0.0  # in place: the compiled tick's buffer where there is one
 
     def _rebind(self) -> None:
         super()._rebind()
@@ -352,6 +377,7 @@ class FilteredInverseController(Controller):
         self._kstate = fused[0]  # a copy's kernel state: its own Θ (n×m)
         self._sview = self._buf.sigma
         self.estimator.singular_values = self._sview
+        self._last = self._buf.last
 
     def _save_state(self) -> Any:
         return self.estimator.theta.copy()
@@ -369,8 +395,11 @@ class FilteredInverseController(Controller):
         fold = None
         if self.escape is not None:  # the fold escape reads the tick's 6×n frame Jacobian (§9)
             weights = np.ones(self.m) if w is None else w
-            fold = (self._frame_J, weights, self.lam, self._departure, self._curv_floor)
+            hold = self.crossing_hold or 0.0
+            fold = (self._frame_J, weights, self.lam, self._departure, self._curv_floor, hold, self._last)
         u = est.update_and_command(K, self.dt, v, z, modified=self.modified, fold=fold)
+        if fold is not None and np.isfinite(u).all():  # the next tick's last command
+            self._last[:] = u
         if self._kernel is not None:  # keep σ where the compiled tick puts them
             self._sview[:] = est.singular_values
             est.singular_values = self._sview

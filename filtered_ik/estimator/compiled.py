@@ -462,6 +462,14 @@ def any_below_floor(s2: np.ndarray, f2: np.ndarray) -> bool:
     return False
 
 
+def any_below_level(s2: np.ndarray, level: float) -> bool:
+    """Whether some mode has 0 < σ_j² < ``level`` (the crossing hold's work)."""
+    for j in range(s2.shape[0]):  # noqa: SIM110 (numba: no generator in any())
+        if s2[j] < level and s2[j] > 1e-300:
+            return True
+    return False
+
+
 def inward_mode(
     U: np.ndarray,
     W: np.ndarray,
@@ -594,6 +602,48 @@ def escape_departure(
                 u[k] += (sd - cur) * vj[k]
 
 
+def crossing_hold(
+    U: np.ndarray,
+    W: np.ndarray,
+    s2: np.ndarray,
+    floor2: float,
+    J: np.ndarray,
+    weights: np.ndarray,
+    c_max: float,
+    decay: float,
+    u_last: np.ndarray,
+    u: np.ndarray,
+) -> None:
+    """The crossing hold (docs/method.md §14) on the command ``u`` (n,) in place, with
+    :func:`escape_vector`'s factors (U m×r, W = K̃ᵀU, v_j = W_j/σ_j): each mode j with
+    0 < σ_j² < σ_f²/4 (``floor2`` = σ_f²) along which the reach map is flat, |c_j| < ``c_max``
+    (c_j = u_jᵀ diag(w) H[v_j, v_j], :func:`fold_curvature`: a crossing, not a fold), keeps
+    at least the last command's speed along v_j, decayed by ``decay`` = e^{−λ dt}: where
+    |v_jᵀu| < ``decay`` |v_jᵀu_last|, u ← u + (``decay`` v_jᵀu_last − v_jᵀu) v_j."""
+    n = W.shape[0]
+    r = s2.shape[0]
+    lim = 0.25 * floor2
+    if not any_below_level(s2, lim):  # most ticks: no mode that close to a singularity
+        return
+    hv = np.empty(6)
+    vj = np.empty(n)
+    for j in range(r):
+        if s2[j] >= lim or s2[j] <= 1e-300:
+            continue
+        c = fold_curvature(U, W, s2, j, False, J, weights, vj, hv)  # writes v_j to vj
+        if abs(c) >= c_max:
+            continue
+        held = 0.0
+        cur = 0.0
+        for k in range(n):
+            held += vj[k] * u_last[k]
+            cur += vj[k] * u[k]
+        held *= decay
+        if abs(held) > abs(cur):
+            for k in range(n):
+                u[k] += (held - cur) * vj[k]
+
+
 def _floor_update_and_command(
     K: np.ndarray,
     theta: np.ndarray,
@@ -613,6 +663,8 @@ def _floor_update_and_command(
     dt: float,
     depart: bool,
     curv_floor: float,
+    hold: float,
+    u_last: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`floor_step` on ``theta`` in place for any K (m×n), factorised by
     :func:`jacobi_svd` (of Kᵀ when m > n: Θᵀ then estimates (Kᵀ)⁺, the leaky composite law maps
@@ -622,8 +674,9 @@ def _floor_update_and_command(
     :func:`mode_floors`). Then u = Θ Θᵀ Kᵀ v (47) or Θ v, plus (I − Θ K) z (9) when
     ``use_z``, with the fold escape on its task vector where ``kappa`` = κ_e > 0
     (:func:`escape_vector`; ``J`` the 6×n frame Jacobian whose rows ``weights`` weight into
-    K, ``lam`` = λ), and the escape's departure where ``depart`` (velocity limits enforced;
-    :func:`escape_departure`, ``dt`` [s]). Returns (u, the singular
+    K, ``lam`` = λ), the escape's departure where ``depart`` (velocity limits enforced;
+    :func:`escape_departure`, ``dt`` [s]) and the crossing hold where ``hold`` = c_max > 0
+    (:func:`crossing_hold` on ``u_last``, the last command, decayed by e^{−λ dt}). Returns (u, the singular
     values of K, descending); the estimator's update alone
     calls it with v = 0 (no demand floor) and reads only the singular values."""
     m, n = K.shape
@@ -645,8 +698,9 @@ def _floor_update_and_command(
     u = np.empty(theta.shape[0])
     y = task_vector(theta, K, v, modified)
     escaping = kappa > 0.0 and any_below_floor(s2, f2)
+    holding = hold > 0.0 and any_below_level(s2, 0.25 * floor2)
     Uk, Bk = Q, W  # a wide K's factors: U and K̃ᵀ U
-    if escaping and tall:
+    if (escaping or holding) and tall:
         # a tall K's left vectors u_j = K v_j / σ_j (W = K Q), and K̃ᵀ u_j = v_j σ_j
         Uk = np.zeros((b, a))
         Bk = np.empty((a, a))
@@ -661,6 +715,8 @@ def _floor_update_and_command(
     null_space_command(theta, K, y, z, use_z, u)
     if escaping and depart:
         escape_departure(Uk, Bk, s2, f2, v, J, weights, kappa, dt, u)
+    if holding:
+        crossing_hold(Uk, Bk, s2, floor2, J, weights, hold, math.exp(-lam * dt), u_last, u)
     return u, descending_sqrt(s2)
 
 
@@ -754,10 +810,12 @@ if AVAILABLE:  # pragma: no cover
     frame_hessian = njit_cached(frame_hessian)
     fold_curvature = njit_cached(fold_curvature)
     any_below_floor = njit_cached(any_below_floor)
+    any_below_level = njit_cached(any_below_level)
     inward_mode = njit_cached(inward_mode)
     escape_vector = njit_cached(escape_vector)
     curvature_speed = njit_cached(curvature_speed)
     escape_departure = njit_cached(escape_departure)
+    crossing_hold = njit_cached(crossing_hold)
     _factor_wide = njit_cached(_factor_wide)
     _exact_update_wide = njit_cached(_exact_update_wide)
     task_vector = njit_cached(task_vector)
@@ -872,7 +930,7 @@ def warm_up(m: int, n: int, floor: bool = False) -> bool:
                 if floor:
                     floor_update_and_command(
                         K, np.zeros((n, m)), 1.0, 0, 1.0, 1.0, np.zeros(m), np.zeros(n), False, modified, 0.0,
-                        np.zeros((6, n)), np.ones(m), 0.0, 0.0, 0.0, False, 0.0,
+                        np.zeros((6, n)), np.ones(m), 0.0, 0.0, 0.0, False, 0.0, 0.0, np.zeros(n),
                     )  # fmt: skip
                 else:
                     update_and_command(K, np.zeros((n, m)), 1.0, 0, np.zeros(m), np.zeros(n), False, modified)

@@ -326,7 +326,7 @@ class FilteredInverse:
         z: np.ndarray | None = None,
         *,
         modified: bool = True,
-        fold: tuple[np.ndarray, np.ndarray, float, bool, float] | None = None,
+        fold: tuple[np.ndarray, np.ndarray, float, bool, float, float, np.ndarray] | None = None,
     ) -> np.ndarray:
         """One controller tick of the estimator: advance Θ over ``dt`` [s] with K frozen, then
         return u = Θ Θᵀ Kᵀ v (47) (``modified``) or u = Θ v, plus (I − Θ K) z (9) when the
@@ -337,14 +337,17 @@ class FilteredInverse:
         checked input. Runs as one compiled call where numba is available (exact integrator,
         scalar Γ), else in numpy with the same results to rounding.
 
-        ``fold`` = (J, w, λ, depart, c_min): with ``escape``, the world-aligned frame Jacobian J (6×n)
-        whose rows ``w`` weights into K (K = diag(w) J[:m]) and the task gain λ [1/s]; the fold
-        escape (docs/method.md §9) reads the reach map's curvature from it, in the compiled call
-        (the controller's fused tick has its own copy for a wide K) or in numpy. ``depart``: the
+        ``fold`` = (J, w, λ, depart, c_min, c_max, u_last): with ``escape``, the world-aligned
+        frame Jacobian J (6×n) whose rows ``w`` weights into K (K = diag(w) J[:m]) and the task
+        gain λ [1/s]; the fold escape (docs/method.md §9) reads the reach map's curvature from
+        it, in the compiled call (the controller's fused tick has its own copy for a wide K) or
+        in numpy. ``depart``: the
         velocity limits are enforced after this command, and the escape's departure is sized by
         the fold's curvature (§11). ``c_min`` > 0: the demand floor reads the fold's curvature
         c_j of each mode below σ_f, f_j² = min(σ_f², β max(|c_j|, c_min) |ũ_jᵀṽ| dt) (the
-        curvature floor, §13); 0: off.
+        curvature floor, §13); 0: off. ``c_max`` > 0: the crossing hold (§14) keeps at least
+        e^{−λ dt} of ``u_last``'s speed (the last command, n) along each flat mode (|c_j| <
+        c_max) with σ̃_j < σ_f/2; 0: off.
         """
         if self.escape is not None and fold is not None and self._fused is None:
             return self._escape_command(K, dt, v, z, modified, fold)
@@ -352,12 +355,14 @@ class FilteredInverse:
             zz = self._no_z if z is None else z
             try:
                 if self.floor > 0.0:
-                    J, w, lam, depart, c_min = (self._no_J, self._no_w, 0.0, False, 0.0) if fold is None else fold
+                    J, w, lam, depart, c_min, hold, u_last = (
+                        (self._no_J, self._no_w, 0.0, False, 0.0, 0.0, self._no_z) if fold is None else fold
+                    )
                     kappa = (self.escape or 0.0) if fold is not None else 0.0
                     u, s = self._fused(
                         K, self._theta, self._h(dt), self._law_code, self.floor**2,
                         (self.demand or 0.0) * dt, v, zz, z is not None, modified, self._inv_speed,
-                        np.ascontiguousarray(J), w, kappa, lam, dt, depart, c_min,
+                        np.ascontiguousarray(J), w, kappa, lam, dt, depart, c_min, hold, u_last,
                     )  # fmt: skip
                 else:
                     u, s = self._fused(K, self._theta, self._h(dt), self._law_code, v, zz, z is not None, modified)
@@ -383,7 +388,7 @@ class FilteredInverse:
             if self.floor > 0.0:  # no task velocity here: no demand floor (as the numpy path)
                 self.singular_values = self._jit(
                     K, self._theta, self._h(dt), self._law_code, self.floor**2, 0.0, self._no_v, self._no_z, False,
-                    False, 0.0, self._no_J, self._no_w, 0.0, 0.0, 0.0, False, 0.0,
+                    False, 0.0, self._no_J, self._no_w, 0.0, 0.0, 0.0, False, 0.0, 0.0, self._no_z,
                 )[1]  # fmt: skip
             else:
                 self.singular_values = self._jit(K, self._theta, self._h(dt), self._law_code)
@@ -397,7 +402,7 @@ class FilteredInverse:
         v: np.ndarray,
         z: np.ndarray | None,
         modified: bool,
-        fold: tuple[np.ndarray, np.ndarray, float, bool, float],
+        fold: tuple[np.ndarray, np.ndarray, float, bool, float, float, np.ndarray],
     ) -> np.ndarray:
         """:meth:`update_and_command`'s numpy step, then the fold escape on the task vector
         y of (47): for each mode j below its floor (σ_j² < f_j²) whose demand d_j = u_jᵀ v
@@ -405,8 +410,9 @@ class FilteredInverse:
         H[v_j, v_j] (:func:`frame_hessian`), y ← y + α_j u_j (d_j − u_jᵀ y),
         α_j = clip(sign(d_j) c_j / κ_e, 0, 1) (docs/method.md §9); with ``depart`` (velocity
         limits enforced after it) each such mode then moves along v_j at least at α_j ṡ_j,
-        ṡ_j = :func:`~filtered_ik.estimator.compiled.curvature_speed` (§11)."""
-        J, w, lam, depart, c_min = fold
+        ṡ_j = :func:`~filtered_ik.estimator.compiled.curvature_speed` (§11); with ``c_max`` > 0
+        the crossing hold after it (§14; :func:`~filtered_ik.estimator.compiled.crossing_hold`)."""
+        J, w, lam, depart, c_min, hold, u_last = fold
         self._demand_v = v
         self._demand_fold = (J, w, c_min) if c_min > 0.0 else None
         self._exact_scalar_numpy(K, dt)
@@ -435,6 +441,15 @@ class FilteredInverse:
                 cur = float(vj @ u)
                 if sd * cur <= 0.0 or abs(sd) > abs(cur):
                     u += (sd - cur) * vj
+        if hold > 0.0:  # the crossing hold (§14): flat modes keep the last command's speed
+            decay = float(np.exp(-lam * dt))
+            for k in np.flatnonzero((s * s < 0.25 * self.floor * self.floor) & (s > 0.0)).tolist():
+                if abs(self._fold_curvature(U, V, k, J, w)) >= hold:
+                    continue
+                vj = V[:, k]
+                held, cur = decay * float(vj @ u_last), float(vj @ u)
+                if abs(held) > abs(cur):
+                    u += (held - cur) * vj
         return u
 
     def _inward_modes(self, v: np.ndarray, J: np.ndarray, w: np.ndarray) -> list[tuple[int, float, float, float]]:
