@@ -120,7 +120,7 @@ CASES = {
     "curvature-floor": (
         lambda t: fi.FilteredInverseController(fi.load_robot("ur5"), escape=0, curvature_floor=0.25),
         E.InvalidParameterError,
-        r"curvature_floor \(c_min\) reads the fold's curvature the escape computes: it needs escape",
+        r"curvature_floor \(c_min\) reads the reach map's curvature the escape computes: it needs escape",
     ),
     "crossing-hold": (
         lambda t: fi.FilteredInverseController(fi.load_robot("ur5"), escape=0, crossing_hold=0.01),

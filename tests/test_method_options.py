@@ -577,17 +577,22 @@ def test_curvature_floor_is_the_demand_floor_over_the_folds_own_curvature():
             assert est._mode_f2[j] == pytest.approx(expected, rel=1e-6)
 
 
-def test_curvature_floor_resolves_from_the_profile_and_refuses_what_it_cannot_do():
+@pytest.mark.parametrize("option, default", [("curvature_floor", 0.25), ("crossing_hold", 0.01)])
+def test_curvature_options_resolve_from_the_profile_and_refuse_what_they_cannot_do(option, default):
+    """The options that read the escape's curvature (§13, §14): the real-arm profile's value
+    with or without limits, none with the escape off or on the paper's model, 0 turns them
+    off, and without the escape or with a bad value they are refused naming the option."""
     robot = load_robot("ur5")
-    assert FilteredInverseController(robot).curvature_floor == 0.25
-    assert FilteredInverseController(robot, escape=0).curvature_floor is None
-    assert FilteredInverseController(robot, curvature_floor=0).config()["curvature_floor"] is None
-    assert FilteredInverseController(load_robot("zebra_zero")).curvature_floor is None  # the paper's law
+    assert getattr(FilteredInverseController(robot), option) == default
+    assert getattr(FilteredInverseController(robot, limits=[]), option) == default  # resolved either way
+    assert getattr(FilteredInverseController(robot, escape=0), option) is None
+    assert FilteredInverseController(robot, **{option: 0}).config()[option] is None
+    assert getattr(FilteredInverseController(load_robot("zebra_zero")), option) is None  # the paper's law
     with pytest.raises(InvalidParameterError, match="needs escape"):
-        FilteredInverseController(robot, escape=0, curvature_floor=0.25)
-    for bad in (-0.25, math.nan, math.inf, "0.25", True):
-        with pytest.raises(InvalidParameterError, match="curvature_floor"):
-            FilteredInverseController(robot, curvature_floor=bad)
+        FilteredInverseController(robot, escape=0, **{option: default})
+    for bad in (-default, math.nan, math.inf, str(default), True):
+        with pytest.raises(InvalidParameterError, match=option):
+            FilteredInverseController(robot, **{option: bad})
 
 
 def _crossing_case(rng, m, n):
@@ -716,20 +721,6 @@ def test_crossing_hold_carries_a_wrist_pass_through_without_extra_flips(limits):
     # relative to each tick's command, and to the run's where a tick's is at rounding level (the start)
     scale = np.maximum(np.abs(u_ref).max(axis=1, keepdims=True), 1e-6 * np.abs(u_ref).max())
     assert (np.abs(u - u_ref) <= 1e-9 * scale).all()
-
-
-def test_crossing_hold_resolves_from_the_profile_and_refuses_what_it_cannot_do():
-    robot = load_robot("ur5")
-    assert FilteredInverseController(robot).crossing_hold == 0.01
-    assert FilteredInverseController(robot, limits=[]).crossing_hold == 0.01  # with or without limits
-    assert FilteredInverseController(robot, escape=0).crossing_hold is None
-    assert FilteredInverseController(robot, crossing_hold=0).config()["crossing_hold"] is None
-    assert FilteredInverseController(load_robot("zebra_zero")).crossing_hold is None  # the paper's law
-    with pytest.raises(InvalidParameterError, match="needs escape"):
-        FilteredInverseController(robot, escape=0, crossing_hold=0.01)
-    for bad in (-0.01, math.nan, math.inf, "0.01", True):
-        with pytest.raises(InvalidParameterError, match="crossing_hold"):
-            FilteredInverseController(robot, crossing_hold=bad)
 
 
 def test_crossing_hold_state_is_reset_and_copied():

@@ -230,28 +230,14 @@ class FilteredInverseController(Controller):
         # §11); without one it is off (measured: with nothing to cap it, it overshoots)
         velocity_limited = any(isinstance(lim, VelocityLimit) for lim in self.limits)
         self._departure = self.curvature_escape and velocity_limited
-        if curvature_floor is None:
-            curvature_floor = profile.curvature_floor if escape is not None else None
-        if curvature_floor is not None:
-            curvature_floor = non_negative(curvature_floor, "curvature_floor (c_min)", "1") or None
-        if curvature_floor is not None and escape is None:
-            raise InvalidParameterError(
-                "curvature_floor (c_min) reads the fold's curvature the escape computes: it needs "
-                "escape (κ_e) > 0 and leak=True"
-            )
-        self.curvature_floor = curvature_floor
+        self.curvature_floor = _curvature_option(
+            curvature_floor, profile.curvature_floor, escape, "curvature_floor (c_min)"
+        )
         # like the departure, it acts where a velocity limit holds the joints (docs/method.md §13)
-        self._curv_floor = (curvature_floor or 0.0) if velocity_limited else 0.0
-        if crossing_hold is None:
-            crossing_hold = profile.crossing_hold if escape is not None else None
-        if crossing_hold is not None:
-            crossing_hold = non_negative(crossing_hold, "crossing_hold (c_max)", "1") or None
-        if crossing_hold is not None and escape is None:
-            raise InvalidParameterError(
-                "crossing_hold (c_max) reads the reach map's curvature the escape computes: it needs "
-                "escape (κ_e) > 0 and leak=True"
-            )
-        self.crossing_hold = crossing_hold
+        self._curv_floor = (self.curvature_floor or 0.0) if velocity_limited else 0.0
+        self.crossing_hold = _curvature_option(
+            crossing_hold, profile.crossing_hold, escape, "crossing_hold (c_max)"
+        )
         self._last = np.zeros(self.n)  # the last command (the crossing hold's; the tick's buffer when compiled)
         if limit_demand is None:
             limit_demand = profile.limit_demand
@@ -418,6 +404,21 @@ class FilteredInverseController(Controller):
         u = self.estimator.update_and_command(K * w[:, None], self.dt, v * w, modified=self.modified)
         # Θ̃ W is the inverse of K (K̃⁺ W = K⁺ for full row rank)
         return u, self.estimator.theta * w[None, :], self._manipulability(self.estimator.singular_values)
+
+
+def _curvature_option(value: float | None, default: float | None, escape: float | None, name: str) -> float | None:
+    """An option that reads the reach map's curvature the fold escape computes (``name`` as
+    "option (symbol)"): the profile's ``default`` where left ``None`` and the escape is on, off
+    at 0, refused when negative or not finite, and refused without the escape."""
+    if value is None:
+        value = default if escape is not None else None
+    if value is not None:
+        value = non_negative(value, name, "1") or None
+    if value is not None and escape is None:
+        raise InvalidParameterError(
+            f"{name} reads the reach map's curvature the escape computes: it needs escape (κ_e) > 0 and leak=True"
+        )
+    return value
 
 
 def _row_weights(task: Task, length: float) -> np.ndarray:
