@@ -384,7 +384,7 @@ class FilteredInverseController(Controller):
             hold = self.crossing_hold or 0.0
             fold = (self._frame_J, weights, self.lam, self._departure, self._curv_floor, hold, self._last)
         u = est.update_and_command(K, self.dt, v, z, modified=self.modified, fold=fold)
-        if fold is not None and np.isfinite(u).all():  # the next tick's last command
+        if self.crossing_hold is not None and np.isfinite(u).all():  # the next tick's last command
             self._last[:] = u
         if self._kernel is not None:  # keep σ where the compiled tick puts them
             self._sview[:] = est.singular_values
