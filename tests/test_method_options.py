@@ -613,27 +613,38 @@ def _crossing_case(rng, m, n):
 
 def test_crossing_hold_keeps_each_flat_modes_speed_and_nothing_else():
     """The crossing hold's kernel (docs/method.md §14) on generated cases, wide and tall K̃:
-    every mode with σ_j < σ_f/2 and |c_j| < c_max ends with |v_jᵀu| ≥ e^{−λdt}|v_jᵀu_last|
-    (exactly that where it was slower, unchanged where it was faster), the command moves only
-    along those v_j, and with c_max = 0 (no mode flat) or every σ_j ≥ σ_f/2 nothing moves."""
+    every mode with σ_j < σ_f/2, |c_j| < c_max and a demand share |u_jᵀṽ| ≤ HOLD_SHARE ‖ṽ‖ ends
+    with |v_jᵀu| ≥ e^{−λdt}|v_jᵀu_last| (exactly that where it was slower, unchanged where it
+    was faster), the command moves only along those v_j, and with c_max = 0 (no mode flat),
+    a demand along the mode above the share (not a crossing the target makes) or every
+    σ_j ≥ σ_f/2 nothing moves."""
     from filtered_ik.estimator import compiled as kernels
 
     rng = np.random.default_rng(14)
     floor2, decay = 0.03**2, float(np.exp(-5.0 * 1e-3))
+    kinds = set()
     for m, n in [(6, 6), (3, 6), (6, 7), (3, 3)]:
-        for _ in range(25):
+        for i in range(40):
             J, w = _crossing_case(rng, m, n)
             K = w[:, None] * J[:m]
             U, s, Vt = np.linalg.svd(K, full_matrices=False)
             B = K.T @ U  # the kernels' W = K̃ᵀU: v_j = W_j / σ_j
             u, u_last = rng.normal(size=n), rng.normal(size=n) * rng.uniform(0.1, 10.0)
             u_last[:] += 5.0 * rng.normal() * Vt[-1]  # a fast last command along the near-singular mode
+            v = rng.normal(size=m)
+            share = rng.uniform(0.0, 0.2) if i % 2 else rng.uniform(0.2, 1.0)  # of the rest's norm
+            rest = v - (U[:, -1] @ v) * U[:, -1]
+            v = rest + share * np.linalg.norm(rest) * rng.choice([-1.0, 1.0]) * U[:, -1]
+            crossed = abs(U[:, -1] @ v) <= kernels.HOLD_SHARE * np.linalg.norm(v)
             tol = 1e-9 * (np.abs(u).max() + np.abs(u_last).max())  # v_j = W_j/σ_j rounds to ~ε‖K‖/σ_j
             for c_max in (1e9, 0.0):
                 got = u.copy()
-                kernels.crossing_hold(U, B, s * s, floor2, np.ascontiguousarray(J), w, c_max, decay, u_last, got)
-                held = [j for j in range(len(s)) if s[j] ** 2 < floor2 / 4 and c_max > 0]
-                assert held == ([len(s) - 1] if c_max > 0 else [])
+                kernels.crossing_hold(
+                    U, B, s * s, floor2, np.ascontiguousarray(J), w, c_max, decay, u_last, v, got
+                )
+                held = [j for j in range(len(s)) if s[j] ** 2 < floor2 / 4 and c_max > 0 and crossed]
+                assert held == ([len(s) - 1] if c_max > 0 and crossed else [])
+                kinds.add((c_max > 0, bool(crossed)))
                 for j in range(len(s)):
                     vj = Vt[j]
                     want = decay * (vj @ u_last)
@@ -645,17 +656,18 @@ def test_crossing_hold_keeps_each_flat_modes_speed_and_nothing_else():
                 assert np.abs(rest).max() <= tol  # only along the held v_j
             got = u.copy()  # no mode that close to a singularity: nothing to hold
             kernels.crossing_hold(
-                U, B, np.maximum(s, 0.02) ** 2, floor2, np.ascontiguousarray(J), w, 1e9, decay, u_last, got
+                U, B, np.maximum(s, 0.02) ** 2, floor2, np.ascontiguousarray(J), w, 1e9, decay, u_last, v, got
             )
             assert np.array_equal(got, u)
+    assert kinds == {(True, True), (True, False), (False, True), (False, False)}
 
 
 @pytest.mark.parametrize("m, n", [(6, 6), (3, 2), (6, 5)])
 def test_crossing_hold_is_the_same_in_the_estimators_compiled_call_and_numpy(m, n):
     """The estimator's own compiled call (the path of a tall K) and its numpy step apply the
-    crossing hold alike: 20 generated ticks with a mode below σ_f/2, every mode taken as flat
-    (c_max = 1e9), commands equal to 1e-9 relative, and the hold acted (the command differs
-    from the one without it)."""
+    crossing hold alike: 20 generated ticks with a mode below σ_f/2 that the demand crosses
+    (a small share of it along the mode), every mode taken as flat (c_max = 1e9), commands
+    equal to 1e-9 relative, and the hold acted (the command differs from the one without it)."""
     rng = np.random.default_rng(m * 10 + n)
     dt, floor = 1e-3, 0.03
     kw = dict(floor=floor, demand=4.0, escape=0.5)
@@ -669,6 +681,8 @@ def test_crossing_hold_is_the_same_in_the_estimators_compiled_call_and_numpy(m, 
         J, w = _crossing_case(rng, min(m, 6), n) if m <= n else _crossing_case_tall(rng, m, n)
         K = w[:, None] * J[:m]
         v, last = rng.normal(size=m) * 0.1, rng.normal(size=n)
+        u_min = np.linalg.svd(K, full_matrices=False)[0][:, -1]  # the near-singular mode's u_j
+        v -= 0.99 * (u_min @ v) * u_min  # a demand that crosses it (the share test passes)
         fold = (np.ascontiguousarray(J), w, 5.0, False, 0.0, 1e9, last)
         u_fast = fast.update_and_command(K, dt, v, None, fold=fold)
         u_ref = ref.update_and_command(K, dt, v, None, fold=fold)
@@ -726,6 +740,32 @@ def test_crossing_hold_carries_a_wrist_pass_through_without_extra_flips(limits):
     # relative to each tick's command, and to the run's where a tick's is at rounding level (the start)
     scale = np.maximum(np.abs(u_ref).max(axis=1, keepdims=True), 1e-6 * np.abs(u_ref).max())
     assert (np.abs(u - u_ref) <= 1e-9 * scale).all()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("arm", ["ur5", "ur10"])
+def test_crossing_hold_leaves_a_singularity_the_target_does_not_cross(arm):
+    """The wrist singularity sweep (the ``singular`` pose trajectory of
+    ``scripts/physics_table.py``, limits on): it starts 25–28 mm off the path and the arm comes
+    to the wrist singularity while still closing that error, with a finite demand along the
+    vanishing direction. Holding the last command there carried the arm the wrong way (UR5
+    3.84 → 30.0 mm RMS before the hold read the demand's share); now the hold does not act on
+    it: the same RMS error to 1e-3 relative, where the fast wrist pass still gets its calm
+    (:func:`test_crossing_hold_carries_a_wrist_pass_through_without_extra_flips`)."""
+    from filtered_ik.sim.runner import simulate
+    from filtered_ik.trajectories.scenarios import resolve_trajectory
+
+    robot = load_robot(arm)
+    rms = []
+    for kw in ({}, {"crossing_hold": 0.01}):
+        ctrl = FilteredInverseController(robot, 1e-3, task="pose", **kw)
+        traj, q0 = resolve_trajectory("singular", robot, robot.default_q0, task="pose")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            log = simulate(robot, ctrl, traj, q0, None, meta={})
+        rms.append(float(np.sqrt(np.mean(np.asarray(log.error) ** 2))))
+    assert rms[0] > 1e-3  # the start error: a sweep the arm does not follow at first
+    assert rms[1] == pytest.approx(rms[0], rel=1e-3)
 
 
 def test_crossing_hold_state_is_reset_and_copied():

@@ -381,7 +381,7 @@ def _filtered_command(
             at_last = _layout(m, n)[4]
             decay = math.exp(-const[C_LAM] * const[at + F_HOLD_DT])
             est_kernels.crossing_hold(
-                U, B, s2, floor2, J, weights, const[at + F_HOLD], decay, out[at_last : at_last + n], out,
+                U, B, s2, floor2, J, weights, const[at + F_HOLD], decay, out[at_last : at_last + n], v, out,
             )  # fmt: skip
         return U, s2, const[at + F_WSCALE]
     else:

@@ -21,6 +21,11 @@ from ..errors import CompiledPathWarning
 from .jit_cache import clear_disk_cache, njit_cached
 
 LAW_CODES = {"composite": 0, "right": 1, "left": 2}
+#: The crossing hold's share (docs/method.md §14): a mode is one the target crosses where the
+#: demand along it is at most this part of the whole demand, |u_jᵀṽ| ≤ share ‖ṽ‖ (a target
+#: that passes through the singular configuration asks for nothing along the vanishing
+#: direction; one the arm cannot follow asks for a finite speed there as σ_j → 0).
+HOLD_SHARE = 0.1
 
 try:  # pragma: no cover - depends on the environment
     if os.environ.get("FILTERED_IK_JIT", "1") == "0":
@@ -612,23 +617,36 @@ def crossing_hold(
     c_max: float,
     decay: float,
     u_last: np.ndarray,
+    v: np.ndarray,
     u: np.ndarray,
 ) -> None:
     """The crossing hold (docs/method.md §14) on the command ``u`` (n,) in place, with
     :func:`escape_vector`'s factors (U m×r, W = K̃ᵀU, v_j = W_j/σ_j): each mode j with
-    0 < σ_j² < σ_f²/4 (``floor2`` = σ_f²) along which the reach map is flat, |c_j| < ``c_max``
-    (c_j = u_jᵀ diag(w) H[v_j, v_j], :func:`fold_curvature`: a crossing, not a fold), keeps
-    at least the last command's speed along v_j, decayed by ``decay`` = e^{−λ dt}: where
-    |v_jᵀu| < ``decay`` |v_jᵀu_last|, u ← u + (``decay`` v_jᵀu_last − v_jᵀu) v_j."""
+    0 < σ_j² < σ_f²/4 (``floor2`` = σ_f²) that the target crosses — its demand along u_j is
+    a small part of the whole, |u_jᵀṽ| ≤ :data:`HOLD_SHARE` ‖ṽ‖ (``v`` = ṽ, m) — and along
+    which the reach map is flat, |c_j| < ``c_max`` (c_j = u_jᵀ diag(w) H[v_j, v_j],
+    :func:`fold_curvature`: a crossing, not a fold), keeps at least the last command's speed
+    along v_j, decayed by ``decay`` = e^{−λ dt}: where |v_jᵀu| < ``decay`` |v_jᵀu_last|,
+    u ← u + (``decay`` v_jᵀu_last − v_jᵀu) v_j."""
     n = W.shape[0]
     r = s2.shape[0]
+    m = U.shape[0]
     lim = 0.25 * floor2
     if not any_below_level(s2, lim):  # most ticks: no mode that close to a singularity
         return
+    vv = 0.0
+    for i in range(m):
+        vv += v[i] * v[i]
+    share = HOLD_SHARE * math.sqrt(vv)
     hv = np.empty(6)
     vj = np.empty(n)
     for j in range(r):
         if s2[j] >= lim or s2[j] <= 1e-300:
+            continue
+        d = 0.0
+        for i in range(m):
+            d += U[i, j] * v[i]
+        if abs(d) > share:  # the target moves the task along u_j: not a crossing it makes
             continue
         c = fold_curvature(U, W, s2, j, False, J, weights, vj, hv)  # writes v_j to vj
         if abs(c) >= c_max:
@@ -716,7 +734,7 @@ def _floor_update_and_command(
     if escaping and depart:
         escape_departure(Uk, Bk, s2, f2, v, J, weights, kappa, dt, u)
     if holding:
-        crossing_hold(Uk, Bk, s2, floor2, J, weights, hold, math.exp(-lam * dt), u_last, u)
+        crossing_hold(Uk, Bk, s2, floor2, J, weights, hold, math.exp(-lam * dt), u_last, v, u)
     return u, descending_sqrt(s2)
 
 

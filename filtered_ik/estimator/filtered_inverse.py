@@ -347,7 +347,8 @@ class FilteredInverse:
         c_j of each mode below σ_f, f_j² = min(σ_f², β max(|c_j|, c_min) |ũ_jᵀṽ| dt) (the
         curvature floor, §13); 0: off. ``c_max`` > 0: the crossing hold (§14) keeps at least
         e^{−λ dt} of ``u_last``'s speed (the last command, n) along each flat mode (|c_j| <
-        c_max) with σ̃_j < σ_f/2; 0: off.
+        c_max) with σ̃_j < σ_f/2 that the target crosses (|ũ_jᵀṽ| ≤
+        :data:`~filtered_ik.estimator.compiled.HOLD_SHARE` ‖ṽ‖); 0: off.
         """
         if self.escape is not None and fold is not None and self._fused is None:
             return self._escape_command(K, dt, v, z, modified, fold)
@@ -441,10 +442,11 @@ class FilteredInverse:
                 cur = float(vj @ u)
                 if sd * cur <= 0.0 or abs(sd) > abs(cur):
                     u += (sd - cur) * vj
-        if hold > 0.0:  # the crossing hold (§14): flat modes keep the last command's speed
+        if hold > 0.0:  # the crossing hold (§14): flat modes the target crosses keep the last command's speed
             decay = float(np.exp(-lam * dt))
+            share = kernels.HOLD_SHARE * float(np.linalg.norm(v))
             for k in np.flatnonzero((s * s < 0.25 * self.floor * self.floor) & (s > 0.0)).tolist():
-                if abs(self._fold_curvature(U, V, k, J, w)) >= hold:
+                if abs(float(U[:, k] @ v)) > share or abs(self._fold_curvature(U, V, k, J, w)) >= hold:
                     continue
                 vj = V[:, k]
                 held, cur = decay * float(vj @ u_last), float(vj @ u)
