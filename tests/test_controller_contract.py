@@ -57,6 +57,22 @@ def test_every_cli_option_is_a_constructor_option(name):
         assert option in keywords, f"registry option {option!r} is not a {name} constructor argument"
 
 
+def test_every_default_of_the_profiles_can_be_set_from_the_cli():
+    """Each field of the robot profiles (filtered_ik.settings) that the filtered inverse takes
+    as a constructor option is one the CLI and the benchmark accept (``--methods
+    filtered:crossing_hold=0``): a default a user cannot turn off is one they cannot study."""
+    import dataclasses
+
+    from filtered_ik.controllers.filtered import FilteredInverseController
+    from filtered_ik.settings import Profile
+
+    fields = {f.name for f in dataclasses.fields(Profile)}
+    taken = fields & set(controller_options(FilteredInverseController))
+    assert {"sigma_floor", "escape", "curvature_floor", "crossing_hold"} <= taken
+    missing = taken - set(REGISTRY["filtered"].options) - {"lam", "posture_gain", "limit_damping"}
+    assert not missing, f"profile options the CLI cannot set: {sorted(missing)}"
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(REGISTRY))
 def test_tracks_a_reachable_target_and_refuses_bad_input(panda, name):

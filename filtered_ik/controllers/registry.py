@@ -72,6 +72,7 @@ REGISTRY: dict[str, ControllerSpec] = {
                 "escape",
                 "curvature_escape",
                 "curvature_floor",
+                "crossing_hold",
                 "limit_demand",
                 "limit_gate",
             ),
