@@ -768,6 +768,59 @@ def test_crossing_hold_leaves_a_singularity_the_target_does_not_cross(arm):
     assert rms[1] == pytest.approx(rms[0], rel=1e-3)
 
 
+@pytest.mark.parametrize("jit", [True, False])
+def test_crossing_hold_remembers_the_command_at_the_entry_into_its_region(jit):
+    """The hold's memory (docs/method.md §14): outside the hold region (every σ̃_j ≥ σ_f/2) it
+    is the tick's command; inside, it keeps the command of the tick before the arm entered,
+    decayed by e^{−λ dt} per tick, whatever the law commands there — on the fused tick and on
+    the numpy path alike (a memory that followed the command would keep the peaks of a noisy
+    one)."""
+    robot = load_robot("ur5")
+    ctrl = FilteredInverseController(robot, task="pose", crossing_hold=0.01, jit=jit)
+    if jit and ctrl.backend != "compiled":
+        pytest.skip("numba is not installed")
+    decay = math.exp(-ctrl.lam * ctrl.dt)
+    q = robot.default_q0.copy()
+    target = robot.pose(q).homogeneous
+    target[:3, 3] += 0.01
+    twist = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.3])
+    ctrl.reset(q)
+    u0 = ctrl.step(q, target, twist).copy()
+    assert np.array_equal(ctrl._last, u0)  # outside the region: the command itself
+    q_sing = q.copy()
+    q_sing[4] = 0.004  # next to the wrist singularity: σ̃_min < σ_f/2
+    target = robot.pose(q_sing).homogeneous
+    target[:3, 3] += 0.01
+    commands = []
+    for k in range(1, 6):
+        commands.append(ctrl.step(q_sing, target, twist).copy())
+        assert ctrl.estimator.singular_values.min() < ctrl.estimator.floor / 2
+        np.testing.assert_allclose(ctrl._last, decay**k * u0, rtol=1e-12, atol=0.0)
+    assert np.abs(np.array(commands) - u0).max() > 1e-3 * np.abs(u0).max()  # the law moved on
+
+
+@pytest.mark.slow
+def test_crossing_hold_costs_nothing_under_sensor_noise_on_the_physics_plant():
+    """The benchmark's ``physics-noise`` row of the UR5 wrist pass (MuJoCo, 5e-4 rad sensor
+    noise, limits on): a memory that followed the command kept the noise's peaks along the flat
+    mode and lost 2.3× (0.0242 → 0.0566 mm RMS); the entry memory stays within 5 % of the hold
+    off (measured 0.0244 mm) and keeps the clean physics row's gain (0.0115 → 0.0109 mm)."""
+    pytest.importorskip("mujoco")
+    from filtered_ik.experiments.benchmark.sweep import RunSpec, run_one
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rows = {
+            (variant, hold): run_one(
+                RunSpec("filtered", "ur5:wrist-pass", variant, params=(("crossing_hold", hold),))
+            ).row["rms_error_m"]
+            for variant in ("physics-noise", "physics")
+            for hold in (0.0, 0.01)
+        }
+    assert rows["physics-noise", 0.01] <= 1.05 * rows["physics-noise", 0.0]
+    assert rows["physics", 0.01] < rows["physics", 0.0]
+
+
 def test_crossing_hold_state_is_reset_and_copied():
     """The last command the hold reads is the controller's state: after reset() a run repeats
     bit for bit, and a copy made mid-run continues exactly as the original."""

@@ -454,13 +454,32 @@ def _tick(
     if not _finite(out, n):
         return NON_FINITE
     state[:] = new
-    at_last = _layout(m, n)[4]
-    for i in range(n):  # the command of this tick, the next one's last (the crossing hold's)
-        out[at_last + i] = out[i]
+    _remember_command(out, s2, const, m, n)
     _commit(out, Q, m, n)
     status = _finish(out, s2, m, n)
     out[n + 2] *= scale  # w of K from the σ̃ of a weighted K̃: Π σ̃ × ℓ³
     return status
+
+
+def _remember_command(out: np.ndarray, s2: np.ndarray, const: np.ndarray, m: int, n: int) -> None:
+    """The crossing hold's memory after a tick that succeeded (docs/method.md §14): this
+    tick's command (out[:n]), except while some mode of K̃ is inside the hold region
+    (0 < σ̃_j² < σ_f²/4), where the memory keeps the command of the tick before the arm
+    entered it, decayed by e^{−λ dt} per tick."""
+    at_last = _layout(m, n)[4]
+    at = C_REST + 2 * n
+    if (
+        const[C_KIND] == FILTERED
+        and const.shape[0] > at
+        and const[at + F_HOLD] > 0.0
+        and est_kernels.any_below_level(s2, 0.25 * const[at + F_FLOOR2])
+    ):
+        decay = math.exp(-const[C_LAM] * const[at + F_HOLD_DT])
+        for i in range(n):
+            out[at_last + i] *= decay
+    else:
+        for i in range(n):
+            out[at_last + i] = out[i]
 
 
 if est_kernels.AVAILABLE:  # pragma: no cover - exercised where numba is installed
@@ -470,6 +489,7 @@ if est_kernels.AVAILABLE:  # pragma: no cover - exercised where numba is install
     _finish = njit_cached(_finish)
     _factor = njit_cached(_factor)
     _commit = njit_cached(_commit)
+    _remember_command = njit_cached(_remember_command)
     _factored_command = njit_cached(_factored_command)
     _finite = njit_cached(_finite)
     _spectral_command = njit_cached(_spectral_command)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -386,8 +387,12 @@ class FilteredInverseController(Controller):
             hold = self.crossing_hold or 0.0
             fold = (self._frame_J, weights, self.lam, self._departure, self._curv_floor, hold, self._last)
         u = est.update_and_command(K, self.dt, v, z, modified=self.modified, fold=fold)
-        if self.crossing_hold is not None and np.isfinite(u).all():  # the next tick's last command
-            self._last[:] = u
+        if self.crossing_hold is not None and np.isfinite(u).all():  # the hold's memory (§14)
+            s = est.singular_values
+            if ((s > 0.0) & (s * s < 0.25 * est.floor * est.floor)).any():  # inside the hold region
+                self._last *= math.exp(-self.lam * self.dt)  # the command at its entry, decaying
+            else:
+                self._last[:] = u
         if self._kernel is not None:  # keep σ where the compiled tick puts them
             self._sview[:] = est.singular_values
             est.singular_values = self._sview
