@@ -51,9 +51,8 @@ class Profile:
         crossing_hold: c_max [1] of the crossing hold: through a singularity the target
             crosses (a mode with σ̃ < σ_f/2 along which the reach map is flat, |c_j| < c_max,
             and the demand small, |ũ_jᵀṽ| ≤ 0.1‖ṽ‖) the command keeps the last command's speed
-            along it, decayed at the task's rate λ (docs/method.md §14; needs ``escape``), or
-            ``None`` (off on both profiles: measured, it removes the wrist passes' extra flips,
-            but on the MuJoCo plant under sensor noise it holds noise-driven speed).
+            at its entry into the region, decayed at the task's rate λ (docs/method.md §14;
+            needs ``escape``), or ``None`` (0.01 on real arms, off on the paper's profile).
         limit_demand: β_q of the demand-scaled limits-QP damping [1], or ``None``.
         limit_gate: ρ [1] ≥ 1: the demand damping applies only where it holds the command
             (the QP with μ would move it further from u_ref than ρ × the QP with μ_d does;
@@ -104,6 +103,7 @@ REAL_ARM = Profile(
     escape=0.5,
     curvature_escape=True,
     curvature_floor=0.25,
+    crossing_hold=0.01,
     limit_demand=1.0,
     limit_gate=1.05,
 )

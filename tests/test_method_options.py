@@ -578,13 +578,13 @@ def test_curvature_floor_is_the_demand_floor_over_the_folds_own_curvature():
 
 
 @pytest.mark.parametrize(
-    "option, value, default", [("curvature_floor", 0.25, 0.25), ("crossing_hold", 0.01, None)]
+    "option, value, default", [("curvature_floor", 0.25, 0.25), ("crossing_hold", 0.02, 0.01)]
 )
 def test_curvature_options_resolve_from_the_profile_and_refuse_what_they_cannot_do(option, value, default):
     """The options that read the escape's curvature (§13, §14): the real-arm profile's value
-    with or without limits (the crossing hold is off on both profiles), none with the escape
-    off or on the paper's model, 0 turns them off, a value is kept, and without the escape or
-    with a bad value they are refused naming the option."""
+    with or without limits, none with the escape off or on the paper's model, 0 turns them
+    off, a value is kept, and without the escape or with a bad value they are refused naming
+    the option."""
     robot = load_robot("ur5")
     assert getattr(FilteredInverseController(robot), option) == default
     assert getattr(FilteredInverseController(robot, limits=[]), option) == default  # resolved either way
@@ -725,13 +725,12 @@ def test_crossing_hold_carries_a_wrist_pass_through_without_extra_flips(limits):
             tr = run_loop(ctrl, sc, 0.0, 0, 0)
             return ctrl, tr, metrics.compute(tr, sc, 1e-3)
 
-        on = {"crossing_hold": 0.01}  # off by default (§14)
         (ctrl, held, m_held), (_, ref, _), (_, _, m_free) = (
-            run(passing, **on),
-            run(passing, jit=False, **on),
             run(passing),
+            run(passing, jit=False),
+            run(passing, crossing_hold=0),
         )
-        (_, _, a_held), (_, _, a_free) = run(approach, **on), run(approach)
+        (_, _, a_held), (_, _, a_free) = run(approach), run(approach, crossing_hold=0)
     assert ctrl.backend == "compiled" and ctrl.crossing_hold == 0.01
     assert m_held["chatter_hz"] <= 1.0 < 1.5 <= m_free["chatter_hz"]
     assert m_held["rms_error_m"] == pytest.approx(m_free["rms_error_m"], rel=1e-3)
@@ -757,8 +756,9 @@ def test_crossing_hold_leaves_a_singularity_the_target_does_not_cross(arm):
 
     robot = load_robot(arm)
     rms = []
-    for kw in ({}, {"crossing_hold": 0.01}):
+    for kw in ({"crossing_hold": 0}, {}):  # on by default
         ctrl = FilteredInverseController(robot, 1e-3, task="pose", **kw)
+        assert ctrl.crossing_hold == (None if kw else 0.01)
         traj, q0 = resolve_trajectory("singular", robot, robot.default_q0, task="pose")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -827,7 +827,7 @@ def test_crossing_hold_state_is_reset_and_copied():
     import copy
 
     robot = load_robot("ur5")
-    ctrl = FilteredInverseController(robot, task="pose", crossing_hold=0.01)
+    ctrl = FilteredInverseController(robot, task="pose")
     q0 = robot.default_q0.copy()
     q0[4] = 0.004  # next to the wrist singularity: the hold acts
     target = robot.pose(q0).homogeneous

@@ -29,13 +29,15 @@ FLOOR_LAW: dict[str, object] = {
     "escape": REAL_ARM.escape,
     "curvature_escape": REAL_ARM.curvature_escape,
     "curvature_floor": REAL_ARM.curvature_floor,
+    "crossing_hold": REAL_ARM.crossing_hold,
     "limit_demand": REAL_ARM.limit_demand,
     "limit_gate": REAL_ARM.limit_gate,
 }
 """The floor law the method study (docs/method.md) chose on its tuning set for real arms, as
 keyword options: the floor σ_f = 0.03 of K̃ = W K with ℓ = the arm's reach, the leak, the
 demand floor β = 4, the fold escape κ_e = 0.5 (its departure sized by the fold's curvature where
-the velocity limits are on, where the demand floor also reads the fold's curvature) and the
+the velocity limits are on, where the demand floor also reads the fold's curvature), the
+crossing hold c_max = 0.01 through singularities the target crosses (not folds) and the
 demand-scaled limit-QP damping β_q = 1 on the ticks where
 it holds the command (ρ = 1.05). The real-arm default
 (:data:`filtered_ik.settings.REAL_ARM`); ``FilteredInverseController(robot, **FLOOR_LAW)`` is
@@ -129,14 +131,13 @@ class FilteredInverseController(Controller):
             fold — a mode with σ̃_j < σ_f/2 along which the reach map is flat, |c_j| < c_max
             (the escape's curvature), and along which the target asks for little, |ũ_jᵀṽ| ≤
             0.1‖ṽ‖ (it passes the singular configuration) — the command keeps at least the
-            last command's speed along v_j, decayed by e^{−λ dt} per tick: there a motion along
+            speed along v_j of the command at the arm's entry into that region (σ̃_j < σ_f/2),
+            decayed by e^{−λ dt} per tick: there a motion along
             v_j moves the task at neither first nor second order, and the exact inverse carries
             the arm through at a finite mode speed, where the filter's bounded gain would drop
             it and let the slow joints reverse twice per crossing (docs/method.md §14; needs
-            ``escape``). With or without limits. ``None``: the profile's (off on both:
-            measured, it removes the wrist passes' extra flips, but on the MuJoCo plant under
-            5e-4 rad sensor noise it holds noise-driven speed, UR5 wrist pass 0.024 → 0.057 mm
-            rms); 0: off.
+            ``escape``). With or without limits. ``None``: the profile's (0.01 on real arms);
+            0: off.
         limit_demand: β_q [1]: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²]
             on the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the
             free joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt

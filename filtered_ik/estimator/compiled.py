@@ -625,8 +625,9 @@ def crossing_hold(
     0 < σ_j² < σ_f²/4 (``floor2`` = σ_f²) that the target crosses — its demand along u_j is
     a small part of the whole, |u_jᵀṽ| ≤ :data:`HOLD_SHARE` ‖ṽ‖ (``v`` = ṽ, m) — and along
     which the reach map is flat, |c_j| < ``c_max`` (c_j = u_jᵀ diag(w) H[v_j, v_j],
-    :func:`fold_curvature`: a crossing, not a fold), keeps at least the last command's speed
-    along v_j, decayed by ``decay`` = e^{−λ dt}: where |v_jᵀu| < ``decay`` |v_jᵀu_last|,
+    :func:`fold_curvature`: a crossing, not a fold), keeps at least the speed along v_j of
+    ``u_last`` (the controller's memory: the command at the arm's entry into the region,
+    decayed since), decayed by ``decay`` = e^{−λ dt}: where |v_jᵀu| < ``decay`` |v_jᵀu_last|,
     u ← u + (``decay`` v_jᵀu_last − v_jᵀu) v_j."""
     n = W.shape[0]
     r = s2.shape[0]

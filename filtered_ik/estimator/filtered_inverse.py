@@ -346,7 +346,8 @@ class FilteredInverse:
         the fold's curvature (§11). ``c_min`` > 0: the demand floor reads the fold's curvature
         c_j of each mode below σ_f, f_j² = min(σ_f², β max(|c_j|, c_min) |ũ_jᵀṽ| dt) (the
         curvature floor, §13); 0: off. ``c_max`` > 0: the crossing hold (§14) keeps at least
-        e^{−λ dt} of ``u_last``'s speed (the last command, n) along each flat mode (|c_j| <
+        e^{−λ dt} of ``u_last``'s speed (the controller's memory, n: the command at the entry
+        into the hold region) along each flat mode (|c_j| <
         c_max) with σ̃_j < σ_f/2 that the target crosses (|ũ_jᵀṽ| ≤
         :data:`~filtered_ik.estimator.compiled.HOLD_SHARE` ‖ṽ‖); 0: off.
         """
