@@ -472,7 +472,7 @@ def _remember_command(out: np.ndarray, s2: np.ndarray, const: np.ndarray, m: int
         const[C_KIND] == FILTERED
         and const.shape[0] > at
         and const[at + F_HOLD] > 0.0
-        and est_kernels.any_below_level(s2, 0.25 * const[at + F_FLOOR2])
+        and est_kernels.any_below_level(s2, est_kernels.HOLD_REGION * const[at + F_FLOOR2])
     ):
         decay = math.exp(-const[C_LAM] * const[at + F_HOLD_DT])
         for i in range(n):

@@ -389,9 +389,8 @@ class FilteredInverseController(Controller):
             fold = (self._frame_J, weights, self.lam, self._departure, self._curv_floor, hold, self._last)
         u = est.update_and_command(K, self.dt, v, z, modified=self.modified, fold=fold)
         if self.crossing_hold is not None and np.isfinite(u).all():  # the hold's memory (§14)
-            s = est.singular_values
-            if ((s > 0.0) & (s * s < 0.25 * est.floor * est.floor)).any():  # inside the hold region
-                self._last *= math.exp(-self.lam * self.dt)  # the command at its entry, decaying
+            if est.hold_region_modes().size:  # inside the hold region: the command at its entry, decaying
+                self._last *= math.exp(-self.lam * self.dt)
             else:
                 self._last[:] = u
         if self._kernel is not None:  # keep σ where the compiled tick puts them

@@ -26,6 +26,10 @@ LAW_CODES = {"composite": 0, "right": 1, "left": 2}
 #: that passes through the singular configuration asks for nothing along the vanishing
 #: direction; one the arm cannot follow asks for a finite speed there as σ_j → 0).
 HOLD_SHARE = 0.1
+#: The crossing hold's region (docs/method.md §14): the modes with 0 < σ̃_j² < HOLD_REGION σ_f²,
+#: i.e. σ̃_j < σ_f/2. The hold acts there, and the controller's memory of the command is frozen
+#: (decaying) while some mode is inside.
+HOLD_REGION = 0.25
 
 try:  # pragma: no cover - depends on the environment
     if os.environ.get("FILTERED_IK_JIT", "1") == "0":
@@ -632,7 +636,7 @@ def crossing_hold(
     n = W.shape[0]
     r = s2.shape[0]
     m = U.shape[0]
-    lim = 0.25 * floor2
+    lim = HOLD_REGION * floor2
     if not any_below_level(s2, lim):  # most ticks: no mode that close to a singularity
         return
     vv = 0.0
@@ -717,7 +721,7 @@ def _floor_update_and_command(
     u = np.empty(theta.shape[0])
     y = task_vector(theta, K, v, modified)
     escaping = kappa > 0.0 and any_below_floor(s2, f2)
-    holding = hold > 0.0 and any_below_level(s2, 0.25 * floor2)
+    holding = hold > 0.0 and any_below_level(s2, HOLD_REGION * floor2)
     Uk, Bk = Q, W  # a wide K's factors: U and K̃ᵀ U
     if (escaping or holding) and tall:
         # a tall K's left vectors u_j = K v_j / σ_j (W = K Q), and K̃ᵀ u_j = v_j σ_j

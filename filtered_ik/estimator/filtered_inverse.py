@@ -347,9 +347,9 @@ class FilteredInverse:
         c_j of each mode below σ_f, f_j² = min(σ_f², β max(|c_j|, c_min) |ũ_jᵀṽ| dt) (the
         curvature floor, §13); 0: off. ``c_max`` > 0: the crossing hold (§14) keeps at least
         e^{−λ dt} of ``u_last``'s speed (the controller's memory, n: the command at the entry
-        into the hold region) along each flat mode (|c_j| <
-        c_max) with σ̃_j < σ_f/2 that the target crosses (|ũ_jᵀṽ| ≤
-        :data:`~filtered_ik.estimator.compiled.HOLD_SHARE` ‖ṽ‖); 0: off.
+        into the hold region) along each flat mode (|c_j| < c_max) in :meth:`hold_region_modes`
+        that the target crosses (|ũ_jᵀṽ| ≤ :data:`~filtered_ik.estimator.compiled.HOLD_SHARE`
+        ‖ṽ‖); 0: off.
         """
         if self.escape is not None and fold is not None and self._fused is None:
             return self._escape_command(K, dt, v, z, modified, fold)
@@ -446,7 +446,7 @@ class FilteredInverse:
         if hold > 0.0:  # the crossing hold (§14): flat modes the target crosses keep the last command's speed
             decay = float(np.exp(-lam * dt))
             share = kernels.HOLD_SHARE * float(np.linalg.norm(v))
-            for k in np.flatnonzero((s * s < 0.25 * self.floor * self.floor) & (s > 0.0)).tolist():
+            for k in self.hold_region_modes().tolist():
                 if abs(float(U[:, k] @ v)) > share or abs(self._fold_curvature(U, V, k, J, w)) >= hold:
                     continue
                 vj = V[:, k]
@@ -473,6 +473,12 @@ class FilteredInverse:
             if a > 0.0:
                 out.append((j, d, c, a))
         return out
+
+    def hold_region_modes(self) -> np.ndarray:
+        """Indices of the last step's modes inside the crossing hold's region (docs/method.md
+        §14): 0 < σ_j² < :data:`~filtered_ik.estimator.compiled.HOLD_REGION` σ_f² (σ_j < σ_f/2)."""
+        s = self.singular_values
+        return np.flatnonzero((s * s < kernels.HOLD_REGION * self.floor * self.floor) & (s > 0.0))
 
     def _fold_curvature(self, U: np.ndarray, V: np.ndarray, j: int, J: np.ndarray, w: np.ndarray) -> float:
         """c_j = u_jᵀ diag(w) H[v_j, v_j] of mode j of the factors U, V (docs/method.md §9; the
