@@ -53,6 +53,10 @@ class Profile:
             and the demand small, |ũ_jᵀṽ| ≤ 0.1‖ṽ‖) the command keeps the last command's speed
             at its entry into the region, decayed at the task's rate λ (docs/method.md §14;
             needs ``escape``), or ``None`` (0.01 on real arms, off on the paper's profile).
+        fold_step: η [1] of the fold-step bound: a command moving a mode toward its fold is
+            slowed so that a tick covers at most η of the way σ̃_j/|c_j| [rad] to it
+            (docs/method.md §16; needs ``escape``), or ``None`` (0.5 on real arms, off on the
+            paper's profile).
         limit_demand: β_q of the demand-scaled limits-QP damping [1], or ``None``.
         limit_gate: ρ [1] ≥ 1: the demand damping applies only where it holds the command
             (the QP with μ would move it further from u_ref than ρ × the QP with μ_d does;
@@ -80,6 +84,7 @@ class Profile:
     curvature_escape: bool = False
     curvature_floor: float | None = None
     crossing_hold: float | None = None
+    fold_step: float | None = None
     limit_demand: float | None = None
     limit_gate: float | None = None
 
@@ -104,6 +109,7 @@ REAL_ARM = Profile(
     curvature_escape=True,
     curvature_floor=0.25,
     crossing_hold=0.01,
+    fold_step=0.5,
     limit_demand=1.0,
     limit_gate=1.05,
 )

@@ -127,6 +127,11 @@ CASES = {
         E.InvalidParameterError,
         r"crossing_hold \(c_max\) reads the reach map's curvature the escape computes: it needs escape",
     ),
+    "fold-step": (
+        lambda t: fi.FilteredInverseController(fi.load_robot("ur5"), escape=0, fold_step=0.5),
+        E.InvalidParameterError,
+        r"fold_step \(η\) reads the reach map's curvature the escape computes: it needs escape",
+    ),
     "demand-damping": (
         lambda t: fi.limits.enforce(
             np.eye(2), np.array([2.0, 0.0]), -np.ones(2), np.ones(2), damping=1e-5, demand_damping=(math.nan, 1.05)

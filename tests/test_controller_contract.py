@@ -216,6 +216,7 @@ def test_dt_is_fixed_once_built(panda, name):
         ("curvature_escape", False),
         ("curvature_floor", 1.0),
         ("crossing_hold", 0.05),
+        ("fold_step", 0.25),
         ("jit", False),
     ],
 )

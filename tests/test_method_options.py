@@ -562,7 +562,7 @@ def test_curvature_floor_is_the_demand_floor_over_the_folds_own_curvature():
     for c_min in (0.25, 0.0):
         est = FilteredInverse(3, 3, 2.5 / (dt * floor**2), floor=floor, demand=beta, escape=0.5, jit=False)
         est.update_and_command(
-            K, dt, v, None, fold=(np.ascontiguousarray(J), weights, 5.0, True, c_min, 0.0, np.zeros(3))
+            K, dt, v, None, fold=(np.ascontiguousarray(J), weights, 5.0, True, c_min, 0.0, np.zeros(3), 0.0)
         )
         U, s, Vt = np.linalg.svd(K)
         assert s[-1] < floor  # the case has a mode below the floor
@@ -578,7 +578,8 @@ def test_curvature_floor_is_the_demand_floor_over_the_folds_own_curvature():
 
 
 @pytest.mark.parametrize(
-    "option, value, default", [("curvature_floor", 0.25, 0.25), ("crossing_hold", 0.02, 0.01)]
+    "option, value, default",
+    [("curvature_floor", 0.25, 0.25), ("crossing_hold", 0.02, 0.01), ("fold_step", 0.25, 0.5)],
 )
 def test_curvature_options_resolve_from_the_profile_and_refuse_what_they_cannot_do(option, value, default):
     """The options that read the escape's curvature (§13, §14): the real-arm profile's value
@@ -683,10 +684,10 @@ def test_crossing_hold_is_the_same_in_the_estimators_compiled_call_and_numpy(m, 
         v, last = rng.normal(size=m) * 0.1, rng.normal(size=n)
         u_min = np.linalg.svd(K, full_matrices=False)[0][:, -1]  # the near-singular mode's u_j
         v -= 0.99 * (u_min @ v) * u_min  # a demand that crosses it (the share test passes)
-        fold = (np.ascontiguousarray(J), w, 5.0, False, 0.0, 1e9, last)
+        fold = (np.ascontiguousarray(J), w, 5.0, False, 0.0, 1e9, last, 0.0)
         u_fast = fast.update_and_command(K, dt, v, None, fold=fold)
         u_ref = ref.update_and_command(K, dt, v, None, fold=fold)
-        u_off = off.update_and_command(K, dt, v, None, fold=(*fold[:5], 0.0, last))
+        u_off = off.update_and_command(K, dt, v, None, fold=(*fold[:5], 0.0, last, 0.0))
         assert np.abs(u_fast - u_ref).max() <= 1e-9 * np.abs(u_ref).max()
         moved = max(moved, float(np.abs(u_ref - u_off).max() / np.abs(u_ref).max()))
     assert moved > 1e-3

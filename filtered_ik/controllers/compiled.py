@@ -50,7 +50,9 @@ OK, BAD_INPUT, NON_FINITE = 0, 1, 2
 C_LAM, C_K0, C_H, C_LAW, C_USE_Z, C_MOD, C_M, C_KIND, C_REST = 0, 1, 2, 3, 4, 5, 6, 7, 8
 FILTERED, DLS, PINV = 0.0, 1.0, 2.0  # const[C_KIND]: which inverse the tick runs
 # the floor law's constants, after the wrap flags
-F_FLOOR2, F_BETA_DT, F_WSCALE, F_INV_SPEED, F_ESCAPE, F_DEPART_DT, F_CURV, F_HOLD, F_HOLD_DT, F_W = range(10)
+(F_FLOOR2, F_BETA_DT, F_WSCALE, F_INV_SPEED, F_ESCAPE, F_DEPART_DT, F_CURV, F_HOLD, F_HOLD_DT, F_FOLD, F_W) = (
+    range(11)
+)
 
 
 def floor_constants(
@@ -64,14 +66,15 @@ def floor_constants(
     curv_floor: float = 0.0,
     hold: float = 0.0,
     hold_dt: float = 0.0,
+    fold_eta_dt: float = 0.0,
 ) -> np.ndarray:
     """The filtered tick's floor-law constants, appended to ``const`` after the wrap flags:
     [σ_f² of the leak (0: none), β dt of the demand floor (0: none), ℓ³ (w of K from the σ̃
     of K̃), 1/ω of the mode-speed bound [s/rad] (0: none), κ_e of the fold escape [1] (0:
     none), dt [s] of the escape's departure where velocity limits are enforced (0: none), c_min
     of the curvature floor [1] (0: none), c_max of the crossing hold [1] (0: none) and its dt
-    [s], the row weights W (m)]."""
-    head = [floor * floor, beta_dt, w_scale, inv_speed, escape, dt, curv_floor, hold, hold_dt]
+    [s], η/dt of the fold-step bound [1/s] (0: none), the row weights W (m)]."""
+    head = [floor * floor, beta_dt, w_scale, inv_speed, escape, dt, curv_floor, hold, hold_dt, fold_eta_dt]
     return np.concatenate((head, weights))
 
 
@@ -383,6 +386,8 @@ def _filtered_command(
             est_kernels.crossing_hold(
                 U, B, s2, floor2, J, weights, const[at + F_HOLD], decay, out[at_last : at_last + n], v, out,
             )  # fmt: skip
+        if const[at + F_FOLD] > 0.0:  # the fold-step bound (§16)
+            est_kernels.fold_step(U, B, s2, J, weights, const[at + F_FOLD], out)
         return U, s2, const[at + F_WSCALE]
     else:
         est_kernels.exact_step(U, B, s2, theta, const[C_H], int(const[C_LAW]), new)

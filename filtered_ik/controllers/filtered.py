@@ -30,6 +30,7 @@ FLOOR_LAW: dict[str, object] = {
     "curvature_escape": REAL_ARM.curvature_escape,
     "curvature_floor": REAL_ARM.curvature_floor,
     "crossing_hold": REAL_ARM.crossing_hold,
+    "fold_step": REAL_ARM.fold_step,
     "limit_demand": REAL_ARM.limit_demand,
     "limit_gate": REAL_ARM.limit_gate,
 }
@@ -37,7 +38,8 @@ FLOOR_LAW: dict[str, object] = {
 keyword options: the floor σ_f = 0.03 of K̃ = W K with ℓ = the arm's reach, the leak, the
 demand floor β = 4, the fold escape κ_e = 0.5 (its departure sized by the fold's curvature where
 the velocity limits are on, where the demand floor also reads the fold's curvature), the
-crossing hold c_max = 0.01 through singularities the target crosses (not folds) and the
+crossing hold c_max = 0.01 through singularities the target crosses (not folds), the fold-step
+bound η = 0.5 (no tick covers more than half a mode's way to its fold) and the
 demand-scaled limit-QP damping β_q = 1 on the ticks where
 it holds the command (ρ = 1.05). The real-arm default
 (:data:`filtered_ik.settings.REAL_ARM`); ``FilteredInverseController(robot, **FLOOR_LAW)`` is
@@ -50,7 +52,8 @@ REAL_ARM_GAMMA_DT = REAL_ARM.gamma_dt
 # held by the tick from construction on (the compiled constants, the estimator's law)
 @fixed_once_built(
     "modified", "sigma_floor", "floor_rate", "length", "leak", "demand", "mode_speed", "escape",
-    "curvature_escape", "curvature_floor", "crossing_hold", "jit", "feedforward", "step_bound", "row_space",
+    "curvature_escape", "curvature_floor", "crossing_hold", "fold_step", "jit", "feedforward", "step_bound",
+    "row_space",
 )  # fmt: skip
 class FilteredInverseController(Controller):
     """u = Θ_M v with Θ_M = Θ Θᵀ Kᵀ (47), Θ the filtered inverse of K = J(q) (34).
@@ -138,6 +141,14 @@ class FilteredInverseController(Controller):
             it and let the slow joints reverse twice per crossing (docs/method.md §14; needs
             ``escape``). With or without limits. ``None``: the profile's (0.01 on real arms);
             0: off.
+        fold_step: η [1]: on the reach map's second-order model along each mode, y_j(t) =
+            σ̃_j t + ½ c_j t² (c_j the escape's curvature), the fold lies σ̃_j/|c_j| [rad]
+            ahead of a motion t of the other sign than c_j; a command moving a mode toward
+            its fold is slowed so that a tick covers at most η of that way, |v_jᵀu| dt ≤
+            η σ̃_j/|c_j|. A step target that leaves reach fast otherwise jumps the arm across
+            the fold and back at hundreds of rad/s (docs/method.md §16; needs ``escape``).
+            Motion away from a fold, and along a flat map, is left alone. With or without
+            limits. ``None``: the profile's (0.5 on real arms); 0: off.
         limit_demand: β_q [1]: the limit QP's damping becomes max(μ, β_q ℓ ‖K u_ref‖ dt) [m²]
             on the ticks where a limit binds (ℓ = ``length`` or 1 m): the QP re-inverts the
             free joints' Jacobian, and its step crosses a fold when μ < κ ‖K u_ref‖ dt
@@ -179,6 +190,7 @@ class FilteredInverseController(Controller):
         curvature_escape: bool | None = None,
         curvature_floor: float | None = None,
         crossing_hold: float | None = None,
+        fold_step: float | None = None,
         limit_demand: float | None = None,
         limit_gate: float | None = None,
         **kwargs: Any,
@@ -242,6 +254,7 @@ class FilteredInverseController(Controller):
         self.crossing_hold = _curvature_option(
             crossing_hold, profile.crossing_hold, escape, "crossing_hold (c_max)"
         )
+        self.fold_step = _curvature_option(fold_step, profile.fold_step, escape, "fold_step (η)")
         self._last = np.zeros(self.n)  # the last command (the crossing hold's; the tick's buffer when compiled)
         if limit_demand is None:
             limit_demand = profile.limit_demand
@@ -316,7 +329,7 @@ class FilteredInverseController(Controller):
                 depart_dt = self.dt if self._departure else 0.0  # the escape's departure (§11)
                 extra = compiled.floor_constants(
                     floor, demand * self.dt, scale, w, inv_speed, escape or 0.0, depart_dt, self._curv_floor,
-                    self.crossing_hold or 0.0, self.dt,
+                    self.crossing_hold or 0.0, self.dt, (self.fold_step or 0.0) / self.dt,
                 )  # fmt: skip
             state = theta  # Θ's own array (n×m): the kernel's state, the same object after a copy
             kind = compiled.FILTERED
@@ -386,7 +399,8 @@ class FilteredInverseController(Controller):
         if self.escape is not None:  # the fold escape reads the tick's 6×n frame Jacobian (§9)
             weights = np.ones(self.m) if w is None else w
             hold = self.crossing_hold or 0.0
-            fold = (self._frame_J, weights, self.lam, self._departure, self._curv_floor, hold, self._last)
+            eta = self.fold_step or 0.0
+            fold = (self._frame_J, weights, self.lam, self._departure, self._curv_floor, hold, self._last, eta)
         u = est.update_and_command(K, self.dt, v, z, modified=self.modified, fold=fold)
         if self.crossing_hold is not None and np.isfinite(u).all():  # the hold's memory (§14)
             if est.hold_region_modes().size:  # inside the hold region: the command at its entry, decaying

@@ -73,6 +73,7 @@ REGISTRY: dict[str, ControllerSpec] = {
                 "curvature_escape",
                 "curvature_floor",
                 "crossing_hold",
+                "fold_step",
                 "limit_demand",
                 "limit_gate",
             ),

@@ -667,6 +667,43 @@ def crossing_hold(
                 u[k] += (held - cur) * vj[k]
 
 
+def fold_step(
+    U: np.ndarray,
+    W: np.ndarray,
+    s2: np.ndarray,
+    J: np.ndarray,
+    weights: np.ndarray,
+    eta_dt: float,
+    u: np.ndarray,
+) -> None:
+    """The fold-step bound (docs/method.md §16) on the command ``u`` (n,) in place, with
+    :func:`escape_vector`'s factors (U m×r, W = K̃ᵀU, v_j = W_j/σ_j): on the reach map's
+    second-order model along mode j, y_j(t) = σ_j t + ½ c_j t² (c_j = u_jᵀ diag(w) H[v_j, v_j],
+    :func:`fold_curvature`), the fold (dy_j/dt = 0) lies σ_j/|c_j| [rad] ahead of a step t of
+    the other sign than c_j. Each mode whose command s_j = v_jᵀu moves toward its fold
+    (s_j c_j < 0) faster than ``eta_dt`` σ_j/|c_j| (``eta_dt`` = η/dt [1/s]: a tick covers at most
+    η of the distance) is slowed to that speed, u ← u + (sign(s_j) η σ_j/(|c_j| dt) − s_j) v_j;
+    a mode moving away from its fold, or along a flat map (c_j = 0), is left alone."""
+    n = W.shape[0]
+    r = s2.shape[0]
+    hv = np.empty(6)
+    vj = np.empty(n)
+    for j in range(r):
+        if s2[j] <= 1e-300:
+            continue
+        c = fold_curvature(U, W, s2, j, False, J, weights, vj, hv)  # writes v_j to vj
+        cur = 0.0
+        for k in range(n):
+            cur += vj[k] * u[k]
+        if cur * c >= 0.0:
+            continue
+        cap = eta_dt * math.sqrt(s2[j]) / abs(c)
+        if abs(cur) > cap:
+            delta = (cap if cur > 0.0 else -cap) - cur
+            for k in range(n):
+                u[k] += delta * vj[k]
+
+
 def _floor_update_and_command(
     K: np.ndarray,
     theta: np.ndarray,
@@ -688,6 +725,7 @@ def _floor_update_and_command(
     curv_floor: float,
     hold: float,
     u_last: np.ndarray,
+    fold_eta_dt: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`floor_step` on ``theta`` in place for any K (m×n), factorised by
     :func:`jacobi_svd` (of Kᵀ when m > n: Θᵀ then estimates (Kᵀ)⁺, the leaky composite law maps
@@ -699,7 +737,8 @@ def _floor_update_and_command(
     (:func:`escape_vector`; ``J`` the 6×n frame Jacobian whose rows ``weights`` weight into
     K, ``lam`` = λ), the escape's departure where ``depart`` (velocity limits enforced;
     :func:`escape_departure`, ``dt`` [s]) and the crossing hold where ``hold`` = c_max > 0
-    (:func:`crossing_hold` on ``u_last``, the last command, decayed by e^{−λ dt}). Returns (u, the singular
+    (:func:`crossing_hold` on ``u_last``, the last command, decayed by e^{−λ dt}), then the
+    fold-step bound where ``fold_eta_dt`` = η/dt > 0 (:func:`fold_step`). Returns (u, the singular
     values of K, descending); the estimator's update alone
     calls it with v = 0 (no demand floor) and reads only the singular values."""
     m, n = K.shape
@@ -723,7 +762,8 @@ def _floor_update_and_command(
     escaping = kappa > 0.0 and any_below_floor(s2, f2)
     holding = hold > 0.0 and any_below_level(s2, HOLD_REGION * floor2)
     Uk, Bk = Q, W  # a wide K's factors: U and K̃ᵀ U
-    if (escaping or holding) and tall:
+    bounding = fold_eta_dt > 0.0
+    if (escaping or holding or bounding) and tall:
         # a tall K's left vectors u_j = K v_j / σ_j (W = K Q), and K̃ᵀ u_j = v_j σ_j
         Uk = np.zeros((b, a))
         Bk = np.empty((a, a))
@@ -740,6 +780,8 @@ def _floor_update_and_command(
         escape_departure(Uk, Bk, s2, f2, v, J, weights, kappa, dt, u)
     if holding:
         crossing_hold(Uk, Bk, s2, floor2, J, weights, hold, math.exp(-lam * dt), u_last, v, u)
+    if bounding:
+        fold_step(Uk, Bk, s2, J, weights, fold_eta_dt, u)
     return u, descending_sqrt(s2)
 
 
@@ -839,6 +881,7 @@ if AVAILABLE:  # pragma: no cover
     curvature_speed = njit_cached(curvature_speed)
     escape_departure = njit_cached(escape_departure)
     crossing_hold = njit_cached(crossing_hold)
+    fold_step = njit_cached(fold_step)
     _factor_wide = njit_cached(_factor_wide)
     _exact_update_wide = njit_cached(_exact_update_wide)
     task_vector = njit_cached(task_vector)
@@ -953,7 +996,7 @@ def warm_up(m: int, n: int, floor: bool = False) -> bool:
                 if floor:
                     floor_update_and_command(
                         K, np.zeros((n, m)), 1.0, 0, 1.0, 1.0, np.zeros(m), np.zeros(n), False, modified, 0.0,
-                        np.zeros((6, n)), np.ones(m), 0.0, 0.0, 0.0, False, 0.0, 0.0, np.zeros(n),
+                        np.zeros((6, n)), np.ones(m), 0.0, 0.0, 0.0, False, 0.0, 0.0, np.zeros(n), 0.0,
                     )  # fmt: skip
                 else:
                     update_and_command(K, np.zeros((n, m)), 1.0, 0, np.zeros(m), np.zeros(n), False, modified)

@@ -59,6 +59,7 @@ dt·λ_max ≥ 2 (λ_max the fastest rate of the law at this K), which would div
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -326,7 +327,7 @@ class FilteredInverse:
         z: np.ndarray | None = None,
         *,
         modified: bool = True,
-        fold: tuple[np.ndarray, np.ndarray, float, bool, float, float, np.ndarray] | None = None,
+        fold: tuple[np.ndarray, np.ndarray, float, bool, float, float, np.ndarray, float] | None = None,
     ) -> np.ndarray:
         """One controller tick of the estimator: advance Θ over ``dt`` [s] with K frozen, then
         return u = Θ Θᵀ Kᵀ v (47) (``modified``) or u = Θ v, plus (I − Θ K) z (9) when the
@@ -337,7 +338,7 @@ class FilteredInverse:
         checked input. Runs as one compiled call where numba is available (exact integrator,
         scalar Γ), else in numpy with the same results to rounding.
 
-        ``fold`` = (J, w, λ, depart, c_min, c_max, u_last): with ``escape``, the world-aligned
+        ``fold`` = (J, w, λ, depart, c_min, c_max, u_last, η): with ``escape``, the world-aligned
         frame Jacobian J (6×n) whose rows ``w`` weights into K (K = diag(w) J[:m]) and the task
         gain λ [1/s]; the fold escape (docs/method.md §9) reads the reach map's curvature from
         it, in the compiled call (the controller's fused tick has its own copy for a wide K) or
@@ -349,7 +350,8 @@ class FilteredInverse:
         e^{−λ dt} of ``u_last``'s speed (the controller's memory, n: the command at the entry
         into the hold region) along each flat mode (|c_j| < c_max) in :meth:`hold_region_modes`
         that the target crosses (|ũ_jᵀṽ| ≤ :data:`~filtered_ik.estimator.compiled.HOLD_SHARE`
-        ‖ṽ‖); 0: off.
+        ‖ṽ‖); 0: off. ``η`` > 0: the fold-step bound (§16) slows each mode moving toward its
+        fold (v_jᵀu c_j < 0) to at most η σ_j/(|c_j| dt); 0: off.
         """
         if self.escape is not None and fold is not None and self._fused is None:
             return self._escape_command(K, dt, v, z, modified, fold)
@@ -357,14 +359,14 @@ class FilteredInverse:
             zz = self._no_z if z is None else z
             try:
                 if self.floor > 0.0:
-                    J, w, lam, depart, c_min, hold, u_last = (
-                        (self._no_J, self._no_w, 0.0, False, 0.0, 0.0, self._no_z) if fold is None else fold
+                    J, w, lam, depart, c_min, hold, u_last, eta = (
+                        (self._no_J, self._no_w, 0.0, False, 0.0, 0.0, self._no_z, 0.0) if fold is None else fold
                     )
                     kappa = (self.escape or 0.0) if fold is not None else 0.0
                     u, s = self._fused(
                         K, self._theta, self._h(dt), self._law_code, self.floor**2,
                         (self.demand or 0.0) * dt, v, zz, z is not None, modified, self._inv_speed,
-                        np.ascontiguousarray(J), w, kappa, lam, dt, depart, c_min, hold, u_last,
+                        np.ascontiguousarray(J), w, kappa, lam, dt, depart, c_min, hold, u_last, eta / dt,
                     )  # fmt: skip
                 else:
                     u, s = self._fused(K, self._theta, self._h(dt), self._law_code, v, zz, z is not None, modified)
@@ -390,7 +392,7 @@ class FilteredInverse:
             if self.floor > 0.0:  # no task velocity here: no demand floor (as the numpy path)
                 self.singular_values = self._jit(
                     K, self._theta, self._h(dt), self._law_code, self.floor**2, 0.0, self._no_v, self._no_z, False,
-                    False, 0.0, self._no_J, self._no_w, 0.0, 0.0, 0.0, False, 0.0, 0.0, self._no_z,
+                    False, 0.0, self._no_J, self._no_w, 0.0, 0.0, 0.0, False, 0.0, 0.0, self._no_z, 0.0,
                 )[1]  # fmt: skip
             else:
                 self.singular_values = self._jit(K, self._theta, self._h(dt), self._law_code)
@@ -404,7 +406,7 @@ class FilteredInverse:
         v: np.ndarray,
         z: np.ndarray | None,
         modified: bool,
-        fold: tuple[np.ndarray, np.ndarray, float, bool, float, float, np.ndarray],
+        fold: tuple[np.ndarray, np.ndarray, float, bool, float, float, np.ndarray, float],
     ) -> np.ndarray:
         """:meth:`update_and_command`'s numpy step, then the fold escape on the task vector
         y of (47): for each mode j below its floor (σ_j² < f_j²) whose demand d_j = u_jᵀ v
@@ -413,8 +415,9 @@ class FilteredInverse:
         α_j = clip(sign(d_j) c_j / κ_e, 0, 1) (docs/method.md §9); with ``depart`` (velocity
         limits enforced after it) each such mode then moves along v_j at least at α_j ṡ_j,
         ṡ_j = :func:`~filtered_ik.estimator.compiled.curvature_speed` (§11); with ``c_max`` > 0
-        the crossing hold after it (§14; :func:`~filtered_ik.estimator.compiled.crossing_hold`)."""
-        J, w, lam, depart, c_min, hold, u_last = fold
+        the crossing hold after it (§14; :func:`~filtered_ik.estimator.compiled.crossing_hold`),
+        and last the fold-step bound where η > 0 (§16; :func:`~filtered_ik.estimator.compiled.fold_step`)."""
+        J, w, lam, depart, c_min, hold, u_last, eta = fold
         self._demand_v = v
         self._demand_fold = (J, w, c_min) if c_min > 0.0 else None
         self._exact_scalar_numpy(K, dt)
@@ -453,6 +456,14 @@ class FilteredInverse:
                 held, cur = decay * float(vj @ u_last), float(vj @ u)
                 if abs(held) > abs(cur):
                     u += (held - cur) * vj
+        if eta > 0.0:  # the fold-step bound (§16): no tick covers more than η of a mode's way to its fold
+            for k in np.flatnonzero(s[: self._r] > 0.0).tolist():
+                c = self._fold_curvature(U, V, k, J, w)
+                vj = V[:, k]
+                cur = float(vj @ u)
+                cap = eta * float(s[k]) / (abs(c) * dt) if c != 0.0 else math.inf
+                if cur * c < 0.0 and abs(cur) > cap:
+                    u += (math.copysign(cap, cur) - cur) * vj
         return u
 
     def _inward_modes(self, v: np.ndarray, J: np.ndarray, w: np.ndarray) -> list[tuple[int, float, float, float]]:
