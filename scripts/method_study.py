@@ -20,7 +20,7 @@ Judgement (issue 19) of each candidate on each scenario and limits setting:
 * chatter ≤ 1 flip per joint per second.
 
 Run:  PYTHONPATH=. python scripts/method_study.py --out /tmp/study
-      [--set tuning|heldout|both|third|fourth|fifth|all]
+      [--set tuning|heldout|both|third|fourth|fifth|sixth|all]
       [--jobs 2] [--candidate NAME:key=value,key=value ...] [--methods filtered,sdls,...] [--quick]
 """
 
@@ -154,6 +154,24 @@ FIFTH: tuple[Case, ...] = (
     Case("2R:out-of-reach-s6", f"{PLANAR_2R}:out-of-reach", None, (("seed", 6.0),)),
     Case("panda:step-out", "panda:out-of-reach", None, (("move", 0.1), ("overshoot", 0.5))),
     Case("kinova:step-pose-s", "kinova:out-of-reach", "pose", (("move", 0.1), ("overshoot", 0.4))),
+)
+
+#: A sixth held-out set, of steps, made after the fold-step bound (docs/method.md §16) was chosen
+#: on the 3R and xArm7 step-outs of the sets above: a target that leaves reach (or comes back)
+#: within 50-200 ms, on every family arm, position and pose, new seeds, depths and speeds.
+SIXTH: tuple[Case, ...] = (
+    Case("ur5:step-out", "ur5:out-of-reach", None, (("move", 0.1), ("overshoot", 0.5))),
+    Case("ur5:step-pose", "ur5:out-of-reach", "pose", (("move", 0.1), ("overshoot", 0.4))),
+    Case("kinova:step-out", "kinova:out-of-reach", None, (("move", 0.1), ("overshoot", 0.5))),
+    Case("kinova:step-out-s12", "kinova:out-of-reach", None, (("seed", 12.0), ("move", 0.2), ("overshoot", 0.5))),
+    Case("panda:step-pose", "panda:out-of-reach", "pose", (("move", 0.1), ("overshoot", 0.4))),
+    Case("panda:step-out-quick", "panda:out-of-reach", None, (("move", 0.05), ("overshoot", 1.0))),
+    Case("ur10:step-pose-s5", "ur10:out-of-reach", "pose", (("seed", 5.0), ("move", 0.1), ("overshoot", 0.5))),
+    Case("z1:step-out", f"{Z1}:out-of-reach", None, (("move", 0.1), ("overshoot", 0.6))),
+    Case("so100:step-out", f"{SO100}:out-of-reach", None, (("move", 0.1), ("overshoot", 0.5))),
+    Case("xarm7:step-out-s4", f"{XARM7}:out-of-reach", None, (("seed", 4.0), ("move", 0.05), ("overshoot", 0.8))),
+    Case("3R:step-out-s9", f"{ELBOW_3R}:out-of-reach", None, (("seed", 9.0), ("move", 0.05))),
+    Case("2R:step-out", f"{PLANAR_2R}:out-of-reach", None, (("move", 0.1),)),
 )
 
 #: The held-out cases run when CPU is short (``--core``).
@@ -311,7 +329,7 @@ def load_rows(folder: Path) -> list[dict[str, Any]]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="output folder (rows.json, verdicts.json, report.md)")
-    sets_named = ("tuning", "heldout", "both", "third", "fourth", "fifth", "all")
+    sets_named = ("tuning", "heldout", "both", "third", "fourth", "fifth", "sixth", "all")
     ap.add_argument("--set", choices=sets_named, default="both")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (≤ 2 on a shared machine)")
     ap.add_argument("--candidate", action="append", default=[], help="NAME:key=value,... filtered options")
@@ -326,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = ap.parse_args(argv)
 
-    sets = {"tuning": TUNING, "heldout": HELDOUT, "third": THIRD, "fourth": FOURTH, "fifth": FIFTH}
+    sets = {"tuning": TUNING, "heldout": HELDOUT, "third": THIRD, "fourth": FOURTH, "fifth": FIFTH, "sixth": SIXTH}
     sets |= {"both": TUNING + HELDOUT, "all": TUNING + HELDOUT + THIRD}  # "all": the sets before the fourth
     cases = sets[args.set]
     if args.core:
