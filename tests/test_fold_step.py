@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from floor_kernels import compiled_numpy_and_off
 
 from filtered_ik.controllers.filtered import FilteredInverseController
 from filtered_ik.estimator import compiled as kernels
-from filtered_ik.estimator.filtered_inverse import FilteredInverse
 from filtered_ik.robot.bundled import BUNDLED_ARMS, load_robot
 
 ELBOW_3R = Path(__file__).resolve().parents[1] / "scripts" / "urdf" / "elbow_3r.urdf"
@@ -131,13 +131,8 @@ def test_fold_step_is_the_same_in_the_estimators_compiled_call_and_numpy(m, n):
     every mode moving toward its fold), commands equal to 1e-9 relative, and the bound moved
     them (they differ from the commands with η = 0)."""
     rng = np.random.default_rng(m * 10 + n)
-    dt, floor = 1e-3, 0.03
-    kw = dict(floor=floor, demand=4.0, escape=0.5)
-    fast = FilteredInverse(m, n, 2.5 / (dt * floor**2), jit=True, **kw)
-    ref = FilteredInverse(m, n, 2.5 / (dt * floor**2), jit=False, **kw)
-    off = FilteredInverse(m, n, 2.5 / (dt * floor**2), jit=False, **kw)
-    if fast.backend != "compiled":
-        pytest.skip("numba is not installed")
+    dt = 1e-3
+    fast, ref, off = compiled_numpy_and_off(m, n, dt)
     moved = 0.0
     for _ in range(20):
         J = rng.normal(size=(6, n))

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from floor_kernels import compiled_numpy_and_off
 
 from filtered_ik.controllers.filtered import FilteredInverseController, arm_reach
 from filtered_ik.errors import InvalidParameterError
@@ -670,13 +671,8 @@ def test_crossing_hold_is_the_same_in_the_estimators_compiled_call_and_numpy(m, 
     (a small share of it along the mode), every mode taken as flat (c_max = 1e9), commands
     equal to 1e-9 relative, and the hold acted (the command differs from the one without it)."""
     rng = np.random.default_rng(m * 10 + n)
-    dt, floor = 1e-3, 0.03
-    kw = dict(floor=floor, demand=4.0, escape=0.5)
-    fast = FilteredInverse(m, n, 2.5 / (dt * floor**2), jit=True, **kw)
-    ref = FilteredInverse(m, n, 2.5 / (dt * floor**2), jit=False, **kw)
-    off = FilteredInverse(m, n, 2.5 / (dt * floor**2), jit=False, **kw)
-    if fast.backend != "compiled":
-        pytest.skip("numba is not installed")
+    dt = 1e-3
+    fast, ref, off = compiled_numpy_and_off(m, n, dt)
     moved = 0.0
     for _ in range(20):
         J, w = _crossing_case(rng, min(m, 6), n) if m <= n else _crossing_case_tall(rng, m, n)
