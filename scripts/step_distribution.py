@@ -31,8 +31,10 @@ sys.path.insert(0, str(HERE))
 import method_study as ms  # noqa: E402
 
 from filtered_ik.controllers.registry import REGISTRY  # noqa: E402
+from filtered_ik.errors import FilteredIKError  # noqa: E402
 from filtered_ik.experiments.benchmark import metrics, scenarios  # noqa: E402
 from filtered_ik.experiments.benchmark.loop import run_loop  # noqa: E402
+from filtered_ik.robot.bundled import load_robot  # noqa: E402
 
 ARMS = {
     "3R": ms.ELBOW_3R, "2R": ms.PLANAR_2R, "xarm7": ms.XARM7, "ur5": "ur5", "panda": "panda",
@@ -101,6 +103,12 @@ def main(argv: list[str] | None = None) -> int:
     for label in methods:
         if label.partition(":")[0] not in REGISTRY:
             print(f"step_distribution: unknown method {label!r}; known: {', '.join(REGISTRY)}", file=sys.stderr)
+            return 2
+        try:  # an option the method refuses, before any worker starts
+            name, options = ms.parse_candidate(label if ":" in label else label + ":")
+            REGISTRY[name].cls(load_robot("ur5"), 1e-3, **options)
+        except (FilteredIKError, ValueError, TypeError) as exc:
+            print(f"step_distribution: {label!r}: {exc}".splitlines()[0], file=sys.stderr)
             return 2
     arms = [a for a in args.arms.split(",") if a]
     unknown = [a for a in arms if a not in ARMS]

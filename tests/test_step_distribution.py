@@ -44,6 +44,8 @@ def test_the_3r_step_rows_and_summary(script, tmp_path):
     "argv",
     [
         ["--methods", "bogus"],
+        ["--methods", "filtered:bogus=1"],
+        ["--methods", "filtered:fold_step=-1"],
         ["--arms", "r2d2"],
         ["--moves", "fast"],
         ["--moves", "2"],
