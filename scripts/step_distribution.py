@@ -4,7 +4,8 @@
 beyond reach, so one run per case says little).
 
 Writes ``rows.json`` (one row per case: RMS error [mm], peak joint speed [rad/s], chatter
-[flips/s] per method) and ``summary.md`` into ``--out``, and prints the summary. Run from
+[flips/s] per method) and ``summary.md`` into ``--out`` (atomically; a link planted at either
+name is refused before any run, docs/threat-model.md), and prints the summary. Run from
 the repository root::
 
     python scripts/step_distribution.py --out /tmp/steps --limits off \\
@@ -30,6 +31,7 @@ sys.path.insert(0, str(HERE))
 
 import method_study as ms  # noqa: E402
 
+from filtered_ik import atomic  # noqa: E402
 from filtered_ik.controllers.registry import REGISTRY  # noqa: E402
 from filtered_ik.errors import FilteredIKError  # noqa: E402
 from filtered_ik.experiments.benchmark import metrics, scenarios  # noqa: E402
@@ -125,15 +127,27 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     limits = args.limits == "on"
     jobs = [(a, s, mv, methods, limits) for a, s, mv in itertools.product(arms, range(1, args.seeds + 1), moves)]
+    names = ("rows.json", "summary.md")
+    try:  # a link or non-file planted at a name this script picks: refused before any run
+        atomic.check_names(args.out, names)
+    except FilteredIKError as exc:
+        print(f"step_distribution: {exc}".splitlines()[0], file=sys.stderr)
+        return 2
     if args.jobs > 1:
         with multiprocessing.get_context("fork").Pool(args.jobs) as pool:
             rows = pool.map(run_case, jobs)
     else:
         rows = [run_case(j) for j in jobs]
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "rows.json").write_text(json.dumps(rows, indent=1), encoding="utf-8")
     text = summary(rows, methods, limits)
-    (args.out / "summary.md").write_text(text, encoding="utf-8")
+    contents = dict(zip(names, (json.dumps(rows, indent=1), text), strict=True))
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+        for name, body in contents.items():
+            write = lambda p, b=body: p.write_text(b, encoding="utf-8")  # noqa: E731
+            atomic.write_atomic(args.out / name, write, inside=args.out)
+    except (FilteredIKError, OSError) as exc:
+        print(f"step_distribution: {exc}".splitlines()[0], file=sys.stderr)
+        return 2
     print(text, end="")
     return 0
 

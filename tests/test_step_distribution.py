@@ -57,3 +57,18 @@ def test_bad_arguments_exit_2_with_one_line(script, tmp_path, capsys, argv):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("step_distribution: ")
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("name", ["rows.json", "summary.md"])
+def test_a_link_planted_in_the_output_folder_is_refused_before_any_run(script, tmp_path, capsys, name):
+    """docs/threat-model.md: a symbolic link at a name the script picks in ``--out`` is refused
+    with one line and exit 2 before any run, and its target is left as it was."""
+    out, target = tmp_path / "out", tmp_path / "victim"
+    out.mkdir()
+    target.write_text("keep", encoding="utf-8")
+    (out / name).symlink_to(target)
+    argv = ["--out", str(out), "--arms", "3R", "--seeds", "1", "--moves", "0.05", "--methods", "filtered"]
+    assert script.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("step_distribution: ") and name in err[0]
+    assert target.read_text(encoding="utf-8") == "keep"
